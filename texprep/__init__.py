@@ -1,0 +1,32 @@
+"""texprep: turn raw PBR texture packs and 3D models into render-ready, measured glTF assets."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from texprep.types import Asset, MaterialPack, Mesh, TextureMap, UVLayout
+
+__version__ = "0.1.0"
+
+# heavy submodules load on first use so `import texprep` stays fast
+_LAZY = {
+    "load_pack": "texprep.ingest",
+    "ingest_pack": "texprep.ingest",
+    "load_mesh": "texprep.geometry.io",
+    "unwrap": "texprep.geometry.unwrap",
+    "compute_tangents": "texprep.geometry.tangents",
+    "measure": "texprep.metrics.distortion",
+    "best_projection": "texprep.metrics.best",
+    "write_glb": "texprep.gltf",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'texprep' has no attribute {name!r}")
+
+
+__all__ = ["Asset", "MaterialPack", "Mesh", "TextureMap", "UVLayout", "__version__", *_LAZY]

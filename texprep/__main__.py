@@ -1,0 +1,3 @@
+from texprep.cli import main
+
+main()

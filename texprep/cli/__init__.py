@@ -1,0 +1,21 @@
+"""The ``texprep`` command line: each command parses options and calls one library function."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from texprep.cli.app import app
+from texprep.cli import demo_cmd, ingest_cmd, unwrap_cmd, report_cmd  # noqa: F401  (registers commands)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app(prog_name="texprep")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+__all__ = ["app", "main", "typer"]

@@ -1,0 +1,157 @@
+"""Core data model: frozen dataclasses whose numpy arrays are read-only.
+
+Conventions (all stages rely on them):
+- positions float64 (N, 3); indices int64 (F, 3), counter-clockwise front faces.
+- ``Mesh.uvs`` are in the OBJ/OpenGL convention (origin bottom-left, v up), in *tiles* of a
+  tiling texture (values outside [0, 1] are fine). glTF gather writes (u, 1 - v).
+- tangents float64 (N, 4), w = +-1, already in glTF's convention (see geometry/tangents.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+
+def frozen_array(value: Any, dtype: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray:
+    """Return a read-only contiguous copy of ``value`` checked against ``shape`` (None = any)."""
+    arr = np.ascontiguousarray(value, dtype=dtype)
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    if arr is value or np.shares_memory(arr, np.asarray(value)):
+        arr = arr.copy()
+    arr.setflags(write=False)
+    return arr
+
+
+def _opt(value: Any, dtype: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray | None:
+    return None if value is None else frozen_array(value, dtype, shape, name)
+
+
+def _freeze_mapping(m: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    return MappingProxyType(dict(m or {}))
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangle mesh with optional per-vertex attributes (one index buffer for all)."""
+
+    positions: np.ndarray
+    indices: np.ndarray
+    normals: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    name: str = "mesh"
+
+    def __post_init__(self) -> None:
+        pos = frozen_array(self.positions, np.float64, (None, 3), "positions")
+        idx = frozen_array(self.indices, np.int64, (None, 3), "indices")
+        n = len(pos)
+        object.__setattr__(self, "positions", pos)
+        object.__setattr__(self, "indices", idx)
+        object.__setattr__(self, "normals", _opt(self.normals, np.float64, (n, 3), "normals"))
+        object.__setattr__(self, "uvs", _opt(self.uvs, np.float64, (n, 2), "uvs"))
+        object.__setattr__(self, "tangents", _opt(self.tangents, np.float64, (n, 4), "tangents"))
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ValueError(f"indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.positions)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.indices)
+
+    def replace(self, **changes: Any) -> "Mesh":
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True, eq=False)
+class UVLayout:
+    """A UV parameterisation: its own vertices (split at seams) mapped back to source vertices.
+
+    ``uv[i]`` belongs to output vertex i, which copies source vertex ``vmapping[i]``;
+    ``indices`` index output vertices; ``chart_ids`` gives each face's chart.
+    """
+
+    uv: np.ndarray
+    indices: np.ndarray
+    vmapping: np.ndarray
+    method: str
+    chart_ids: np.ndarray
+    stats: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        uv = frozen_array(self.uv, np.float64, (None, 2), "uv")
+        idx = frozen_array(self.indices, np.int64, (None, 3), "indices")
+        vm = frozen_array(self.vmapping, np.int64, (len(uv),), "vmapping")
+        ch = frozen_array(self.chart_ids, np.int64, (len(idx),), "chart_ids")
+        for k, v in (("uv", uv), ("indices", idx), ("vmapping", vm), ("chart_ids", ch)):
+            object.__setattr__(self, k, v)
+        object.__setattr__(self, "stats", _freeze_mapping(self.stats))
+        if idx.size and (idx.min() < 0 or idx.max() >= len(uv)):
+            raise ValueError("UVLayout indices out of range")
+
+    @property
+    def n_charts(self) -> int:
+        return int(len(np.unique(self.chart_ids))) if len(self.chart_ids) else 0
+
+
+@dataclass(frozen=True)
+class TextureMap:
+    """One map of a material: a file on disk (or in memory) with what it means."""
+
+    role: str  # albedo, normal, roughness, metalness, ao, arm, displacement, ...
+    path: Path | None
+    width: int
+    height: int
+    channels: int
+    bit_depth: int  # 8, 16 or 32 (float)
+    colorspace: str  # "srgb" or "linear"
+    source: str | None = None  # original file name (or "zip:member")
+    sha256: str | None = None
+    normal_convention: str | None = None  # "gl" for normal maps after ingest
+    pixels: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class MaterialPack:
+    """A set of maps for one material plus its manifest (material.json contents)."""
+
+    name: str
+    maps: Mapping[str, TextureMap]
+    resolution: tuple[int, int]
+    tile_size_m: float | None = None
+    manifest: Mapping[str, Any] = field(default_factory=dict)
+    root: Path | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "maps", _freeze_mapping(self.maps))
+        object.__setattr__(self, "manifest", _freeze_mapping(self.manifest))
+
+    def get(self, role: str) -> TextureMap | None:
+        return self.maps.get(role)
+
+
+@dataclass(frozen=True, eq=False)
+class Asset:
+    """What flows through a pipeline: a mesh, an optional material and free-form metadata."""
+
+    mesh: Mesh
+    material: MaterialPack | None = None
+    uv_layout: UVLayout | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "meta", _freeze_mapping(self.meta))
+
+    def replace(self, **changes: Any) -> "Asset":
+        if "meta" in changes:
+            changes["meta"] = {**self.meta, **changes["meta"]}
+        return replace(self, **changes)
