@@ -9,10 +9,11 @@ Conventions (all stages rely on them):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,7 @@ import numpy as np
 def frozen_array(value: Any, dtype: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray:
     """Return a read-only contiguous copy of ``value`` checked against ``shape`` (None = any)."""
     arr = np.ascontiguousarray(value, dtype=dtype)
-    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)):
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
     if arr is value or np.shares_memory(arr, np.asarray(value)):
@@ -68,7 +69,7 @@ class Mesh:
     def n_faces(self) -> int:
         return len(self.indices)
 
-    def replace(self, **changes: Any) -> "Mesh":
+    def replace(self, **changes: Any) -> Mesh:
         return replace(self, **changes)
 
 
@@ -151,7 +152,7 @@ class Asset:
     def __post_init__(self) -> None:
         object.__setattr__(self, "meta", _freeze_mapping(self.meta))
 
-    def replace(self, **changes: Any) -> "Asset":
+    def replace(self, **changes: Any) -> Asset:
         if "meta" in changes:
             changes["meta"] = {**self.meta, **changes["meta"]}
         return replace(self, **changes)

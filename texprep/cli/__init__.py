@@ -6,8 +6,8 @@ import sys
 
 import typer
 
+from texprep.cli import demo_cmd, ingest_cmd, report_cmd, unwrap_cmd  # noqa: F401  (registers commands)
 from texprep.cli.app import app
-from texprep.cli import demo_cmd, ingest_cmd, unwrap_cmd, report_cmd  # noqa: F401  (registers commands)
 
 
 def main() -> None:

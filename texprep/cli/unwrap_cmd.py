@@ -1,1 +1,94 @@
-"""Placeholder: this command is being built."""
+"""`texprep unwrap`: parse options, call texprep.unwrap_job.unwrap_file, print one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from texprep.cli.app import app, console, emit_json, handle_errors
+from texprep.errors import InputError
+
+EXAMPLES = """
+Examples:
+
+  texprep unwrap bust.obj --method xatlas
+
+  texprep unwrap bust.obj --method cylindrical --caps --tile-size 0.25 -o bust.glb
+
+  texprep unwrap sphere.ply --method spherical --repeat 4 --pack out/metal_plate --json
+"""
+
+
+def _center(text: str | None) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3:
+        raise InputError(f"--center takes x,y,z (three numbers), got {text!r}")
+    return vals  # type: ignore[return-value]
+
+
+@app.command(epilog=EXAMPLES)
+@handle_errors
+def unwrap(
+    model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
+    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | xatlas"),
+    output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL with .glb)."),
+    pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested) to bake in as the material."),
+    tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
+    repeat: float | None = typer.Option(None, "--repeat", help="Repeat the pattern N times around (spherical/cylindrical); overrides --tile-size."),
+    axis: str = typer.Option("auto", "--axis", help="Projection axis: auto (principal axis) | x | y | z."),
+    center: str | None = typer.Option(None, "--center", help="Projection centre x,y,z (default: bounding-box centre)."),
+    caps: bool = typer.Option(False, "--caps", help="Cylindrical: project faces facing along the axis planarly as their own charts."),
+    resolution: int = typer.Option(0, "--resolution", help="xatlas: atlas resolution in texels (0: automatic)."),
+    padding: int = typer.Option(1, "--padding", help="xatlas: texels between charts."),
+    texels_per_unit: float = typer.Option(0.0, "--texels-per-unit", help="xatlas: texels per world unit (0: automatic)."),
+    max_chart_area: float = typer.Option(0.0, "--max-chart-area", help="xatlas: largest chart area in world units squared (0: no limit)."),
+    uv_space: str = typer.Option("tiles", "--uv-space", help="xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
+    no_tangents: bool = typer.Option(False, "--no-tangents", help="Skip MikkTSpace tangents."),
+    report: bool = typer.Option(False, "--report", help="Also print the headline distortion numbers."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb."""
+    from texprep.geometry.unwrap import UnwrapOptions
+    from texprep.unwrap_job import unwrap_file
+
+    xopts = None
+    if method == "xatlas":
+        from texprep.geometry.xatlas_unwrap import XatlasOptions
+
+        xopts = XatlasOptions(
+            resolution=resolution, padding=padding, texels_per_unit=texels_per_unit, max_chart_area=max_chart_area
+        )
+    opts = UnwrapOptions(
+        method=method,
+        tile_size=1.0 if tile_size is None else tile_size,
+        repeat=repeat,
+        axis=axis,
+        center=_center(center),
+        caps=caps,
+        xatlas=xopts,
+        uv_space=uv_space,
+        tangents=not no_tangents,
+    )
+    out = output or model.with_suffix(".glb")
+    with console.status("unwrapping", spinner="dots") as status:
+        summary = unwrap_file(
+            model, out, opts, pack=pack, tile_size_given=tile_size is not None,
+            report=report, progress=lambda msg: status.update(msg),
+        )
+    if as_json:
+        emit_json(summary)
+        return
+    console.print(summary["line"], markup=False, highlight=False)
+    if report and summary.get("metrics"):
+        m = summary["metrics"]
+        console.print(
+            f"L2 {m['l2_stretch']:.4f}  Linf {m['linf_stretch']:.3f}  mean K {m['angle']['mean']:.3f}  "
+            f"flips {m['flipped_faces']}  charts {m['charts']}  seam length {m['seam_length']:.3f}",
+            markup=False, highlight=False,
+        )

@@ -1,0 +1,71 @@
+"""Core data model: read-only arrays, shape checks, stages returning new Assets."""
+
+import numpy as np
+import pytest
+
+from texprep.errors import InputError
+from texprep.geometry.unwrap import unwrap_stage
+from texprep.pipeline import Stage, run
+from texprep.types import Asset, Mesh, UVLayout
+
+TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+
+
+def test_mesh_arrays_are_read_only_copies():
+    pos = TRI.copy()
+    mesh = Mesh(pos, [[0, 1, 2]])
+    pos[0, 0] = 5.0  # the caller's array is not aliased
+    assert mesh.positions[0, 0] == 0.0
+    with pytest.raises(ValueError):
+        mesh.positions[0, 0] = 1.0
+    assert mesh.indices.dtype == np.int64
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"positions": np.zeros((3, 2)), "indices": [[0, 1, 2]]}, "positions must have shape"),
+        ({"positions": TRI, "indices": [[0, 1, 3]]}, "indices must lie in"),
+        ({"positions": TRI, "indices": [[0, 1, 2]], "uvs": np.zeros((2, 2))}, "uvs must have shape"),
+    ],
+)
+def test_mesh_shape_errors_are_clear(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Mesh(**kwargs)
+
+
+def test_uvlayout_checks_vmapping_length():
+    with pytest.raises(ValueError, match="vmapping"):
+        UVLayout(np.zeros((3, 2)), [[0, 1, 2]], [0, 1], "x", [0])
+
+
+def test_asset_replace_merges_meta_and_keeps_original():
+    a = Asset(mesh=Mesh(TRI, [[0, 1, 2]]), meta={"a": 1})
+    b = a.replace(meta={"b": 2})
+    assert dict(a.meta) == {"a": 1} and dict(b.meta) == {"a": 1, "b": 2}
+
+
+def test_pipeline_runs_stages_in_order_and_checks_result():
+    seen = []
+    s1 = Stage("one", {}, lambda a: a.replace(meta={"n": 1}))
+    s2 = Stage("two", {}, lambda a: a.replace(meta={"n": a.meta["n"] + 1}))
+    out = run([s1, s2], Asset(mesh=Mesh(TRI, [[0, 1, 2]])), on_stage=lambda s: seen.append(s.name))
+    assert out.meta["n"] == 2 and seen == ["one", "two"]
+    with pytest.raises(TypeError, match="bad returned"):
+        Stage("bad", {}, lambda a: None)(out)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"method": "planar"}, "unknown UV method"),
+        ({"tile_size": 0}, "tile size"),
+        ({"repeat": -2}, "repeat"),
+        ({"axis": "w"}, "axis"),
+        ({"caps": True, "method": "box"}, "caps"),
+        ({"uv_space": "atlas"}, "xatlas"),
+    ],
+)
+def test_unwrap_options_are_checked_before_any_work(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        unwrap_stage(**kwargs)

@@ -1,0 +1,1 @@
+"""Geometry: mesh I/O, UV projections, xatlas unwrap, tangents."""

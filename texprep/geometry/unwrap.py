@@ -1,0 +1,123 @@
+"""Unwrap: one entry point over every UV method, then seam split + MikkTSpace tangents.
+
+``project`` returns the bare UVLayout; ``unwrap`` returns a new Asset whose mesh is split at the
+seams, carries UVs and tangents, and remembers which source vertex each new vertex copies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.types import Asset, Mesh, UVLayout
+
+METHODS = ("spherical", "cylindrical", "box", "xatlas")
+AXES = ("auto", "x", "y", "z")
+
+
+@dataclass(frozen=True)
+class UnwrapOptions:
+    """Every option of every method, checked before any work is done."""
+
+    method: str = "spherical"
+    tile_size: float = 1.0
+    repeat: float | None = None
+    center: tuple[float, float, float] | None = None
+    axis: str = "auto"
+    caps: bool = False
+    xatlas: Any = None  # texprep.geometry.xatlas_unwrap.XatlasOptions
+    uv_space: str = "tiles"
+    isolate: bool = True
+    timeout: float | None = None
+    tangents: bool = True
+    label: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"unknown UV method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if not (np.isfinite(self.tile_size) and self.tile_size > 0):
+            raise InputError(f"tile size must be a positive number, got {self.tile_size}")
+        if self.repeat is not None and not (np.isfinite(self.repeat) and self.repeat > 0):
+            raise InputError(f"repeat must be a positive number, got {self.repeat}")
+        if self.axis not in AXES:
+            raise InputError(f"axis must be one of {', '.join(AXES)}, got {self.axis!r}")
+        if self.center is not None and (len(self.center) != 3 or not np.all(np.isfinite(self.center))):
+            raise InputError(f"center must be three finite numbers, got {self.center}")
+        if self.uv_space not in ("tiles", "atlas"):
+            raise InputError(f"uv space must be 'tiles' or 'atlas', got {self.uv_space!r}")
+        if self.uv_space == "atlas" and self.method != "xatlas":
+            raise InputError("uv space 'atlas' needs --method xatlas")
+        if self.caps and self.method != "cylindrical":
+            raise InputError("caps apply to --method cylindrical only")
+        if self.xatlas is not None and self.method != "xatlas":
+            raise InputError("xatlas options given for a method other than xatlas")
+
+    def as_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("label", "xatlas")}
+        if self.xatlas is not None:
+            out["xatlas"] = {f.name: getattr(self.xatlas, f.name) for f in fields(self.xatlas)}
+        return out
+
+
+def project(mesh: Mesh, options: UnwrapOptions | None = None, **kw: Any) -> UVLayout:
+    """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions)."""
+    opts = options or UnwrapOptions(**kw)
+    from texprep.geometry import projection
+
+    common = {"tile_size": opts.tile_size, "repeat": opts.repeat}
+    if opts.method == "spherical":
+        return projection.spherical(mesh, center=opts.center, axis=opts.axis, **common)
+    if opts.method == "cylindrical":
+        return projection.cylindrical(mesh, center=opts.center, axis=opts.axis, caps=opts.caps, **common)
+    if opts.method == "box":
+        return projection.box(mesh, tile_size=opts.tile_size)
+    from texprep.geometry.xatlas_unwrap import xatlas_layout
+
+    return xatlas_layout(
+        mesh,
+        options=opts.xatlas,
+        tile_size=opts.tile_size,
+        uv_space=opts.uv_space,
+        isolate=opts.isolate,
+        timeout=opts.timeout,
+        label=opts.label or mesh.name,
+    )
+
+
+def unwrap(mesh: Mesh | Asset, method: str = "spherical", *, options: UnwrapOptions | None = None, **kw: Any) -> Asset:
+    """Project, split at the seams and (by default) add MikkTSpace tangents; returns a new Asset."""
+    asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
+    opts = options or UnwrapOptions(method=method, **kw)
+    source = asset.mesh
+    layout = project(source, opts)
+    from texprep.geometry.layout import apply_layout
+
+    out = apply_layout(source, layout)
+    source_vertex = layout.vmapping
+    if opts.tangents:
+        from texprep.geometry.tangents import compute_tangents_with_map
+
+        out, tmap = compute_tangents_with_map(out)
+        source_vertex = source_vertex[tmap]
+    source_vertex = np.asarray(source_vertex).copy()
+    source_vertex.setflags(write=False)
+    meta = {
+        "method": opts.method,
+        "options": opts.as_dict(),
+        "uv_stats": dict(layout.stats),
+        "source_vertices": source.n_vertices,
+        "source_vertex": source_vertex,
+        "seam_vertices": int(out.n_vertices - len(np.unique(source_vertex))),
+    }
+    return asset.replace(mesh=out, uv_layout=layout, meta=meta)
+
+
+def unwrap_stage(method: str = "spherical", **kw: Any):
+    """Pipeline stage factory: options are checked now, the unwrap runs when the stage is called."""
+    from texprep.pipeline import Stage
+
+    opts = UnwrapOptions(method=method, **kw)
+    return Stage(f"uv.{method}", opts.as_dict(), lambda asset: unwrap(asset, options=opts))

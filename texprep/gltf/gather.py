@@ -1,0 +1,181 @@
+"""Gather: turn an Asset into a GltfModel (JSON objects + blobs), no byte layout here.
+
+Mirrors glTF-Blender-IO's split: this module decides *what* goes in the file (accessors,
+material, images); encode.py decides *where* the bytes go.
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.gltf.model import (
+    ARRAY_BUFFER,
+    ELEMENT_ARRAY_BUFFER,
+    LINEAR,
+    LINEAR_MIPMAP_LINEAR,
+    REPEAT,
+    TRIANGLES,
+    GltfModel,
+)
+from texprep.types import Asset, MaterialPack, Mesh, TextureMap
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+JPEG_MAGIC = b"\xff\xd8\xff"
+RESTART_U16 = 65535  # primitive restart value for uint16 indices: never a real index
+# Pillow modes a PNG can hold as they are; anything else is converted or refused
+PNG_MODES = {"1", "L", "LA", "P", "RGB", "RGBA", "I;16"}
+
+
+def gather(asset: Asset) -> GltfModel:
+    """Build the glTF model of ``asset``: one scene, one node, one mesh, one primitive."""
+    from texprep import __version__
+
+    mesh = asset.mesh
+    model = GltfModel(doc={"asset": {"version": "2.0", "generator": f"texprep {__version__}"}})
+    primitive = _gather_primitive(model, mesh)
+    if asset.material is not None:
+        primitive["material"] = _gather_material(model, asset.material, mesh.uvs is not None)
+    model.doc["meshes"] = [{"name": mesh.name, "primitives": [primitive]}]
+    model.doc["nodes"] = [{"mesh": 0, "name": mesh.name}]
+    model.doc["scenes"] = [{"nodes": [0]}]
+    model.doc["scene"] = 0
+    return model
+
+
+def _gather_primitive(model: GltfModel, mesh: Mesh) -> dict[str, Any]:
+    if mesh.n_vertices == 0 or mesh.n_faces == 0:
+        raise InputError(f"mesh {mesh.name!r} is empty ({mesh.n_vertices} vertices, {mesh.n_faces} faces)")
+    positions = mesh.positions.astype("<f4")
+    if not np.isfinite(positions).all():
+        raise InputError(f"mesh {mesh.name!r} has non-finite (or float32-overflowing) positions")
+    attrs = {"POSITION": model.add_accessor(positions, "VEC3", ARRAY_BUFFER, minmax=True)}
+    if mesh.normals is not None:
+        normals = unit_float32(mesh.normals, fallback=(0.0, 0.0, 1.0))
+        attrs["NORMAL"] = model.add_accessor(normals, "VEC3", ARRAY_BUFFER)
+    if mesh.tangents is not None:
+        attrs["TANGENT"] = model.add_accessor(_tangents(mesh.tangents), "VEC4", ARRAY_BUFFER)
+    if mesh.uvs is not None:
+        uv = np.empty((mesh.n_vertices, 2), "<f4")
+        uv[:, 0] = mesh.uvs[:, 0]
+        uv[:, 1] = 1.0 - mesh.uvs[:, 1]  # glTF's UV origin is top-left
+        attrs["TEXCOORD_0"] = model.add_accessor(uv, "VEC2", ARRAY_BUFFER)
+    index_type = "<u2" if int(mesh.indices.max()) < RESTART_U16 else "<u4"
+    indices = mesh.indices.astype(index_type).reshape(-1)
+    return {
+        "attributes": attrs,
+        "indices": model.add_accessor(indices, "SCALAR", ELEMENT_ARRAY_BUFFER),
+        "mode": TRIANGLES,
+    }
+
+
+def unit_float32(vectors: np.ndarray, fallback: tuple[float, ...]) -> np.ndarray:
+    """Cast to float32, then normalise in float32 so the *written* values are unit length.
+
+    Zero or non-finite vectors (degenerate faces, unreferenced vertices) become ``fallback``,
+    since the validator rejects any non-unit normal.
+    """
+    v = vectors.astype("<f4")
+    length = np.sqrt(np.einsum("ij,ij->i", v, v))
+    bad = ~(np.isfinite(length) & (length > 1e-20))
+    length[bad] = 1.0
+    v /= length[:, None]
+    if bad.any():
+        v[bad] = fallback
+    return v
+
+
+def _tangents(tangents: np.ndarray) -> np.ndarray:
+    out = np.empty((len(tangents), 4), "<f4")
+    out[:, :3] = unit_float32(tangents[:, :3], fallback=(1.0, 0.0, 0.0))
+    out[:, 3] = np.where(tangents[:, 3] < 0, -1.0, 1.0)  # handedness: exactly +-1
+    return out
+
+
+def _gather_material(model: GltfModel, pack: MaterialPack, has_uvs: bool) -> int:
+    albedo, arm, normal = (pack.get(r) if has_uvs else None for r in ("albedo", "arm", "normal"))
+    pbr: dict[str, Any] = {"baseColorFactor": [1.0, 1.0, 1.0, 1.0]}
+    material: dict[str, Any] = {"name": pack.name, "pbrMetallicRoughness": pbr}
+    if albedo is not None:
+        pbr["baseColorTexture"] = {"index": _texture(model, albedo), "texCoord": 0}
+    if arm is not None:
+        # one texture read twice: R = occlusion, G = roughness, B = metalness (glTF's packing)
+        arm_tex = _texture(model, arm)
+        pbr["metallicRoughnessTexture"] = {"index": arm_tex, "texCoord": 0}
+        material["occlusionTexture"] = {"index": arm_tex, "texCoord": 0, "strength": 1.0}
+        pbr["metallicFactor"] = 1.0
+        pbr["roughnessFactor"] = 1.0
+    else:
+        # no ARM map: a rough dielectric rather than glTF's default (fully metallic)
+        pbr["metallicFactor"] = 0.0
+        pbr["roughnessFactor"] = 1.0
+    if normal is not None:
+        if normal.normal_convention not in (None, "gl"):
+            raise InputError(
+                f"normal map is in the {normal.normal_convention!r} convention; glTF needs 'gl' "
+                "(ingest converts it)",
+                normal.path,
+            )
+        material["normalTexture"] = {"index": _texture(model, normal), "texCoord": 0, "scale": 1.0}
+    return model.append("materials", material)
+
+
+def _texture(model: GltfModel, tmap: TextureMap) -> int:
+    """Embed ``tmap``'s image once (deduplicated by bytes) and return its texture index."""
+    data, mime = image_bytes(tmap)
+    if not model.doc.get("samplers"):
+        model.doc["samplers"] = [
+            {"magFilter": LINEAR, "minFilter": LINEAR_MIPMAP_LINEAR, "wrapS": REPEAT, "wrapT": REPEAT}
+        ]
+    for i, image in enumerate(model.doc.get("images", [])):
+        if model.blobs[image["bufferView"]].data == data:
+            return next(t for t, tex in enumerate(model.doc["textures"]) if tex["source"] == i)
+    name = tmap.path.stem if tmap.path is not None else tmap.role
+    image = model.append(
+        "images", {"bufferView": model.add_blob(data), "mimeType": mime, "name": name}
+    )
+    return model.append("textures", {"sampler": 0, "source": image})
+
+
+def image_bytes(tmap: TextureMap) -> tuple[bytes, str]:
+    """File bytes of a PNG/JPEG map as they are; other formats (or pixels) re-encoded as PNG."""
+    if tmap.path is not None:
+        try:
+            raw = tmap.path.read_bytes()
+        except OSError as exc:
+            raise InputError(f"cannot read {tmap.role} map: {exc.strerror}", tmap.path) from exc
+        if raw.startswith(PNG_MAGIC):
+            return raw, "image/png"
+        if raw.startswith(JPEG_MAGIC):
+            return raw, "image/jpeg"
+        return _to_png(tmap, raw), "image/png"
+    if tmap.pixels is not None:
+        return _to_png(tmap, None), "image/png"
+    raise InputError(f"{tmap.role} map has neither a file nor pixels")
+
+
+def _to_png(tmap: TextureMap, raw: bytes | None) -> bytes:
+    from PIL import Image
+
+    try:
+        img = Image.open(io.BytesIO(raw)) if raw is not None else Image.fromarray(tmap.pixels)
+        img.load()
+    except Exception as exc:  # Pillow raises many types for unreadable data
+        raise InputError(
+            f"{tmap.role} map is neither PNG nor JPEG and Pillow cannot convert it ({exc})",
+            tmap.path,
+        ) from exc
+    if img.mode in ("CMYK", "YCbCr", "LAB", "HSV"):
+        img = img.convert("RGB")
+    if img.mode not in PNG_MODES:
+        raise InputError(
+            f"{tmap.role} map has pixel mode {img.mode} (float or 32-bit); glTF embeds only "
+            "8/16-bit PNG or JPEG: convert it to PNG first",
+            tmap.path,
+        )
+    out = io.BytesIO()
+    img.save(out, format="PNG")  # Pillow writes no timestamp chunk: output is deterministic
+    return out.getvalue()
