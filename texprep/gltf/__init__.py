@@ -122,7 +122,9 @@ def _accessor(doc: dict[str, Any], index: int, buffers: list[memoryview], path: 
         raise InputError(f"accessor {index}: sparse or view-less accessors are not supported", path)
     dtype = COMPONENT_DTYPE.get(acc["componentType"])
     if dtype is None:
-        raise InputError(f"accessor {index}: component type {acc['componentType']} unsupported", path)
+        raise InputError(
+            f"accessor {index}: component type {acc['componentType']} unsupported", path
+        )
     view = doc["bufferViews"][acc["bufferView"]]
     width, count = TYPE_WIDTH[acc["type"]], acc["count"]
     stride = view.get("byteStride") or width * dtype.itemsize

@@ -44,7 +44,9 @@ def layout(model: GltfModel) -> tuple[list[dict[str, Any]], list[memoryview | by
 
 def json_chunk(doc: dict[str, Any]) -> bytes:
     """Canonical JSON: sorted keys, no spaces, no NaN; padded with spaces (GLB spec)."""
-    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    text = json.dumps(
+        doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+    )
     data = text.encode("utf-8")
     return data + b" " * _pad(len(data))
 

@@ -26,6 +26,8 @@ from texprep.types import Asset, MaterialPack, Mesh, TextureMap
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"
 RESTART_U16 = 65535  # primitive restart value for uint16 indices: never a real index
+# colour-space chunks: glTF says clients MUST ignore them, the validator warns on them
+PNG_COLOUR_CHUNKS = {b"iCCP", b"gAMA", b"cHRM", b"sRGB", b"cICP"}
 # Pillow modes a PNG can hold as they are; anything else is converted or refused
 PNG_MODES = {"1", "L", "LA", "P", "RGB", "RGBA", "I;16"}
 
@@ -48,8 +50,11 @@ def gather(asset: Asset) -> GltfModel:
 
 def _gather_primitive(model: GltfModel, mesh: Mesh) -> dict[str, Any]:
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
-        raise InputError(f"mesh {mesh.name!r} is empty ({mesh.n_vertices} vertices, {mesh.n_faces} faces)")
-    positions = mesh.positions.astype("<f4")
+        raise InputError(
+            f"mesh {mesh.name!r} is empty ({mesh.n_vertices} vertices, {mesh.n_faces} faces)"
+        )
+    with np.errstate(over="ignore"):  # overflow becomes inf, refused just below
+        positions = mesh.positions.astype("<f4")
     if not np.isfinite(positions).all():
         raise InputError(f"mesh {mesh.name!r} has non-finite (or float32-overflowing) positions")
     attrs = {"POSITION": model.add_accessor(positions, "VEC3", ARRAY_BUFFER, minmax=True)}
@@ -128,7 +133,12 @@ def _texture(model: GltfModel, tmap: TextureMap) -> int:
     data, mime = image_bytes(tmap)
     if not model.doc.get("samplers"):
         model.doc["samplers"] = [
-            {"magFilter": LINEAR, "minFilter": LINEAR_MIPMAP_LINEAR, "wrapS": REPEAT, "wrapT": REPEAT}
+            {
+                "magFilter": LINEAR,
+                "minFilter": LINEAR_MIPMAP_LINEAR,
+                "wrapS": REPEAT,
+                "wrapT": REPEAT,
+            }
         ]
     for i, image in enumerate(model.doc.get("images", [])):
         if model.blobs[image["bufferView"]].data == data:
@@ -148,9 +158,9 @@ def image_bytes(tmap: TextureMap) -> tuple[bytes, str]:
         except OSError as exc:
             raise InputError(f"cannot read {tmap.role} map: {exc.strerror}", tmap.path) from exc
         if raw.startswith(PNG_MAGIC):
-            return raw, "image/png"
+            return strip_png_colour(raw, tmap), "image/png"
         if raw.startswith(JPEG_MAGIC):
-            return raw, "image/jpeg"
+            return strip_jpeg_icc(raw, tmap), "image/jpeg"
         return _to_png(tmap, raw), "image/png"
     if tmap.pixels is not None:
         return _to_png(tmap, None), "image/png"
@@ -179,3 +189,34 @@ def _to_png(tmap: TextureMap, raw: bytes | None) -> bytes:
     out = io.BytesIO()
     img.save(out, format="PNG")  # Pillow writes no timestamp chunk: output is deterministic
     return out.getvalue()
+
+
+def strip_png_colour(raw: bytes, tmap: TextureMap) -> bytes:
+    """Drop colour-space chunks from a PNG; every other chunk (pixels included) stays as is."""
+    out, pos = [PNG_MAGIC], len(PNG_MAGIC)
+    while pos < len(raw):
+        if pos + 12 > len(raw):
+            raise InputError(f"{tmap.role} map is a truncated PNG", tmap.path)
+        length = int.from_bytes(raw[pos : pos + 4], "big")
+        end = pos + 12 + length
+        if raw[pos + 4 : pos + 8] not in PNG_COLOUR_CHUNKS:
+            out.append(raw[pos:end])
+        pos = end
+    return b"".join(out)
+
+
+def strip_jpeg_icc(raw: bytes, tmap: TextureMap) -> bytes:
+    """Drop APP2 ICC_PROFILE segments from a JPEG's header; the scan data is untouched."""
+    out, pos = [raw[:2]], 2
+    while pos + 4 <= len(raw) and raw[pos] == 0xFF:
+        marker = raw[pos + 1]
+        if marker == 0xDA:  # start of scan: the rest is entropy-coded data
+            break
+        end = pos + 2 + int.from_bytes(raw[pos + 2 : pos + 4], "big")
+        if not (marker == 0xE2 and raw[pos + 4 : pos + 16] == b"ICC_PROFILE\0"):
+            out.append(raw[pos:end])
+        pos = end
+    if pos + 2 > len(raw) or raw[pos] != 0xFF:
+        raise InputError(f"{tmap.role} map is a malformed JPEG", tmap.path)
+    out.append(raw[pos:])
+    return b"".join(out)
