@@ -1,1 +1,52 @@
-"""Placeholder: this command is being built."""
+"""`texprep ingest PACK -o OUT_DIR`: parse options, call ingest_pack, print one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from texprep.cli.app import app, console, emit_json, handle_errors
+
+_HELP = """Ingest a PBR texture pack (a folder or a .zip) into canonical, glTF-ready maps.
+
+Writes <name>_albedo, _normal (OpenGL), _arm (R=AO G=rough B=metal), _displacement (16-bit) and material.json into OUT_DIR atomically; a re-run on an unchanged pack does nothing.
+
+\b
+Example:
+  texprep ingest textures/wood_cabinet_worn_long -o out/wood --tile-size-m 2
+  texprep ingest Chainmail004_1K.zip -o out/chainmail --normal-convention dx --json
+"""
+
+
+@app.command("ingest", help=_HELP)
+@handle_errors
+def ingest(
+    pack: Path = typer.Argument(..., help="Pack folder or .zip file."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output folder (replaced atomically)."),
+    res: str | None = typer.Option(None, "--res", help="Resolution to use when a pack has several: 1k, 2048 or 1024x512."),
+    normal_convention: str | None = typer.Option(None, "--normal-convention", help="gl or dx: override the guess from the file name."),
+    tile_size_m: float | None = typer.Option(None, "--tile-size-m", help="Real-world size of one texture tile in metres."),
+    max_pixels: int | None = typer.Option(None, "--max-pixels", help="Refuse images with more pixels than this (default 16384*16384)."),
+    force: bool = typer.Option(False, "--force", help="Rewrite even when the output is up to date."),
+    as_json: bool = typer.Option(False, "--json", help="Print material.json instead of the summary line."),
+) -> None:
+    from texprep.ingest import DEFAULT_MAX_PIXELS, ingest_pack  # heavy: load on use
+
+    result = ingest_pack(
+        pack, out, res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
+        max_pixels=max_pixels or DEFAULT_MAX_PIXELS, force=force,
+    )
+    manifest = dict(result.manifest)
+    status = manifest.pop("status", "written")
+    if as_json:
+        emit_json(manifest)
+        return
+    w, h = result.resolution
+    verb = "up to date" if status == "unchanged" else "ingested"
+    extra = f", {len(manifest['left_out'])} left out" if manifest.get("left_out") else ""
+    console.print(
+        f"{verb}: [bold]{result.name}[/] {w}x{h} -> {out} ({', '.join(result.maps)}{extra})",
+        highlight=False,
+        soft_wrap=True,
+    )

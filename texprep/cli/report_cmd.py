@@ -1,1 +1,59 @@
-"""Placeholder: this command is being built."""
+"""`texprep report`: parse options, call texprep.report.run_report with a progress bar, one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from texprep.cli.app import app, console, emit_json, err_console, handle_errors
+
+EXAMPLES = """
+Examples:
+
+  texprep report bunny.obj spot.obj -o out/report
+
+  texprep report bust.obj --methods cylindrical,xatlas --tile-size 0.25 -o out/bust
+
+  texprep report crowbar_01_1k.gltf --methods as-is,box --no-figures --json -o out/crowbar
+"""
+
+
+@app.command(epilog=EXAMPLES)
+@handle_errors
+def report(
+    models: list[Path] = typer.Argument(..., help="Model files: OBJ, PLY, STL, OFF, glTF or GLB."),
+    output: Path = typer.Option(..., "--output", "-o", help="Report folder: report.json, report.md, report.html, images/."),
+    methods: str | None = typer.Option(
+        None, "--methods", help="Comma list of spherical, cylindrical, box, xatlas, as-is (default: all four, plus as-is for models with UVs)."
+    ),
+    pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested): its name is recorded, its tile size used."),
+    tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
+    no_figures: bool = typer.Option(False, "--no-figures", help="Skip the matplotlib heat maps and bar chart (much faster)."),
+    as_json: bool = typer.Option(False, "--json", help="Print report.json to stdout."),
+) -> None:
+    """Unwrap each MODEL with each method, measure the distortion, write a JSON/Markdown/HTML report."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from texprep.report import run_report
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        task = bar.add_task("starting", total=None)
+
+        def progress(done: int, total: int, what: str) -> None:
+            bar.update(task, description=what, completed=done, total=total or None)
+
+        result = run_report(
+            models, output, methods, pack=pack, tile_size=tile_size, figures=not no_figures, progress=progress
+        )
+    if as_json:
+        emit_json(result)
+        return
+    s = result["summary"]
+    recs = ", ".join(f"{m['name']}: {m['recommendation']['method'] or '-'}" for m in result["models"])
+    console.print(
+        f"{s['models']} models x {len(result['methods'])} methods: {s['ok']} measured, {s['failed']} failed "
+        f"-> {result['files']['html']} (recommended: {recs})",
+        markup=False, highlight=False, soft_wrap=True,
+    )

@@ -82,7 +82,7 @@ MAP_TOKENS: tuple[tuple[str, str, str | None], ...] = (
 
 _TOKENS = {tok: (role, conv) for tok, role, conv in MAP_TOKENS}
 _MAX_MAP_TOKENS = max(tok.count("_") + 1 for tok, _, _ in MAP_TOKENS)
-_PH_RES = re.compile(r"^\d+k$", re.IGNORECASE)  # Poly Haven "1k", "2k" ...
+_PH_RES = re.compile(r"^\d+(k|px)$", re.IGNORECASE)  # Poly Haven "1k", "2k"; also "256px"
 _ACG_RES = re.compile(r"^\d+k(-[a-z0-9]+)?$", re.IGNORECASE)  # ambientCG "1K" or "1K-JPG"
 _CAMEL = re.compile(r"(?<=[a-z0-9])(?=[A-Z])")  # "NormalGL" -> "Normal_GL"
 

@@ -1,0 +1,108 @@
+"""Metrics benchmark: `measure` on a 1M-triangle UV sphere, vs pymeshlab's distortion filter.
+
+Run: python benchmarks/bench_metrics.py [--faces 1000000] [--repeat 3]
+Every measurement runs in a fresh child process. Ours reports wall time (best of --repeat),
+the tracemalloc peak (numpy registers its buffers with tracemalloc) and the peak-RSS growth;
+pymeshlab allocates natively, so only its RSS growth is meaningful. Target: <= 1 s, <= 1 GB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import resource
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def uv_sphere(n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Equirectangular unit sphere with about n_faces triangles (a seam and two pole fans)."""
+    rows = max(2, int(round(np.sqrt(n_faces / 4))))
+    cols = 2 * rows
+    theta = np.linspace(0.0, np.pi, rows + 1)
+    phi = np.linspace(0.0, 2 * np.pi, cols + 1)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    pos = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1).reshape(-1, 3)
+    uv = np.stack([p / (2 * np.pi), 1.0 - t / np.pi], -1).reshape(-1, 2)
+    ij = np.arange((rows + 1) * (cols + 1)).reshape(rows + 1, cols + 1)
+    a, b = ij[:-1, :-1].ravel(), ij[:-1, 1:].ravel()
+    c, d = ij[1:, 1:].ravel(), ij[1:, :-1].ravel()
+    idx = np.concatenate([np.stack([a, d, c], 1), np.stack([a, c, b], 1)])
+    return pos, idx, uv
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _ours(n_faces: int, repeat: int, queue) -> None:
+    from texprep.metrics.distortion import measure
+
+    pos, idx, uv = uv_sphere(n_faces)
+    measure(pos[:300], idx[:100] % 300, uv[:300])  # import and warm up outside the timing
+    base = _rss_mb()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        measure(pos, idx, uv)
+        times.append(time.perf_counter() - t0)
+    tracemalloc.start()
+    out = measure(pos, idx, uv)
+    peak = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    queue.put((len(idx), min(times), peak, _rss_mb() - base, out["angle"]["mean"]))
+
+
+def _pymeshlab(n_faces: int, repeat: int, queue) -> None:
+    import pymeshlab
+
+    pos, idx, uv = uv_sphere(n_faces)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(pos, idx.astype(np.int32), v_tex_coords_matrix=uv))
+    base = _rss_mb()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        ms.compute_scalar_by_aspect_ratio_per_face(metric="Texture Angle Distortion")
+        ms.compute_scalar_by_aspect_ratio_per_face(metric="Texture Area Distortion")
+        q = ms.current_mesh().face_scalar_array()
+        times.append(time.perf_counter() - t0)
+    queue.put((len(idx), min(times), float("nan"), _rss_mb() - base, float(np.mean(q))))
+
+
+def _run(target, n_faces: int, repeat: int):
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=target, args=(n_faces, repeat, queue))
+    proc.start()
+    result = queue.get()
+    proc.join()
+    return result
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--faces", type=int, default=1_000_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    ours = _run(_ours, args.faces, args.repeat)
+    peer = _run(_pymeshlab, args.faces, args.repeat)
+    print(f"{'what':44s} {'faces':>9s} {'time s':>8s} {'tracemalloc MB':>15s} {'RSS+ MB':>8s}")
+    print(f"{'texprep measure (all metrics, charts, seams)':44s} {ours[0]:9d} {ours[1]:8.3f} "
+          f"{ours[2]:15.0f} {ours[3]:8.0f}")
+    print(f"{'pymeshlab angle + area distortion filters':44s} {peer[0]:9d} {peer[1]:8.3f} "
+          f"{'n/a':>15s} {peer[3]:8.0f}")
+    print(f"time ratio texprep / pymeshlab: {ours[1] / peer[1]:.2f}")
+    ok = ours[1] <= 1.0 and ours[2] <= 1024
+    print(f"target (<= 1 s, <= 1 GB): {'met' if ok else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,131 @@
+"""Unwrap benchmark: time and peak memory per method, tangents and glb writing, vs raw xatlas.
+
+Run: python benchmarks/bench_unwrap.py [--data DIR] [--no-xatlas-1m]
+Each measurement runs in a fresh child process, so peak RSS (ru_maxrss above the child's
+baseline after loading the mesh) covers native memory too. Targets at 1M triangles:
+spherical and cylindrical <= 0.5 s, tangents <= 1 s, glb writing <= 1 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _child(npz: str, task: str, queue) -> None:
+    import texprep.geometry.unwrap as uw
+    from texprep.types import Mesh
+
+    d = np.load(npz)
+    mesh = Mesh(d["positions"], d["indices"], normals=d["normals"], name=Path(npz).stem)
+    prepared = None
+    if task in ("tangents", "glb"):
+        prepared = uw.unwrap(mesh, "spherical", tangents=(task == "glb"))
+        split = prepared.mesh
+    base = _rss_mb()
+    t0 = time.perf_counter()
+    if task == "raw-xatlas":
+        import xatlas
+
+        xatlas.parametrize(mesh.positions.astype(np.float32), mesh.indices.astype(np.uint32))
+    elif task == "tangents":
+        from texprep.geometry.tangents import compute_tangents
+
+        compute_tangents(split)
+    elif task == "glb":
+        from texprep.gltf import write_glb
+
+        with tempfile.TemporaryDirectory() as tmp:
+            write_glb(prepared, Path(tmp) / "out.glb")
+    elif task == "xatlas-isolated":
+        uw.project(mesh, uw.UnwrapOptions(method="xatlas", isolate=True))
+    else:
+        uw.project(mesh, uw.UnwrapOptions(method=task, isolate=False))
+    dt = time.perf_counter() - t0
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    queue.put((dt, max(_rss_mb() - base, child)))
+
+
+def measure(npz: Path, task: str) -> tuple[float, float] | str:
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_child, args=(str(npz), task, q))
+    p.start()
+    p.join()
+    if p.exitcode != 0:
+        return f"crashed ({p.exitcode})"
+    return q.get()
+
+
+def prepare(data: Path, workdir: Path) -> list[tuple[str, Path, int]]:
+    import trimesh
+
+    from texprep.geometry.io import load_mesh
+
+    out = []
+    models = {
+        "spot": data / "models/spot/spot_triangulated.obj",
+        "max-planck": data / "models/max-planck.obj",
+        "stanford-bunny": data / "models/stanford-bunny.obj",
+    }
+    for name, path in models.items():
+        m = load_mesh(path)
+        npz = workdir / f"{name}.npz"
+        np.savez(npz, positions=m.positions, indices=m.indices, normals=m.normals)
+        out.append((name, npz, m.n_faces))
+    bunny = trimesh.load(models["stanford-bunny"], force="mesh", process=True)
+    v, f = bunny.vertices, bunny.faces
+    for _ in range(2):
+        v, f = trimesh.remesh.subdivide(v, f)
+    big = trimesh.Trimesh(v, f, process=False)
+    npz = workdir / "bunny-1M.npz"
+    np.savez(npz, positions=big.vertices, indices=big.faces, normals=big.vertex_normals)
+    out.append(("bunny-1M (subdivided)", npz, len(f)))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared" / "data")))
+    ap.add_argument("--no-xatlas-1m", action="store_true", help="skip xatlas on the 1M mesh (slow)")
+    args = ap.parse_args()
+    tasks = ["spherical", "cylindrical", "box", "xatlas", "xatlas-isolated", "raw-xatlas", "tangents", "glb"]
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = []
+        for name, npz, nf in prepare(Path(args.data), Path(tmp)):
+            for task in tasks:
+                if args.no_xatlas_1m and nf > 500_000 and "xatlas" in task:
+                    continue
+                res = measure(npz, task)
+                rows.append((name, nf, task, res))
+                cell = res if isinstance(res, str) else f"{res[0]:8.3f} s {res[1]:8.1f} MB"
+                print(f"{name:24s} {nf:>9d} {task:12s} {cell}", flush=True)
+    print()
+    print("| model | triangles | step | time (s) | peak MB | vs raw xatlas |")
+    print("|---|---:|---|---:|---:|---:|")
+    raw = {(r[0]): r[3] for r in rows if r[2] == "raw-xatlas" and not isinstance(r[3], str)}
+    for name, nf, task, res in rows:
+        if isinstance(res, str):
+            print(f"| {name} | {nf} | {task} | {res} | | |")
+            continue
+        ratio = f"{res[0] / raw[name][0]:.3f}x" if name in raw and task != "raw-xatlas" else ""
+        print(f"| {name} | {nf} | {task} | {res[0]:.3f} | {res[1]:.1f} | {ratio} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,48 @@
+"""The procedural sample pack: deterministic, and ingest undoes its DirectX normal exactly."""
+
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+
+from texprep.ingest import ingest_pack, load_pack
+from texprep.ingest.hashing import sha256_file
+from texprep.ingest.imageio import read
+from texprep.samples import gl_normal, sample_height, write_sample_pack
+
+
+def test_sample_pack_is_deterministic(tmp_path):
+    a, b = write_sample_pack(tmp_path / "a"), write_sample_pack(tmp_path / "b")
+    names = sorted(p.name for p in a.iterdir())
+    assert names == sorted(p.name for p in b.iterdir()) and len(names) == 6
+    assert all(sha256_file(a / n) == sha256_file(b / n) for n in names)
+    assert read(a / "sample_tiles_disp_256px.png")[1].bit_depth == 16
+
+
+def test_sample_ingest_flips_dx_and_packs_lossless(tmp_path):
+    pack = write_sample_pack(tmp_path / "p", normal="dx", albedo_format="png")
+    out = ingest_pack(pack, tmp_path / "o", tile_size_m=0.5)
+    assert out.manifest["maps"]["normal"]["source_convention"] == "dx"
+    truth = gl_normal(sample_height(256))
+    assert np.array_equal(read(out.maps["normal"].path)[0], truth)
+    arm = read(out.maps["arm"].path)[0]
+    for i, m in enumerate(("ao", "rough", "metal")):  # lossless sources: exact
+        assert np.array_equal(arm[..., i], read(pack / f"sample_tiles_{m}_256px.png")[0][..., 0])
+    assert out.maps["albedo"].path.suffix == ".png" and out.tile_size_m == 0.5
+    assert out.manifest["tile_size_m"] == 0.5
+
+
+def test_zip_pack_matches_folder(tmp_path):
+    pack = write_sample_pack(tmp_path / "p", normal="gl")
+    zpath = tmp_path / "sample.zip"
+    with zipfile.ZipFile(zpath, "w") as zf:
+        for f in sorted(pack.iterdir()):
+            zf.write(f, f"sample/{f.name}")
+        zf.writestr("sample/readme.txt", "hello")
+    plan = load_pack(zpath)
+    assert plan.maps["normal"].path is None and plan.maps["normal"].source.endswith("sample_tiles_nor_gl_256px.png")
+    assert {"file": "sample/readme.txt", "reason": "name not recognised as a texture map"} in plan.manifest["ignored"]
+    from_zip = ingest_pack(plan, tmp_path / "oz")
+    from_dir = ingest_pack(pack, tmp_path / "od")
+    assert {r: m.sha256 for r, m in from_zip.maps.items()} == {r: m.sha256 for r, m in from_dir.maps.items()}

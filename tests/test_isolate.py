@@ -1,0 +1,107 @@
+"""run_isolated: results come back, crashes / timeouts / errors become one-line TexprepErrors."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import time
+
+import numpy as np
+import pytest
+
+from texprep.errors import InputError, MissingExtra, NativeCrash, TexprepError
+from texprep.isolate import run_isolated
+
+
+def _scaled(arr: np.ndarray, factor: float = 2.0) -> dict:
+    return {"arr": arr * factor, "pid": os.getpid()}
+
+
+def _segfault() -> None:
+    ctypes.string_at(0)  # reads address 0: a real SIGSEGV in native code
+
+
+def _abort() -> None:
+    os.abort()
+
+
+def _exit_quietly() -> None:
+    os._exit(7)
+
+
+def _sleep(seconds: float) -> str:
+    time.sleep(seconds)
+    return "woke"
+
+
+def _raise_input_error() -> None:
+    raise InputError("mesh has no faces", path="x.obj")
+
+
+def _raise_missing_extra() -> None:
+    raise MissingExtra("matplotlib", "report")
+
+
+def _raise_value_error() -> None:
+    raise ValueError("bad\nthing")
+
+
+def _unpicklable_result():
+    return lambda: None
+
+
+def test_result_and_kwargs_come_back_from_another_process():
+    arr = np.arange(300_000, dtype=np.float64).reshape(-1, 3)
+    out = run_isolated(_scaled, arr, label="scale", factor=3.0)
+    assert out["pid"] != os.getpid()
+    np.testing.assert_array_equal(out["arr"], arr * 3.0)
+
+
+@pytest.mark.parametrize(("func", "signame"), [(_segfault, "SIGSEGV"), (_abort, "SIGABRT")])
+def test_native_crash_becomes_one_line_error_and_parent_lives(func, signame):
+    with pytest.raises(NativeCrash) as info:
+        run_isolated(func, label="xatlas on crash.obj")
+    msg = str(info.value)
+    assert msg == f"xatlas on crash.obj: native crash (signal {signame})"
+    assert "\n" not in msg and info.value.exit_code == 3
+    assert run_isolated(_sleep, 0.0, label="after crash") == "woke"  # parent still works
+
+
+def test_exit_without_result_is_a_crash_naming_the_code():
+    with pytest.raises(NativeCrash, match=r"^job: child process exited with code 7"):
+        run_isolated(_exit_quietly, label="job")
+
+
+def test_timeout_kills_the_child():
+    start = time.monotonic()
+    with pytest.raises(NativeCrash, match=r"^slow job: timed out after 1.5 s$"):
+        run_isolated(_sleep, 60.0, label="slow job", timeout=1.5)
+    assert time.monotonic() - start < 10.0
+
+
+def test_timeout_must_be_positive():
+    with pytest.raises(ValueError, match="timeout"):
+        run_isolated(_sleep, 0.0, label="x", timeout=0)
+
+
+def test_texprep_errors_keep_their_type_message_and_path():
+    with pytest.raises(InputError) as info:
+        run_isolated(_raise_input_error, label="job")
+    assert str(info.value) == "x.obj: mesh has no faces"
+    assert info.value.path == "x.obj" and info.value.exit_code == 2
+    with pytest.raises(MissingExtra, match="texprep\\[report\\]"):
+        run_isolated(_raise_missing_extra, label="job")
+
+
+def test_other_exceptions_become_texprep_error_with_the_message():
+    with pytest.raises(TexprepError) as info:
+        run_isolated(_raise_value_error, label="job")
+    assert type(info.value) is TexprepError
+    assert str(info.value) == "job: ValueError: bad thing"
+    assert "Traceback" in info.value.child_traceback
+
+
+def test_unpicklable_result_is_an_error_not_a_crash():
+    with pytest.raises(TexprepError, match="cannot send the result back") as info:
+        run_isolated(_unpicklable_result, label="job")
+    assert not isinstance(info.value, NativeCrash)

@@ -1,0 +1,499 @@
+"""Distortion metrics: closed forms, the equirectangular sphere continuum, invariants, errors."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import integrate, optimize
+
+from texprep.errors import InputError
+from texprep.metrics import charts, jacobian
+from texprep.metrics.distortion import (
+    face_distortion,
+    measure,
+    measure_layout,
+    weighted_percentile,
+)
+from texprep.types import Mesh, UVLayout
+
+PHI = (1 + math.sqrt(5)) / 2
+KEYS = {
+    "l2_stretch", "linf_stretch", "angle", "area", "symmetric_dirichlet", "isometric",
+    "flipped_faces", "zero_area_faces", "charts", "seam_length", "seam_length_normalized",
+    "packing_efficiency", "texel_density", "faces", "area_3d", "scale_k",
+}
+# keys that must not change when positions or UVs are scaled uniformly
+SCALE_FREE = [
+    "l2_stretch", "linf_stretch", "angle", "area", "isometric", "flipped_faces",
+    "zero_area_faces", "charts", "seam_length_normalized", "faces",
+]
+
+
+# ---------------------------------------------------------------- meshes with known maps
+def grid(n: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Unit square in the z = 0 plane, n x n quads, two CCW triangles each."""
+    x, y = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1))
+    pos = np.c_[x.ravel(), y.ravel(), np.zeros(x.size)]
+    ij = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = ij[:-1, :-1].ravel(), ij[:-1, 1:].ravel(), ij[1:, 1:].ravel(), ij[1:, :-1].ravel()
+    return pos, np.r_[np.c_[a, b, c], np.c_[a, c, d]]
+
+
+def cylinder(n: int, h: float, rows: int = 2):
+    """Open n-sided prism of radius 1 and height h; the seam column is duplicated."""
+    j = np.arange(n + 1)
+    ang = 2 * np.pi * j / n
+    z = np.linspace(0, h, rows + 1)
+    a, zz = np.meshgrid(ang, z)
+    pos = np.stack([np.cos(a), np.sin(a), zz], -1)
+    pos[:, -1] = pos[:, 0]  # bit-equal seam copies (sin 2pi is not 0)
+    pos = pos.reshape(-1, 3)
+    ij = np.arange((rows + 1) * (n + 1)).reshape(rows + 1, n + 1)
+    q = [ij[:-1, :-1].ravel(), ij[:-1, 1:].ravel(), ij[1:, 1:].ravel(), ij[1:, :-1].ravel()]
+    idx = np.r_[np.c_[q[0], q[1], q[2]], np.c_[q[0], q[2], q[3]]]
+    return pos, idx, a.ravel(), zz.ravel()
+
+
+def uv_sphere(rows: int, cols: int):
+    """Unit sphere on a (theta, phi) grid; u = phi / 2pi, v = theta / pi (poles repeated)."""
+    t, p = np.meshgrid(np.linspace(0, np.pi, rows + 1), np.linspace(0, 2 * np.pi, cols + 1),
+                       indexing="ij")
+    pos = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1)
+    pos[:, -1] = pos[:, 0]  # bit-equal seam copies
+    pos[0], pos[-1] = pos[0, 0], pos[-1, 0]  # one pole position each
+    pos = pos.reshape(-1, 3)
+    uv = np.stack([p / (2 * np.pi), t / np.pi], -1).reshape(-1, 2)
+    ij = np.arange((rows + 1) * (cols + 1)).reshape(rows + 1, cols + 1)
+    a, b, c, d = ij[:-1, :-1].ravel(), ij[:-1, 1:].ravel(), ij[1:, 1:].ravel(), ij[1:, :-1].ravel()
+    return pos, np.r_[np.c_[a, c, d], np.c_[a, b, c]], uv
+
+
+def read_obj(path: Path) -> Mesh:
+    """Minimal OBJ reader: one output vertex per distinct (v, vt) pair, triangles only."""
+    v, vt, corners = [], [], []
+    for line in path.read_text().splitlines():
+        parts = line.split()
+        if not parts:
+            continue
+        if parts[0] == "v":
+            v.append([float(s) for s in parts[1:4]])
+        elif parts[0] == "vt":
+            vt.append([float(s) for s in parts[1:3]])
+        elif parts[0] == "f":
+            corners.append([tuple(int(i) - 1 for i in c.split("/")[:2]) for c in parts[1:4]])
+    pairs = np.array(corners).reshape(-1, 2)
+    uniq, inv = np.unique(pairs, axis=0, return_inverse=True)
+    return Mesh(np.array(v)[uniq[:, 0]], inv.reshape(-1, 3), uvs=np.array(vt)[uniq[:, 1]])
+
+
+def close(a, b, rel=1e-9, abs_=1e-12):
+    return a == pytest.approx(b, rel=rel, abs=abs_)
+
+
+def flat(summary: dict, keys=None) -> dict:
+    """Dotted keys -> numbers, for pytest.approx (which does not nest)."""
+    out = {}
+    for k, v in summary.items():
+        if keys is None or k in keys:
+            if isinstance(v, dict):
+                out.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+            else:
+                out[k] = v
+    return out
+
+
+def walk(obj):
+    """Every number in a nested summary."""
+    if isinstance(obj, dict):
+        for v in obj.values():
+            yield from walk(v)
+    elif obj is not None:
+        yield obj
+
+
+# ---------------------------------------------------------------- jacobian.py
+def test_closed_form_svd_matches_numpy():
+    rng = np.random.default_rng(1)
+    m = rng.normal(size=(2000, 2, 2))
+    m[:5] = [[[2, 0], [0, 1]], [[1, 1], [0, 1]], [[0, 0], [0, 0]], [[1, 2], [2, 4]], [[0, -3], [1, 0]]]
+    j = jacobian.Jacobians(m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1])
+    s1, s2 = jacobian.singular_values(j)
+    ref = np.linalg.svd(m, compute_uv=False)
+    np.testing.assert_allclose(s1, ref[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(s2, ref[:, 1], rtol=1e-9, atol=1e-12)
+    assert s2[3] == 0.0  # rank-one matrix
+
+
+def test_face_jacobian_equals_linear_map_restricted_to_the_plane():
+    rng = np.random.default_rng(2)
+    p = rng.normal(size=(500, 3, 3))
+    a = rng.normal(size=(500, 2, 3))  # uv = A p, so J is A restricted to the triangle plane
+    uv = np.einsum("fij,fkj->fki", a, p)
+    e, f = (p[:, 1] - p[:, 0]).T, (p[:, 2] - p[:, 0]).T
+    frames = jacobian.face_frames(e, f)
+    j = jacobian.jacobians(frames, (uv[:, 1] - uv[:, 0]).T, (uv[:, 2] - uv[:, 0]).T)
+    s1, s2 = jacobian.singular_values(j)
+    basis, _ = np.linalg.qr(np.stack([e.T, f.T], -1))  # orthonormal basis of each plane
+    ref = np.linalg.svd(a @ basis, compute_uv=False)
+    np.testing.assert_allclose(s1, ref[:, 0], rtol=1e-8)
+    np.testing.assert_allclose(s2, ref[:, 1], rtol=1e-7)
+    np.testing.assert_allclose(frames.area, 0.5 * np.linalg.norm(np.cross(e.T, f.T), axis=1))
+
+
+# ---------------------------------------------------------------- closed forms
+def test_planar_stretch_u_equals_2x():
+    pos, idx = grid()
+    r = measure(pos, idx, np.c_[2 * pos[:, 0], pos[:, 1]])
+    assert close(r["l2_stretch"], 1.118034, rel=1e-6) and close(r["l2_stretch"], math.sqrt(1.25))
+    assert close(r["linf_stretch"], math.sqrt(2))
+    for key in ("mean", "max", "p50", "p95", "p99"):
+        assert close(r["angle"][key], 2.0)
+    assert close(r["angle"]["mips"], 2.5)
+    assert close(r["area"]["mean_abs_log"], 0.0) and close(r["area"]["rms_log"], 0.0)
+    assert close(r["area"]["p5"], 1.0) and close(r["area"]["p95"], 1.0)
+    # sigma = (2, 1), k = sqrt 2, sigma-hat = (sqrt 2, 1 / sqrt 2)
+    assert close(r["scale_k"], math.sqrt(2))
+    assert close(r["symmetric_dirichlet"]["normalized"], 5.0)
+    assert close(r["symmetric_dirichlet"]["raw"], 4 + 1 + 0.25 + 1)
+    assert close(r["isometric"], math.sqrt(2))
+    assert close(r["texel_density"]["mean"], math.sqrt(2)) and close(r["texel_density"]["cv"], 0.0)
+    assert (r["charts"], r["flipped_faces"], r["zero_area_faces"], r["seam_length"]) == (1, 0, 0, 0.0)
+    assert r["packing_efficiency"] is None  # u reaches 2: not one atlas
+    assert r["faces"] == 32 and close(r["area_3d"], 1.0)
+
+
+def test_shear_gives_golden_ratio_squared():
+    pos, idx = grid()
+    r = measure(pos, idx, np.c_[pos[:, 0] + pos[:, 1], pos[:, 1]])
+    # J = [[1, 1], [0, 1]]: sigma = (phi, 1 / phi), det 1
+    assert close(r["angle"]["mean"], PHI**2) and close(r["angle"]["mean"], 2.618034, rel=1e-6)
+    assert close(r["angle"]["mips"], 3.0)
+    assert close(r["l2_stretch"], math.sqrt(1.5))
+    assert close(r["linf_stretch"], PHI)
+    assert close(r["scale_k"], 1.0) and close(r["area"]["rms_log"], 0.0)
+
+
+def test_identity_is_optimal_and_packs_the_unit_square():
+    pos, idx = grid()
+    r = measure(pos, idx, pos[:, :2])
+    for key in ("l2_stretch", "linf_stretch", "isometric"):
+        assert close(r[key], 1.0)
+    assert close(r["angle"]["mips"], 2.0) and close(r["symmetric_dirichlet"]["normalized"], 4.0)
+    assert close(r["packing_efficiency"], 1.0)
+    assert close(measure(pos, idx, 0.5 * pos[:, :2])["packing_efficiency"], 0.25)
+
+
+def test_texel_aspect_scales_u():
+    pos, idx = grid()
+    wide = measure(pos, idx, pos[:, :2], texel_aspect=2.0)  # 2:1 texture, u = x
+    assert close(wide["angle"]["mean"], 2.0) and close(wide["l2_stretch"], math.sqrt(1.25))
+    square = measure(pos, idx, np.c_[pos[:, 0] / 2, pos[:, 1]], texel_aspect=2.0)
+    assert close(square["angle"]["max"], 1.0) and close(square["l2_stretch"], 1.0)
+    fd = face_distortion(pos, idx, pos[:, :2], texel_aspect=2.0)
+    assert close(fd.area_uv.sum(), 2.0)  # areas are in aspect-corrected units
+
+
+@pytest.mark.parametrize("n,h", [(6, 1.0), (12, 2.5), (64, 0.5)])
+def test_cylinder_normalised_map(n, h):
+    pos, idx, ang, z = cylinder(n, h)
+    r = measure(pos, idx, np.c_[ang / (2 * np.pi), z / h])
+    perimeter = 2 * n * math.sin(math.pi / n)
+    assert perimeter > h
+    assert close(r["angle"]["mean"], perimeter / h) and close(r["angle"]["max"], perimeter / h)
+    assert close(r["area"]["mean_abs_log"], 0.0, abs_=1e-12)
+    assert close(r["area"]["p5"], 1.0) and close(r["area"]["p95"], 1.0)
+    assert close(r["texel_density"]["cv"], 0.0, abs_=1e-9)
+    # the duplicated seam column: one vertical seam of length h, one chart, unit-square atlas
+    assert r["charts"] == 1 and close(r["seam_length"], h)
+    assert close(r["seam_length_normalized"], h / math.sqrt(perimeter * h / math.pi))
+    assert close(r["packing_efficiency"], 1.0)
+
+
+@pytest.mark.parametrize("n", [3, 8, 40])
+def test_cylinder_world_units_is_arc_over_chord(n):
+    pos, idx, ang, z = cylinder(n, 3.0)
+    r = measure(pos, idx, np.c_[ang, z])
+    arc_over_chord = (math.pi / n) / math.sin(math.pi / n)
+    assert close(r["angle"]["mean"], arc_over_chord) and close(r["angle"]["p99"], arc_over_chord)
+    assert r["packing_efficiency"] is None
+
+
+# ---------------------------------------------------------------- the equirectangular sphere
+def sphere_continuum() -> dict[str, float]:
+    """Continuum values for u = phi / 2pi, v = theta / pi (derivations in docs/metrics.md)."""
+    w = lambda t: 0.5 * np.sin(t)  # noqa: E731 - area weight density on [0, pi]
+    ell = lambda t: np.log(2 / (np.pi * np.sin(t)))  # noqa: E731
+    big_k = lambda t: np.maximum(2 * np.sin(t), 1 / (2 * np.sin(t)))  # noqa: E731
+
+    def quad(fn):
+        return integrate.quad(lambda t: w(t) * fn(t), 0, np.pi, points=[np.pi / 6, 5 * np.pi / 6],
+                              limit=200)[0]
+
+    def k_cdf(x):  # area fraction with K <= x (x >= 1), from the cos-theta distribution
+        lo, hi = 1 / (2 * x), min(1.0, x / 2)
+        return math.sqrt(1 - lo**2) - math.sqrt(1 - hi**2)
+
+    def k_quantile(p):
+        return 1 / (2 * math.sqrt(1 - p**2)) if p >= math.sqrt(15) / 4 else optimize.brentq(
+            lambda x: k_cdf(x) - p, 1.0, 2.0, xtol=1e-14)
+
+    mean_density = math.sqrt(2) / (2 * math.pi) * quad(lambda t: 1 / np.sqrt(np.sin(t)))
+    return {
+        "l2_stretch": math.sqrt(11 * math.pi / 24),
+        "linf_stretch": math.sqrt(math.pi),
+        "angle.mean": 5 * math.pi / 12 + math.sqrt(3) / 4,
+        "angle.mips": 3 * math.pi / 4,
+        "angle.p50": k_quantile(0.50),
+        "angle.p95": k_quantile(0.95),
+        "angle.p99": k_quantile(0.99),
+        "area.mean_abs_log": quad(lambda t: np.abs(ell(t))),
+        "area.rms_log": math.sqrt(quad(lambda t: ell(t) ** 2)),
+        "area.p5": 2 / (math.pi * math.sqrt(1 - 0.05**2)),
+        "area.p95": 2 / (math.pi * math.sqrt(1 - 0.95**2)),
+        "texel_density.mean": mean_density,
+        "texel_density.cv": math.sqrt(1 / (4 * math.pi) - mean_density**2) / mean_density,
+        "_check_mean_K": quad(big_k),
+    }
+
+
+def test_sphere_continuum_integrals_agree_with_closed_forms():
+    c = sphere_continuum()
+    assert close(c["_check_mean_K"], c["angle.mean"], rel=1e-10)
+    assert close(c["angle.p99"], 1 / (2 * math.sqrt(1 - 0.99**2)))
+
+
+# relative error allowed at rows = 256; tail statistics converge slowly (docs/metrics.md)
+SPHERE_TOL = {"angle.p99": 0.05, "texel_density.cv": 0.03, "area.mean_abs_log": 0.01}
+FIRST_ORDER = ["l2_stretch", "linf_stretch", "angle.mean", "angle.mips", "area.mean_abs_log",
+               "area.rms_log", "area.p5", "texel_density.cv"]
+
+
+def test_equirectangular_sphere_converges_to_the_continuum():
+    want = {k: v for k, v in sphere_continuum().items() if not k.startswith("_")}
+    errors: dict[str, list[float]] = {}
+    for rows in (32, 64, 128, 256):
+        cols = 2 * rows
+        pos, idx, uv = uv_sphere(rows, cols)
+        r = measure(pos, idx, uv)
+        assert r["zero_area_faces"] == 2 * cols  # one collapsed triangle per pole quad
+        assert r["charts"] == 1 and r["flipped_faces"] == 0
+        # seams: the meridian and every pole spoke (its two sides have different pole UVs)
+        chord = 2 * math.sin(math.pi / (2 * rows))
+        assert close(r["seam_length"], (rows + 2 * (cols - 1)) * chord, rel=1e-12)
+        for name, value in want.items():
+            group, _, key = name.partition(".")
+            got = r[group][key] if key else r[group]
+            errors.setdefault(name, []).append(abs(got - value) / value)
+    for name, err in errors.items():
+        assert err[-1] < SPHERE_TOL.get(name, 0.005), (name, err)
+    for name in FIRST_ORDER:  # halving the spacing at least nearly halves the error
+        err = errors[name]
+        assert err[3] < 0.6 * err[2] < 0.36 * err[1], (name, err)
+
+
+# ---------------------------------------------------------------- percentiles
+def test_weighted_percentile_equal_weights_is_hazen():
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=101)
+    q = [0, 5, 50, 95, 99, 100]
+    np.testing.assert_allclose(
+        weighted_percentile(v, np.full(101, 0.3), q), np.percentile(v, q, method="hazen")
+    )
+
+
+def test_weighted_percentile_weights_count():
+    # weights 1 and 3: cumulative midpoints 1/8 and 5/8, the median interpolates to 3/4
+    assert close(float(weighted_percentile(np.array([1.0, 0.0]), np.array([3.0, 1.0]), 50)), 0.75)
+
+
+# ---------------------------------------------------------------- charts, seams, flips
+def test_mirrored_chart_is_not_flipped_but_a_folded_face_is():
+    pos, idx = grid(4)
+    uv = pos[:, :2].copy()
+    assert measure(pos, idx, np.c_[-uv[:, 0], uv[:, 1]])["flipped_faces"] == 0
+    corner = 4  # vertex (1, 0) belongs to exactly one triangle (a, b, c with b = corner)
+    assert np.count_nonzero(idx == corner) == 1
+    folded = uv.copy()
+    folded[corner] = [0.5, 0.5]  # reflected across that triangle's opposite edge
+    for sign in (1, -1):
+        fd = face_distortion(pos, idx, np.c_[sign * folded[:, 0], folded[:, 1]])
+        assert fd.flipped.sum() == 1 and fd.flipped[np.nonzero(idx == corner)[0][0]]
+
+
+def test_two_charts_seam_and_per_chart_majority():
+    pos, idx = grid(2)
+    left = pos[:, 0] <= 0.5
+    right_faces = pos[idx, 0].mean(axis=1) > 0.5
+    # split the vertices on x = 0.5: right faces use copies with a mirrored, shifted UV
+    n = len(pos)
+    mid = np.nonzero(np.isclose(pos[:, 0], 0.5))[0]
+    copy = {int(m): n + i for i, m in enumerate(mid)}
+    pos2 = np.r_[pos, pos[mid]]
+    idx2 = idx.copy()
+    for f in np.nonzero(right_faces)[0]:
+        idx2[f] = [copy.get(int(v), int(v)) for v in idx[f]]
+    uv = np.where(left[:, None], pos[:, :2], np.c_[3 - pos[:, 0], pos[:, 1]])
+    uv2 = np.r_[uv, np.c_[3 - pos[mid, 0], pos[mid, 1]]]
+    r = measure(pos2, idx2, uv2)
+    assert r["charts"] == 2 and r["flipped_faces"] == 0  # the right chart is mirrored
+    assert close(r["seam_length"], 1.0) and close(r["seam_length_normalized"], math.sqrt(math.pi))
+    fd = face_distortion(pos2, idx2, uv2)
+    assert len(set(fd.chart_id[right_faces])) == 1 and len(set(fd.chart_id[~right_faces])) == 1
+
+
+def test_unwelded_mesh_is_welded_by_value():
+    pos, idx = grid(3)
+    uv = pos[:, :2]
+    soup = idx.reshape(-1)  # every corner its own vertex: same surface, same charts
+    r = measure(pos[soup], np.arange(len(soup)).reshape(-1, 3), uv[soup])
+    assert r["charts"] == 1 and r["seam_length"] == 0.0
+
+
+def test_non_manifold_edge():
+    # three triangles on the edge (0,0,0)-(1,0,0); the third carries other UVs there
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, -1, 0], [0.5, 0, 1.0]])
+    idx = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    uv = pos[:, :2].copy()
+    uv[4] = [0.5, 2.0]
+    r = measure(pos, idx, uv)
+    assert r["charts"] == 1 and r["seam_length"] == 0.0  # shared UV edge on all three sides
+    pos2 = np.r_[pos, pos[:2]]
+    idx2 = np.array([[0, 1, 2], [1, 0, 3], [5, 6, 4]])
+    uv2 = np.r_[uv, [[5.0, 5.0], [6.0, 5.0]]]
+    r2 = measure(pos2, idx2, uv2)
+    assert r2["charts"] == 2 and close(r2["seam_length"], 1.0)  # counted once
+
+
+def test_group_ids_survives_a_hash_collision(monkeypatch):
+    monkeypatch.setattr(charts, "_MIX", np.uint64(0))  # every row hashes to zero
+    ids, n = charts.group_ids(np.array([3, 1, 3, 2]), np.array([0, 0, 0, 0]))
+    assert n == 3 and ids[0] == ids[2] and len({ids[0], ids[1], ids[3]}) == 3
+
+
+# ---------------------------------------------------------------- layouts and meshes
+def test_measure_layout_welds_by_vmapping():
+    n, h = 8, 1.0
+    pos, idx, ang, z = cylinder(n, h, rows=1)
+    vmap = np.where(np.arange(len(pos)) % (n + 1) == n, np.arange(len(pos)) - n, np.arange(len(pos)))
+    source = Mesh(pos, vmap[idx])
+    layout = UVLayout(np.c_[ang / (2 * np.pi), z / h], idx, vmap, "test", np.zeros(len(idx), int))
+    r = measure_layout(source, layout)
+    assert r["charts"] == 1 and close(r["seam_length"], h)
+    raw = measure(pos, idx, layout.uv)
+    assert flat(raw, SCALE_FREE) == pytest.approx(flat(r, SCALE_FREE))
+    # positions that merely coincide are not welded when the layout says otherwise
+    apart = UVLayout(layout.uv, idx, np.arange(len(pos)), "test", layout.chart_ids)
+    assert measure_layout(Mesh(pos, idx), apart)["seam_length"] == 0.0
+
+
+def test_mesh_and_arrays_agree(data_dir):
+    mesh = read_obj(data_dir / "models" / "spot" / "spot_triangulated.obj")
+    r = measure(mesh)
+    assert r == measure(mesh.positions, mesh.indices, mesh.uvs)
+    assert set(r) == KEYS
+    json.dumps(r, allow_nan=False)
+    assert all(type(v) in (float, int) for v in walk(r))
+    assert r["faces"] == 5856 and r["zero_area_faces"] == 0
+    # Spot's atlas: 13 UV islands, one folded face, u dips below 0 (so no packing figure)
+    assert r["charts"] == 13 and r["flipped_faces"] == 1 and r["packing_efficiency"] is None
+    assert r["l2_stretch"] > 1 and r["angle"]["p50"] < r["angle"]["p95"] < r["angle"]["p99"]
+    assert r["area"]["p5"] < 1 < r["area"]["p95"] and r["seam_length"] > 0
+
+
+# ---------------------------------------------------------------- invariants
+def random_map_cases(data_dir):
+    rng = np.random.default_rng(4)
+    pos, idx = grid(6)
+    pos[:, 2] = rng.normal(scale=0.2, size=len(pos))
+    yield "random", pos, idx, rng.normal(size=(len(pos), 2))
+    for name in ("spot/spot_triangulated.obj", "punctured-torus.obj"):
+        m = read_obj(data_dir / "models" / name)
+        yield name, m.positions, m.indices, m.uvs
+
+
+def test_normalised_area_ratio_has_unit_mean(data_dir):
+    for name, pos, idx, uv in random_map_cases(data_dir):
+        fd = face_distortion(pos, idx, uv)
+        ok = ~fd.degenerate
+        w = fd.area3d[ok] / fd.area3d[ok].sum()
+        assert close(float(w @ np.exp(fd.log_area[ok])), 1.0, rel=1e-12), name
+        assert np.allclose(fd.sigma1 * fd.sigma2, np.abs(fd.area_uv) / fd.area3d, rtol=1e-10)
+        assert (fd.sigma1 >= fd.sigma2).all() and (fd.K >= 1).all()
+
+
+def test_scale_and_rotation_invariance(data_dir):
+    q, _ = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))
+    for name, pos, idx, uv in random_map_cases(data_dir):
+        base = measure(pos, idx, uv)
+        for p2, uv2 in ((pos * 7.5, uv), (pos, uv * 0.01), (pos @ q.T * 0.2, uv * 3)):
+            other = measure(p2, idx, uv2)
+            for key in SCALE_FREE:
+                assert other[key] == pytest.approx(base[key], rel=1e-7), (name, key)
+
+
+# ---------------------------------------------------------------- degenerate input
+def test_degenerate_faces_are_counted_and_excluded():
+    pos, idx = grid(4)
+    uv = np.c_[2 * pos[:, 0], pos[:, 1]]
+    clean = measure(pos, idx, uv)
+    # a 3D-collinear face (with UV area) and a UV-collinear face (with 3D area)
+    pos2 = np.r_[pos, [[2, 0, 0], [3, 0, 0], [4, 0, 0], [2, 2, 0], [3, 2, 1], [4, 2, 0]]]
+    uv2 = np.r_[uv, [[5, 0], [6, 0], [5, 1], [7, 0], [8, 0], [9, 0]]]
+    n = len(pos)
+    idx2 = np.r_[idx, [[n, n + 1, n + 2], [n + 3, n + 4, n + 5]]]
+    r = measure(pos2, idx2, uv2)
+    assert r["zero_area_faces"] == 2 and r["faces"] == clean["faces"] + 2
+    for key in ("l2_stretch", "linf_stretch", "angle", "area", "symmetric_dirichlet",
+                "isometric", "texel_density", "scale_k"):
+        assert r[key] == pytest.approx(clean[key], rel=1e-12), key
+    assert all(math.isfinite(v) for v in walk(r))
+    fd = face_distortion(pos2, idx2, uv2)
+    assert fd.degenerate[-2:].all() and not fd.degenerate[:-2].any()
+    for field in ("sigma1", "sigma2", "sigma1_hat", "sigma2_hat", "K", "log_area", "stretch"):
+        assert np.isfinite(getattr(fd, field)).all(), field
+    assert not fd.flipped[-2:].any()
+
+
+def test_edge_case_models(data_dir):
+    edge = data_dir / "models" / "xatlas-edge-cases"
+    text = (edge / "degenerate_edge.obj").read_text()
+    v = np.array([[float(s) for s in ln.split()[1:]] for ln in text.splitlines()
+                  if ln.startswith("v ")])
+    idx = np.array([[1, 4, 3], [1, 1, 4]]) - 1  # the file's faces
+    r = measure(v, idx, v[:, [0, 2]])
+    assert r["zero_area_faces"] == 1 and r["faces"] == 2 and close(r["l2_stretch"], 1.0)
+    zero = (edge / "zero_area_face.obj").read_text()
+    v0 = np.array([[float(s) for s in ln.split()[1:]] for ln in zero.splitlines()
+                   if ln.startswith("v ")])
+    with pytest.raises(InputError, match="zero total surface area"):
+        measure(v0, [[1, 0, 2]], v0[:, :2] + [[0, 0], [1, 0], [0, 1]])
+
+
+def test_bad_input_raises_input_error():
+    pos, idx = grid(2)
+    uv = pos[:, :2].copy()
+    uv[3, 1] = np.nan
+    with pytest.raises(InputError, match="NaN"):
+        measure(pos, idx, uv)
+    with pytest.raises(InputError, match="NaN"):
+        face_distortion(pos, idx, uv)
+    with pytest.raises(InputError, match="zero total surface area"):
+        measure(np.zeros_like(pos), idx, pos[:, :2])
+    with pytest.raises(InputError, match="zero total area"):
+        measure(pos, idx, np.zeros((len(pos), 2)))
+    with pytest.raises(InputError, match="no UVs"):
+        measure(Mesh(pos, idx))
+    with pytest.raises(InputError):
+        measure(pos, idx + 100, pos[:, :2])
+    with pytest.raises(InputError):
+        measure(pos, idx, pos[:, :2], texel_aspect=0.0)
+    err = None
+    try:
+        measure(pos, idx, uv)
+    except InputError as exc:
+        err = exc
+    assert err is not None and err.exit_code == 2 and "\n" not in str(err)

@@ -1,0 +1,24 @@
+"""Content hashes: per-file sha256 and the fingerprint that makes re-runs a no-op."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+FORMAT = "texprep.material/1"  # bump when outputs change meaning: old manifests then re-run
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def fingerprint(sources: dict[str, str], options: dict[str, Any]) -> str:
+    """sha256 over the inputs' names+hashes, the options and the output format version."""
+    blob = json.dumps({"format": FORMAT, "sources": sources, "options": options}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()

@@ -1,0 +1,133 @@
+"""Write one output map per role into a folder; each writer returns its manifest entry."""
+
+from __future__ import annotations
+
+import shutil
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.ingest import imageio
+from texprep.ingest.channels import (
+    ARM_DEFAULTS,
+    ARM_LAYOUT,
+    RESAMPLE_FILTER,
+    dx_to_gl,
+    first_channel,
+    normal_rgb,
+    pack_arm,
+    to_uint8,
+    to_uint16,
+)
+from texprep.ingest.hashing import sha256_file
+from texprep.ingest.naming import ROLES
+from texprep.ingest.pack import Candidate, Plan
+
+COPYABLE = {"jpeg": ".jpg", "png": ".png"}  # glTF embeds only PNG and JPEG
+
+
+def _source_entry(c: Candidate) -> dict[str, Any]:
+    i = c.info
+    return {"file": c.file.name, "sha256": c.sha256, "width": i.width, "height": i.height,
+            "channels": i.channels, "bit_depth": i.bit_depth, "format": i.format}
+
+
+def _finish(path: Path, role: str, operation: str, sources: list[Candidate], **extra: Any) -> dict[str, Any]:
+    """Manifest entry for a written file, with its facts read back from the file itself."""
+    info = imageio.probe(path, max_pixels=1 << 62)
+    return {"file": path.name, "sha256": sha256_file(path), "width": info.width,
+            "height": info.height, "channels": info.channels, "bit_depth": info.bit_depth,
+            "colorspace": ROLES[role][0], "operation": operation,
+            "sources": [_source_entry(c) for c in sources], **extra}
+
+
+def _copy(c: Candidate, out: Path, stem: str, role: str, max_pixels: int, **extra: Any) -> dict[str, Any]:
+    imageio.read(c.file.path, max_pixels)  # decode once so a corrupt file is refused, not copied
+    target = out / f"{stem}{COPYABLE[c.info.format]}"
+    shutil.copyfile(c.file.path, target)
+    return _finish(target, role, "copied unchanged", [c], **extra)
+
+
+def _native_ext(arr: np.ndarray) -> str:
+    return ".exr" if arr.dtype.kind == "f" else ".png"
+
+
+def _srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """Float (scene-linear, e.g. EXR) albedo to sRGB-encoded [0, 1] before 8-bit rounding."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def write_albedo(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
+    # JPEG and 8-bit RGB(A) PNG pass through byte for byte; anything else becomes 8-bit sRGB PNG
+    if c.info.format == "jpeg" or (c.info.format == "png" and c.info.bit_depth == 8 and c.info.channels in (3, 4)):
+        return _copy(c, out, stem, "albedo", max_pixels)
+    arr, info = imageio.read(c.file.path, max_pixels)
+    if info.is_float:
+        arr = _srgb_encode(arr)
+    if arr.shape[2] < 3:  # grey (with or without alpha) -> RGB, alpha kept
+        rgb = np.repeat(arr[..., :1], 3, axis=2)
+        arr = np.concatenate([rgb, arr[..., 1:2]], axis=2) if arr.shape[2] == 2 else rgb
+    target = imageio.write(out / f"{stem}.png", to_uint8(arr[..., :4]))
+    return _finish(target, "albedo", "converted to 8-bit sRGB PNG", [c])
+
+
+def write_normal(c: Candidate, out: Path, stem: str, plan: Plan, max_pixels: int) -> dict[str, Any]:
+    arr, _ = imageio.read(c.file.path, max_pixels)
+    try:
+        rgb = to_uint8(normal_rgb(arr))
+    except ValueError as exc:
+        raise InputError(str(exc), c.file.label) from None
+    op = "8-bit PNG, alpha dropped" if arr.shape[2] > 3 else "8-bit PNG"
+    if plan.normal_convention == "dx":
+        rgb, op = dx_to_gl(rgb), op + ", green inverted (DirectX to OpenGL)"
+    target = imageio.write(out / f"{stem}.png", rgb)
+    return _finish(target, "normal", op, [c], normal_convention="gl",
+                   source_convention=plan.normal_convention, convention_decided_by=plan.convention_source)
+
+
+def write_arm(plan: Plan, out: Path, stem: str, max_pixels: int) -> dict[str, Any] | None:
+    arm = plan.chosen.get("arm")
+    layout = {"r": "ao", "g": "roughness", "b": "metalness"}
+    if arm is not None:
+        if arm.info.format in COPYABLE and arm.info.bit_depth == 8 and arm.info.channels == 3:
+            return _copy(arm, out, stem, "arm", max_pixels, layout=layout, defaults={})
+        arr, _ = imageio.read(arm.file.path, max_pixels)
+        if arr.shape[2] < 3:
+            raise InputError(f"an ARM map needs 3 channels, this one has {arr.shape[2]}", arm.file.label)
+        target = imageio.write(out / f"{stem}.png", to_uint8(arr[..., :3]))
+        return _finish(target, "arm", "converted to 8-bit PNG", [arm], layout=layout, defaults={})
+    parts = {r: plan.chosen.get(r) for r in ARM_LAYOUT}
+    used = [c for c in parts.values() if c is not None]
+    if not used:
+        return None
+    with ThreadPoolExecutor(max_workers=3) as pool:  # OIIO decodes without the GIL: read in parallel
+        decoded = pool.map(lambda c: imageio.read(c.file.path, max_pixels)[0] if c else None, parts.values())
+        pixels = dict(zip(parts, decoded, strict=True))
+    target = imageio.write(out / f"{stem}.png", pack_arm(pixels["ao"], pixels["roughness"], pixels["metalness"]))
+    defaults = {r: ARM_DEFAULTS[r] for r, c in parts.items() if c is None}
+    resampled = [c.file.name for c in used if (c.info.width, c.info.height) != plan.resolution]
+    return _finish(target, "arm", "packed R=ao G=roughness B=metalness", used, layout=layout,
+                   defaults=defaults, resampled=resampled, resample_filter=RESAMPLE_FILTER)
+
+
+def write_displacement(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
+    arr, info = imageio.read(c.file.path, max_pixels)
+    height = first_channel(arr)
+    if info.is_float:  # keep 32-bit float heights as they are
+        target = imageio.write(out / f"{stem}.exr", height.astype(np.float32))
+        return _finish(target, "displacement", "channel 0 as 32-bit float EXR", [c])
+    target = imageio.write(out / f"{stem}.png", to_uint16(height))
+    return _finish(target, "displacement", f"channel 0 as 16-bit PNG (from {info.bit_depth}-bit)", [c])
+
+
+def write_passthrough(role: str, c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
+    """Data maps and extras keep their native bit depth: copied when PNG/JPEG, else re-encoded."""
+    if c.info.format in COPYABLE:
+        return _copy(c, out, stem, role, max_pixels)
+    arr, _ = imageio.read(c.file.path, max_pixels)
+    target = imageio.write(out / f"{stem}{_native_ext(arr)}", arr)
+    return _finish(target, role, f"re-encoded from {c.info.format} at native depth", [c])

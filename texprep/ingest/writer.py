@@ -1,0 +1,94 @@
+"""ingest_pack: plan, then write every output into a temp folder swapped in atomically."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from texprep import __version__
+from texprep.atomic import atomic_dir
+from texprep.errors import InputError
+from texprep.ingest import imageio, outputs
+from texprep.ingest.hashing import FORMAT, fingerprint
+from texprep.ingest.manifest import (
+    CORE_ROLES,
+    GLTF_DEFAULTS,
+    MANIFEST_NAME,
+    outputs_intact,
+    pack_from_manifest,
+    read_manifest,
+)
+from texprep.ingest.pack import Plan, plan_pack
+from texprep.ingest.source import open_pack
+from texprep.types import MaterialPack
+
+SEPARATE = ("roughness", "metalness", "ao")  # kept beside the ARM at native depth
+
+
+def _write_maps(plan: Plan, out: Path, max_pixels: int) -> dict[str, Any]:
+    n, chosen = plan.name, plan.chosen
+    maps: dict[str, Any] = {}
+    if "albedo" in chosen:
+        maps["albedo"] = outputs.write_albedo(chosen["albedo"], out, f"{n}_albedo", max_pixels)
+    if "normal" in chosen:
+        maps["normal"] = outputs.write_normal(chosen["normal"], out, f"{n}_normal", plan, max_pixels)
+    if (arm := outputs.write_arm(plan, out, f"{n}_arm", max_pixels)) is not None:
+        maps["arm"] = arm
+    if "displacement" in chosen:
+        maps["displacement"] = outputs.write_displacement(chosen["displacement"], out, f"{n}_displacement", max_pixels)
+    for role, c in chosen.items():
+        if role not in maps and role != "arm":
+            maps[role] = outputs.write_passthrough(role, c, out, f"{n}_{role}", max_pixels)
+    return maps
+
+
+def _manifest(plan: Plan, maps: dict[str, Any], options: dict[str, Any], fp: str) -> dict[str, Any]:
+    missing = [r for r in (*CORE_ROLES, *SEPARATE) if r not in maps and not (r in SEPARATE and "arm" in maps)]
+    arm_defaults = maps.get("arm", {}).get("defaults", {})
+    defaults = {r: GLTF_DEFAULTS[r] for r in missing if r in GLTF_DEFAULTS} | arm_defaults
+    return {
+        "format": FORMAT, "texprep_version": __version__, "name": plan.name, "fingerprint": fp,
+        "resolution": list(plan.resolution), "tile_size_m": options["tile_size_m"],
+        "options": options, "source": {"path": str(plan.root), "kind": plan.kind},
+        "maps": maps, "missing": missing, "defaults": defaults,
+        "left_out": plan.left_out, "ignored": plan.ignored, "notes": plan.notes,
+    }
+
+
+def ingest_pack(
+    pack: str | Path | MaterialPack,
+    out_dir: str | Path,
+    *,
+    res: str | None = None,
+    normal_convention: str | None = None,
+    tile_size_m: float | None = None,
+    max_pixels: int = imageio.DEFAULT_MAX_PIXELS,
+    force: bool = False,
+) -> MaterialPack:
+    """Ingest a raw pack (folder, .zip, or a MaterialPack from load_pack) into ``out_dir``.
+
+    Returns the written pack (maps point at the outputs). Its ``manifest`` is material.json
+    plus one key not on disk: ``status`` = "written" or "unchanged" (re-run on the same
+    inputs and options with intact outputs does nothing).
+    """
+    if isinstance(pack, MaterialPack):
+        if pack.root is None:
+            raise InputError(f"material pack {pack.name!r} has no root folder or zip to read")
+        pack = pack.root
+    if tile_size_m is not None and not tile_size_m > 0:
+        raise InputError(f"--tile-size-m must be positive, got {tile_size_m}")
+    src, out_dir = Path(pack), Path(out_dir)
+    options = {"res": res, "normal_convention": normal_convention, "tile_size_m": tile_size_m}
+    with open_pack(src, max_bytes=max_pixels * 16) as (kind, files):
+        plan = plan_pack(src, kind, files, res=res, normal_convention=normal_convention, max_pixels=max_pixels)
+        fp = fingerprint({c.file.name: c.sha256 for c in plan.candidates}, options)
+        old = read_manifest(out_dir) if out_dir.is_dir() else None
+        if not force and old is not None and old.get("fingerprint") == fp and outputs_intact(out_dir, old):
+            return pack_from_manifest(out_dir, {**old, "status": "unchanged"})
+        with atomic_dir(out_dir) as tmp:
+            maps = _write_maps(plan, tmp, max_pixels)
+            manifest = _manifest(plan, maps, options, fp)
+            text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+            (tmp / MANIFEST_NAME).write_text(text, "utf-8")
+    return pack_from_manifest(out_dir, {**manifest, "status": "written"})

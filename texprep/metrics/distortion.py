@@ -1,0 +1,297 @@
+"""Texture distortion metrics of a UV map: per-face arrays and a JSON-ready summary.
+
+Formulas, normalisation and percentile definitions are in docs/metrics.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.metrics.charts import flipped_faces, uv_topology, weld_positions
+from texprep.metrics.jacobian import face_frames, jacobians, singular_values
+from texprep.types import Mesh, UVLayout
+
+DEGENERATE_REL = 1e-12  # a face below this fraction of the mean face area counts as zero-area
+
+
+@dataclass(frozen=True, eq=False)
+class FaceDistortion:
+    """Per-face distortion arrays (read-only), for heat maps and for `measure`.
+
+    Degenerate faces (zero 3D or UV area) carry neutral values (K = 1, stretch = 1,
+    log_area = 0) so no array holds NaN or inf; use ``degenerate`` to mask them.
+    """
+
+    area3d: np.ndarray
+    area_uv: np.ndarray  # signed, in texel-aspect-corrected UV units
+    sigma1: np.ndarray
+    sigma2: np.ndarray
+    sigma1_hat: np.ndarray
+    sigma2_hat: np.ndarray
+    K: np.ndarray
+    log_area: np.ndarray
+    stretch: np.ndarray
+    flipped: np.ndarray
+    degenerate: np.ndarray
+    chart_id: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class _Analysis:
+    faces: FaceDistortion
+    scale_k: float
+    n_charts: int
+    seam_lengths: np.ndarray
+    area_uv_raw: np.ndarray  # signed UV area without the texel-aspect factor
+    uv_in_unit_square: bool
+
+
+def _readonly(**arrays: np.ndarray) -> dict[str, np.ndarray]:
+    for a in arrays.values():
+        a.setflags(write=False)
+    return arrays
+
+
+def _check(positions: Any, indices: Any, uv: Any, texel_aspect: float):
+    """Validate and convert inputs; every failure is a one-line InputError."""
+    try:
+        pos = np.ascontiguousarray(positions, dtype=np.float64)
+        idx = np.ascontiguousarray(indices, dtype=np.int64)
+        tex = np.ascontiguousarray(uv, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"metrics: cannot read mesh arrays ({exc})") from exc
+    if pos.ndim != 2 or pos.shape[1] != 3:
+        raise InputError(f"metrics: positions must be (N, 3), got {pos.shape}")
+    if idx.ndim != 2 or idx.shape[1] != 3 or len(idx) == 0:
+        raise InputError(f"metrics: indices must be a non-empty (F, 3) array, got {idx.shape}")
+    if tex.shape != (len(pos), 2):
+        raise InputError(f"metrics: uv must be ({len(pos)}, 2), got {tex.shape}")
+    if idx.min() < 0 or idx.max() >= len(pos):
+        raise InputError(f"metrics: indices must lie in [0, {len(pos)})")
+    if not np.isfinite(pos).all():
+        raise InputError("metrics: positions contain NaN or infinity")
+    if not np.isfinite(tex).all():
+        raise InputError("metrics: uv contains NaN or infinity")
+    if not (math.isfinite(texel_aspect) and texel_aspect > 0):
+        raise InputError(f"metrics: texel_aspect must be a positive number, got {texel_aspect}")
+    return pos, idx, tex
+
+
+def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analysis:
+    pos, idx, tex = _check(positions, indices, uv, texel_aspect)
+    n = len(idx)
+    corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
+    pos_t = np.ascontiguousarray(pos.T)
+    p = [np.take(pos_t[c], corner) for c in range(3)]  # p[c][i] = coordinate c of corner i
+    e = np.stack([p[c][1] - p[c][0] for c in range(3)])
+    f = np.stack([p[c][2] - p[c][0] for c in range(3)])
+    del p
+    frames = face_frames(e, f)
+    del e, f
+    area3d = frames.area
+    total3d = float(area3d.sum())
+    if not total3d > 0:
+        raise InputError("metrics: the model has zero total surface area")
+    tex_t = np.ascontiguousarray(tex.T)
+    tu, tv = np.take(tex_t[0], corner), np.take(tex_t[1], corner)
+    d1 = np.stack([tu[1] - tu[0], tv[1] - tv[0]])
+    d2 = np.stack([tu[2] - tu[0], tv[2] - tv[0]])
+    area_raw = 0.5 * (d1[0] * d2[1] - d1[1] * d2[0])
+    in_unit = bool(min(tu.min(), tv.min()) >= 0.0 and max(tu.max(), tv.max()) <= 1.0)
+    del tu, tv
+    if texel_aspect != 1.0:
+        d1[0] *= texel_aspect  # texel-aspect-corrected u
+        d2[0] *= texel_aspect
+    area_uv = area_raw * texel_aspect
+    abs_uv = np.abs(area_uv)
+    total_uv = float(abs_uv.sum())
+    if not total_uv > 0:
+        raise InputError("metrics: the UVs have zero total area")
+    zero3d = area3d <= DEGENERATE_REL * total3d / n
+    degenerate = zero3d | (abs_uv <= DEGENERATE_REL * total_uv / n)
+    bad = np.nonzero(degenerate)[0]
+    if len(bad) == n:
+        raise InputError("metrics: every face has zero 3D or UV area")
+    s1, s2 = singular_values(jacobians(frames, d1, d2))
+    del d1, d2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if len(bad):
+            k2 = float(np.delete(abs_uv, bad).sum() / np.delete(area3d, bad).sum())
+        else:
+            k2 = total_uv / total3d
+        ratio = abs_uv / area3d  # = sigma1 * sigma2, exact for the invariants
+        s2v = ratio / s1
+        np.minimum(s2v, s1, out=s2v)
+        s2v[bad] = s2[bad]
+        s2 = s2v
+        s1[zero3d] = 0.0
+        s2[zero3d] = 0.0
+        k = math.sqrt(k2)
+        s1h, s2h = s1 / k, s2 / k
+        big_k = s1 / s2
+        log_area = np.log(ratio / k2)
+        stretch = np.sqrt(0.5 * (s1h**-2 + s2h**-2))
+    big_k[bad] = 1.0  # neutral values: degenerate faces never show NaN or inf
+    log_area[bad] = 0.0
+    stretch[bad] = 1.0
+    if pos_id is None:
+        pos_id = weld_positions(pos)
+    topo = uv_topology(idx, np.asarray(pos_id, dtype=np.int64), tex)
+    flipped = flipped_faces(area_uv, topo.chart_id, ~degenerate)
+    seam = pos[topo.seam_a] - pos[topo.seam_b]
+    faces = FaceDistortion(
+        **_readonly(
+            area3d=area3d,
+            area_uv=area_uv,
+            sigma1=s1,
+            sigma2=s2,
+            sigma1_hat=s1h,
+            sigma2_hat=s2h,
+            K=big_k,
+            log_area=log_area,
+            stretch=stretch,
+            flipped=flipped,
+            degenerate=degenerate,
+            chart_id=topo.chart_id,
+        )
+    )
+    return _Analysis(
+        faces=faces,
+        scale_k=k,
+        n_charts=topo.n_charts,
+        seam_lengths=np.sqrt(np.einsum("ij,ij->i", seam, seam)),
+        area_uv_raw=area_raw,
+        uv_in_unit_square=in_unit,
+    )
+
+
+def face_distortion(
+    positions: Any,
+    indices: Any,
+    uv: Any,
+    texel_aspect: float = 1.0,
+    *,
+    position_ids: Any = None,
+) -> FaceDistortion:
+    """Per-face distortion of the map positions -> uv (see FaceDistortion).
+
+    ``position_ids`` (one int per vertex) says which vertices are the same surface point, e.g.
+    a UVLayout's vmapping; by default vertices with equal positions are welded.
+    """
+    return _analyse(positions, indices, uv, texel_aspect, position_ids).faces
+
+
+def weighted_percentile(values: np.ndarray, weights: np.ndarray, q: Any) -> np.ndarray:
+    """Area-weighted percentile (q in [0, 100]); equal weights give numpy's 'hazen' method.
+
+    Sorted value i sits at cumulative weight c_i - w_i / 2 (normalised to [0, 1]); values in
+    between are interpolated linearly and the ends are clamped.
+    """
+    order = np.argsort(values)
+    v, w = values[order], weights[order]
+    c = np.cumsum(w)
+    mid = (c - 0.5 * w) / c[-1]
+    return np.interp(np.asarray(q, dtype=np.float64) / 100.0, mid, v)
+
+
+def _valid(values: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    return np.delete(values, bad) if len(bad) else values
+
+
+def _summary(an: _Analysis) -> dict[str, Any]:
+    f = an.faces
+    bad = np.nonzero(f.degenerate)[0]
+    w = f.area3d.copy()
+    w[bad] = 0.0  # degenerate faces weigh nothing; neutral values keep every sum finite
+    w /= w.sum()
+    s1sq, s2sq = f.sigma1 * f.sigma1, f.sigma2 * f.sigma2
+    s1sq[bad] = s2sq[bad] = 1.0
+    k = an.scale_k
+    k2 = k * k
+    # every sigma-hat statistic follows from four weighted sums of the raw sigmas
+    a1, a2 = float(w @ s1sq), float(w @ s2sq)
+    b1, b2 = float(w @ (1.0 / s1sq)), float(w @ (1.0 / s2sq))
+    big_k, ell = f.K, f.log_area
+    kv, ellv, wv = _valid(big_k, bad), _valid(ell, bad), _valid(w, bad)
+    s1_max = float(_valid(f.sigma1, bad).max())
+    s2_min = float(_valid(f.sigma2, bad).min())
+    p50, p95, p99 = weighted_percentile(kv, wv, [50, 95, 99])
+    p5a, p95a = np.exp(weighted_percentile(ellv, wv, [5, 95]))  # exp is monotone
+    density = np.exp(0.5 * ell)  # sqrt(|alpha| / A) = k * exp(l / 2)
+    d_mean = float(w @ density)
+    d_cv = math.sqrt(float(w @ np.square(density - d_mean))) / d_mean
+    area_3d = float(f.area3d.sum())
+    seam_length = float(an.seam_lengths.sum())
+    packing = float(np.abs(an.area_uv_raw).sum()) if an.uv_in_unit_square else None
+    return {
+        "l2_stretch": math.sqrt(0.5 * k2 * (b1 + b2)),
+        "linf_stretch": k / s2_min,
+        "angle": {
+            "mean": float(w @ big_k),
+            "max": float(kv.max()),
+            "p50": float(p50),
+            "p95": float(p95),
+            "p99": float(p99),
+            "mips": float(w @ big_k) + float(w @ (1.0 / big_k)),
+        },
+        "area": {
+            "mean_abs_log": float(w @ np.abs(ell)),
+            "rms_log": math.sqrt(float(w @ (ell * ell))),
+            "p5": float(p5a),
+            "p95": float(p95a),
+        },
+        "symmetric_dirichlet": {
+            "normalized": (a1 + a2) / k2 + k2 * (b1 + b2),
+            "raw": a1 + a2 + b1 + b2,
+        },
+        "isometric": max(s1_max / k, k / s2_min),
+        "flipped_faces": int(f.flipped.sum()),
+        "zero_area_faces": int(len(bad)),
+        "charts": int(an.n_charts),
+        "seam_length": seam_length,
+        "seam_length_normalized": seam_length / math.sqrt(area_3d / math.pi),
+        "packing_efficiency": packing,
+        "texel_density": {"mean": k * d_mean, "cv": d_cv},
+        "faces": int(len(f.area3d)),
+        "area_3d": area_3d,
+        "scale_k": float(k),
+    }
+
+
+def measure(
+    mesh_or_positions: Any,
+    indices: Any = None,
+    uv: Any = None,
+    *,
+    texel_aspect: float = 1.0,
+    position_ids: Any = None,
+) -> dict[str, Any]:
+    """Distortion summary of a Mesh with uvs, or of raw (positions, indices, uv) arrays."""
+    if isinstance(mesh_or_positions, Mesh):
+        if indices is not None or uv is not None:
+            raise TypeError("measure(mesh) takes no indices or uv; they come from the mesh")
+        mesh = mesh_or_positions
+        if mesh.uvs is None:
+            raise InputError(f"metrics: mesh '{mesh.name}' has no UVs")
+        positions, indices, uv = mesh.positions, mesh.indices, mesh.uvs
+    else:
+        positions = mesh_or_positions
+        if indices is None or uv is None:
+            raise TypeError("measure(positions, indices, uv) needs all three arrays")
+    return _summary(_analyse(positions, indices, uv, texel_aspect, position_ids))
+
+
+def measure_layout(mesh: Mesh, layout: UVLayout, *, texel_aspect: float = 1.0) -> dict[str, Any]:
+    """Distortion summary of a UVLayout of ``mesh``; seams are welded by the layout's vmapping."""
+    if len(layout.vmapping) and int(layout.vmapping.max()) >= mesh.n_vertices:
+        raise InputError(f"metrics: layout vmapping points past mesh '{mesh.name}' vertices")
+    positions = mesh.positions[layout.vmapping]
+    return measure(
+        positions, layout.indices, layout.uv, texel_aspect=texel_aspect,
+        position_ids=layout.vmapping,
+    )

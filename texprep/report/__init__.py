@@ -1,0 +1,32 @@
+"""`texprep report`: model x UV-method distortion tables, figures and a recommendation.
+
+``best_projection`` (also ``texprep.best_projection``) picks a method for one mesh.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from typing import Any
+
+from texprep.report.best import AS_IS, METRICS, BestProjection, best_projection
+from texprep.report.run import SCHEMA_VERSION, build_report, parse_methods, run_report, write_report
+
+
+def load_schema() -> dict[str, Any]:
+    """The JSON Schema report.json follows (schema_version 1)."""
+    return json.loads(resources.files("texprep.report").joinpath("schema.json").read_text("utf-8"))
+
+
+__all__ = [
+    "AS_IS",
+    "METRICS",
+    "SCHEMA_VERSION",
+    "BestProjection",
+    "best_projection",
+    "build_report",
+    "load_schema",
+    "parse_methods",
+    "run_report",
+    "write_report",
+]

@@ -1,0 +1,268 @@
+"""The model x method grid: load, unwrap, measure, catch per-cell failures; then write DIR.
+
+``build_report`` returns the report dict (schema.json) plus the UV geometry of each cell for
+the figures; ``write_report`` writes report.json/.md/.html and images/; ``run_report`` does both.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.geometry.unwrap import METHODS, UnwrapOptions
+from texprep.report.best import (
+    AS_IS,
+    Measured,
+    best_per_column,
+    canonical_method,
+    error_text,
+    measure_method,
+    recommend,
+)
+from texprep.types import Mesh
+
+SCHEMA_VERSION = 1
+Progress = Callable[[int, int, str], None]  # (done, total, what is being done now)
+
+
+@dataclass
+class ReportRun:
+    """A built report: the JSON-ready dict and, per (model id, method), what was measured."""
+
+    report: dict[str, Any]
+    cells: dict[tuple[str, str], Measured] = field(default_factory=dict)
+
+
+def parse_methods(methods: str | Sequence[str] | None) -> tuple[str, ...] | None:
+    """A comma list or sequence of method names, validated and de-duplicated; None = default."""
+    if methods is None:
+        return None
+    items = methods.split(",") if isinstance(methods, str) else list(methods)
+    names = tuple(dict.fromkeys(canonical_method(m) for m in items if m.strip()))
+    if not names:
+        raise InputError("--methods is empty; give a comma list such as spherical,xatlas")
+    return names
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON types: numpy scalars become numbers, NaN and infinities become null."""
+    if isinstance(value, dict) or hasattr(value, "items"):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
+
+
+def _slug(name: str, taken: set[str]) -> str:
+    base = re.sub(r"[^a-z0-9_-]+", "-", name.lower()).strip("-") or "model"
+    slug, n = base, 2
+    while slug in taken:
+        slug, n = f"{base}-{n}", n + 1
+    taken.add(slug)
+    return slug
+
+
+def _load(model: str | Path | Mesh) -> tuple[str, str | None, Mesh]:
+    if isinstance(model, Mesh):
+        return model.name, None, model
+    from texprep.geometry.io import load_mesh
+
+    path = Path(model)
+    return path.stem, str(path), load_mesh(path)
+
+
+def build_report(
+    models: Sequence[str | Path | Mesh],
+    methods: str | Sequence[str] | None = None,
+    *,
+    tile_size: float = 1.0,
+    pack: dict[str, Any] | None = None,
+    progress: Progress | None = None,
+    keep_geometry: bool = True,
+) -> ReportRun:
+    """Measure every model with every method; a failing cell becomes that cell's error.
+
+    ``methods`` None means all of METHODS plus "as-is" for models that have UVs. Raises
+    InputError if no cell at all could be measured.
+    """
+    wanted = parse_methods(methods)
+    if not (np.isfinite(tile_size) and tile_size > 0):
+        raise InputError(f"tile size must be a positive number, got {tile_size}")
+    if not models:
+        raise InputError("no models given")
+    say = progress or (lambda _d, _t, _w: None)
+    taken: set[str] = set()
+    loaded = []
+    for model in models:
+        label = model.name if isinstance(model, Mesh) else Path(model).name
+        say(0, 0, f"loading {label}")  # total 0: not known until every model is loaded
+        try:
+            name, path, mesh = _load(model)
+            err = None
+        except Exception as exc:  # an unreadable model still gets its row, with the error
+            name, path, mesh, err = Path(str(model)).stem, str(model), None, error_text(exc)
+        has_uvs = mesh is not None and mesh.uvs is not None
+        cols = wanted or ((*METHODS, AS_IS) if has_uvs else METHODS)
+        loaded.append((_slug(name, taken), name, path, mesh, err, cols))
+
+    run = ReportRun(report={})
+    total = sum(len(cols) for *_, cols in loaded)
+    done, rows = 0, []
+    for model_id, name, path, mesh, err, cols in loaded:
+        cells, ok = [], {}
+        for method in cols:
+            say(done, total, f"{name} / {method}")
+            cell, measured = _cell(mesh, method, err, tile_size)
+            cells.append(cell)
+            if measured is not None:
+                ok[method] = cell["metrics"]
+                if keep_geometry:
+                    run.cells[(model_id, method)] = measured
+            done += 1
+        rows.append(_model_row(model_id, name, path, mesh, err, cells, ok, cols))
+    say(done, total, "done")
+
+    n_ok = sum(c["status"] == "ok" for r in rows for c in r["cells"])
+    if n_ok == 0:
+        first = next((c["error"] for r in rows for c in r["cells"] if c["error"]), "no cells")
+        raise InputError(f"nothing could be measured: every model x method failed (first: {first})")
+    all_methods = list(dict.fromkeys(m for *_, cols in loaded for m in cols))
+    from texprep import __version__
+
+    run.report = {
+        "schema_version": SCHEMA_VERSION,
+        "generator": {"name": "texprep", "version": __version__},
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "options": {"methods": list(wanted) if wanted else None, "tile_size": float(tile_size), "pack": pack},
+        "methods": all_methods,
+        "models": rows,
+        "summary": {
+            "models": len(rows),
+            "cells": total,
+            "ok": n_ok,
+            "failed": total - n_ok,
+            "recommendations": {r["id"]: r["recommendation"]["method"] for r in rows},
+        },
+        "images": {},
+    }
+    return run
+
+
+def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: float):
+    t0 = time.perf_counter()
+    cell: dict[str, Any] = {"method": method, "status": "error", "seconds": 0.0, "metrics": None, "error": None, "images": {}}
+    measured = None
+    if mesh is None:
+        cell["error"] = f"model could not be loaded: {load_error}"
+        return cell, None
+    try:
+        base = UnwrapOptions(method="spherical" if method == AS_IS else method, tile_size=tile_size)
+        measured = measure_method(mesh, method, base)
+        cell.update(status="ok", metrics=jsonable(measured.metrics))
+    except Exception as exc:  # an xatlas crash or a degenerate model fails this cell only
+        cell["error"] = error_text(exc)
+        cell["error_type"] = type(exc).__name__
+    cell["seconds"] = round(time.perf_counter() - t0, 3)
+    return cell, measured
+
+
+def _model_row(model_id, name, path, mesh, err, cells, ok, cols) -> dict[str, Any]:
+    return {
+        "id": model_id,
+        "name": name,
+        "path": path,
+        "faces": None if mesh is None else mesh.n_faces,
+        "vertices": None if mesh is None else mesh.n_vertices,
+        "has_uvs": mesh is not None and mesh.uvs is not None,
+        "error": err,
+        "cells": cells,
+        "best": best_per_column(ok),
+        "recommendation": recommend(ok, list(cols)),
+    }
+
+
+def write_report(run: ReportRun, out_dir: str | Path, *, figures: bool = True, progress: Progress | None = None) -> dict[str, Path]:
+    """Write images/ (swapped in whole), then report.json, report.md and report.html atomically."""
+    from texprep.atomic import atomic_dir, write_text
+    from texprep.report.html import render_html
+    from texprep.report.markdown import render_markdown
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError("report output must be a folder, not a file", out)
+    report = run.report
+    images: dict[str, bytes] = {}
+    if figures:
+        from texprep.report.figures import draw_all
+
+        images = draw_all(run, progress=progress)
+        with atomic_dir(out / "images") as tmp:
+            for rel, data in images.items():
+                (tmp / Path(rel).name).write_bytes(data)
+    paths = {
+        "json": write_text(out / "report.json", json.dumps(report, indent=2) + "\n"),
+        "md": write_text(out / "report.md", render_markdown(report)),
+        "html": write_text(out / "report.html", render_html(report, images)),
+    }
+    return paths
+
+
+def run_report(
+    models: Sequence[str | Path | Mesh],
+    out_dir: str | Path,
+    methods: str | Sequence[str] | None = None,
+    *,
+    pack: str | Path | None = None,
+    tile_size: float | None = None,
+    figures: bool = True,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Build and write the report for ``models`` into ``out_dir``; returns the report dict.
+
+    ``pack`` (raw or ingested) is only read for its name and tile size; an explicit
+    ``tile_size`` wins over the pack's.
+    """
+    parse_methods(methods)  # fail on a bad list before loading anything
+    for m in models:
+        if not isinstance(m, Mesh) and not Path(m).is_file():
+            raise InputError("not a file" if Path(m).exists() else "model file not found", m)
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise InputError("report output must be a folder, not a file", out_dir)
+    if figures:
+        from texprep.errors import require
+
+        require("matplotlib", "report")
+    pack_info = _pack_info(pack) if pack is not None else None
+    size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
+    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress)
+    paths = write_report(run, out_dir, figures=figures, progress=progress)
+    run.report["files"] = {k: str(v) for k, v in paths.items()}
+    return run.report
+
+
+def _pack_info(pack: str | Path) -> dict[str, Any]:
+    import tempfile
+
+    from texprep.unwrap_job import resolve_pack
+
+    with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
+        material = resolve_pack(pack, Path(tmp))
+    tile = material.tile_size_m
+    return {"name": material.name, "path": str(pack), "tile_size_m": None if tile is None else float(tile)}
