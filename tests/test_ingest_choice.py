@@ -32,7 +32,7 @@ def test_two_resolutions_need_res(tmp_path):
     write_sample_pack(tmp_path / "p", size=128)
     with pytest.raises(InputError, match="several resolutions.*--res"):
         load_pack(p)
-    small = ingest_pack(p, tmp_path / "o", res="128")
+    small = ingest_pack(load_pack(p, res="128"), tmp_path / "o")  # the plan keeps its --res
     assert small.resolution == (128, 128)
     assert all(m.width == 128 for m in small.maps.values())
     assert any("is not --res 128" in d["reason"] for d in small.manifest["left_out"])

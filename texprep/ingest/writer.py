@@ -75,6 +75,9 @@ def ingest_pack(
     if isinstance(pack, MaterialPack):
         if pack.root is None:
             raise InputError(f"material pack {pack.name!r} has no root folder or zip to read")
+        opts = pack.manifest.get("options", {})  # a plan from load_pack keeps its choices
+        res = res if res is not None else opts.get("res")
+        normal_convention = normal_convention or opts.get("normal_convention")
         pack = pack.root
     if tile_size_m is not None and not tile_size_m > 0:
         raise InputError(f"--tile-size-m must be positive, got {tile_size_m}")

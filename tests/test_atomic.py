@@ -1,0 +1,32 @@
+"""Atomic writes: a failure leaves nothing behind, not even the parent folders it made."""
+
+import pytest
+
+from texprep.atomic import atomic_dir, atomic_path, write_text
+
+
+def test_failed_file_write_leaves_nothing(tmp_path):
+    target = tmp_path / "a" / "b" / "out.glb"
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("boom")
+    assert not (tmp_path / "a").exists()
+
+
+def test_failed_dir_write_leaves_nothing_and_keeps_old_output(tmp_path):
+    target = tmp_path / "out"
+    write_text(target / "keep.txt", "old")
+    with pytest.raises(RuntimeError), atomic_dir(target) as tmp:
+        (tmp / "new.txt").write_text("new")
+        raise RuntimeError("boom")
+    assert [p.name for p in target.iterdir()] == ["keep.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_successful_dir_write_replaces_old_output(tmp_path):
+    target = tmp_path / "out"
+    write_text(target / "old.txt", "old")
+    with atomic_dir(target) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert [p.name for p in target.iterdir()] == ["new.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
