@@ -95,10 +95,14 @@ def main() -> None:
     ours = _run(_ours, args.faces, args.repeat)
     peer = _run(_pymeshlab, args.faces, args.repeat)
     print(f"{'what':44s} {'faces':>9s} {'time s':>8s} {'tracemalloc MB':>15s} {'RSS+ MB':>8s}")
-    print(f"{'texprep measure (all metrics, charts, seams)':44s} {ours[0]:9d} {ours[1]:8.3f} "
-          f"{ours[2]:15.0f} {ours[3]:8.0f}")
-    print(f"{'pymeshlab angle + area distortion filters':44s} {peer[0]:9d} {peer[1]:8.3f} "
-          f"{'n/a':>15s} {peer[3]:8.0f}")
+    print(
+        f"{'texprep measure (all metrics, charts, seams)':44s} {ours[0]:9d} {ours[1]:8.3f} "
+        f"{ours[2]:15.0f} {ours[3]:8.0f}"
+    )
+    print(
+        f"{'pymeshlab angle + area distortion filters':44s} {peer[0]:9d} {peer[1]:8.3f} "
+        f"{'n/a':>15s} {peer[3]:8.0f}"
+    )
     print(f"time ratio texprep / pymeshlab: {ours[1] / peer[1]:.2f}")
     ok = ours[1] <= 1.0 and ours[2] <= 1024
     print(f"target (<= 1 s, <= 1 GB): {'met' if ok else 'MISSED'}")

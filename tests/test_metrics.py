@@ -22,14 +22,35 @@ from texprep.types import Mesh, UVLayout
 
 PHI = (1 + math.sqrt(5)) / 2
 KEYS = {
-    "l2_stretch", "linf_stretch", "angle", "area", "symmetric_dirichlet", "isometric",
-    "flipped_faces", "zero_area_faces", "charts", "seam_length", "seam_length_normalized",
-    "packing_efficiency", "texel_density", "faces", "area_3d", "scale_k",
+    "l2_stretch",
+    "linf_stretch",
+    "angle",
+    "area",
+    "symmetric_dirichlet",
+    "isometric",
+    "flipped_faces",
+    "zero_area_faces",
+    "charts",
+    "seam_length",
+    "seam_length_normalized",
+    "packing_efficiency",
+    "texel_density",
+    "faces",
+    "area_3d",
+    "scale_k",
 }
 # keys that must not change when positions or UVs are scaled uniformly
 SCALE_FREE = [
-    "l2_stretch", "linf_stretch", "angle", "area", "isometric", "flipped_faces",
-    "zero_area_faces", "charts", "seam_length_normalized", "faces",
+    "l2_stretch",
+    "linf_stretch",
+    "angle",
+    "area",
+    "isometric",
+    "flipped_faces",
+    "zero_area_faces",
+    "charts",
+    "seam_length_normalized",
+    "faces",
 ]
 
 
@@ -60,8 +81,9 @@ def cylinder(n: int, h: float, rows: int = 2):
 
 def uv_sphere(rows: int, cols: int):
     """Unit sphere on a (theta, phi) grid; u = phi / 2pi, v = theta / pi (poles repeated)."""
-    t, p = np.meshgrid(np.linspace(0, np.pi, rows + 1), np.linspace(0, 2 * np.pi, cols + 1),
-                       indexing="ij")
+    t, p = np.meshgrid(
+        np.linspace(0, np.pi, rows + 1), np.linspace(0, 2 * np.pi, cols + 1), indexing="ij"
+    )
     pos = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1)
     pos[:, -1] = pos[:, 0]  # bit-equal seam copies
     pos[0], pos[-1] = pos[0, 0], pos[-1, 0]  # one pole position each
@@ -119,7 +141,13 @@ def walk(obj):
 def test_closed_form_svd_matches_numpy():
     rng = np.random.default_rng(1)
     m = rng.normal(size=(2000, 2, 2))
-    m[:5] = [[[2, 0], [0, 1]], [[1, 1], [0, 1]], [[0, 0], [0, 0]], [[1, 2], [2, 4]], [[0, -3], [1, 0]]]
+    m[:5] = [
+        [[2, 0], [0, 1]],
+        [[1, 1], [0, 1]],
+        [[0, 0], [0, 0]],
+        [[1, 2], [2, 4]],
+        [[0, -3], [1, 0]],
+    ]
     j = jacobian.Jacobians(m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1])
     s1, s2 = jacobian.singular_values(j)
     ref = np.linalg.svd(m, compute_uv=False)
@@ -161,7 +189,12 @@ def test_planar_stretch_u_equals_2x():
     assert close(r["symmetric_dirichlet"]["raw"], 4 + 1 + 0.25 + 1)
     assert close(r["isometric"], math.sqrt(2))
     assert close(r["texel_density"]["mean"], math.sqrt(2)) and close(r["texel_density"]["cv"], 0.0)
-    assert (r["charts"], r["flipped_faces"], r["zero_area_faces"], r["seam_length"]) == (1, 0, 0, 0.0)
+    assert (r["charts"], r["flipped_faces"], r["zero_area_faces"], r["seam_length"]) == (
+        1,
+        0,
+        0,
+        0.0,
+    )
     assert r["packing_efficiency"] is None  # u reaches 2: not one atlas
     assert r["faces"] == 32 and close(r["area_3d"], 1.0)
 
@@ -230,16 +263,20 @@ def sphere_continuum() -> dict[str, float]:
     big_k = lambda t: np.maximum(2 * np.sin(t), 1 / (2 * np.sin(t)))  # noqa: E731
 
     def quad(fn):
-        return integrate.quad(lambda t: w(t) * fn(t), 0, np.pi, points=[np.pi / 6, 5 * np.pi / 6],
-                              limit=200)[0]
+        return integrate.quad(
+            lambda t: w(t) * fn(t), 0, np.pi, points=[np.pi / 6, 5 * np.pi / 6], limit=200
+        )[0]
 
     def k_cdf(x):  # area fraction with K <= x (x >= 1), from the cos-theta distribution
         lo, hi = 1 / (2 * x), min(1.0, x / 2)
         return math.sqrt(1 - lo**2) - math.sqrt(1 - hi**2)
 
     def k_quantile(p):
-        return 1 / (2 * math.sqrt(1 - p**2)) if p >= math.sqrt(15) / 4 else optimize.brentq(
-            lambda x: k_cdf(x) - p, 1.0, 2.0, xtol=1e-14)
+        return (
+            1 / (2 * math.sqrt(1 - p**2))
+            if p >= math.sqrt(15) / 4
+            else optimize.brentq(lambda x: k_cdf(x) - p, 1.0, 2.0, xtol=1e-14)
+        )
 
     mean_density = math.sqrt(2) / (2 * math.pi) * quad(lambda t: 1 / np.sqrt(np.sin(t)))
     return {
@@ -268,8 +305,16 @@ def test_sphere_continuum_integrals_agree_with_closed_forms():
 
 # relative error allowed at rows = 256; tail statistics converge slowly (docs/metrics.md)
 SPHERE_TOL = {"angle.p99": 0.05, "texel_density.cv": 0.03, "area.mean_abs_log": 0.01}
-FIRST_ORDER = ["l2_stretch", "linf_stretch", "angle.mean", "angle.mips", "area.mean_abs_log",
-               "area.rms_log", "area.p5", "texel_density.cv"]
+FIRST_ORDER = [
+    "l2_stretch",
+    "linf_stretch",
+    "angle.mean",
+    "angle.mips",
+    "area.mean_abs_log",
+    "area.rms_log",
+    "area.p5",
+    "texel_density.cv",
+]
 
 
 def test_equirectangular_sphere_converges_to_the_continuum():
@@ -378,7 +423,9 @@ def test_group_ids_survives_a_hash_collision(monkeypatch):
 def test_measure_layout_welds_by_vmapping():
     n, h = 8, 1.0
     pos, idx, ang, z = cylinder(n, h, rows=1)
-    vmap = np.where(np.arange(len(pos)) % (n + 1) == n, np.arange(len(pos)) - n, np.arange(len(pos)))
+    vmap = np.where(
+        np.arange(len(pos)) % (n + 1) == n, np.arange(len(pos)) - n, np.arange(len(pos))
+    )
     source = Mesh(pos, vmap[idx])
     layout = UVLayout(np.c_[ang / (2 * np.pi), z / h], idx, vmap, "test", np.zeros(len(idx), int))
     r = measure_layout(source, layout)
@@ -447,8 +494,16 @@ def test_degenerate_faces_are_counted_and_excluded():
     idx2 = np.r_[idx, [[n, n + 1, n + 2], [n + 3, n + 4, n + 5]]]
     r = measure(pos2, idx2, uv2)
     assert r["zero_area_faces"] == 2 and r["faces"] == clean["faces"] + 2
-    for key in ("l2_stretch", "linf_stretch", "angle", "area", "symmetric_dirichlet",
-                "isometric", "texel_density", "scale_k"):
+    for key in (
+        "l2_stretch",
+        "linf_stretch",
+        "angle",
+        "area",
+        "symmetric_dirichlet",
+        "isometric",
+        "texel_density",
+        "scale_k",
+    ):
         assert r[key] == pytest.approx(clean[key], rel=1e-12), key
     assert all(math.isfinite(v) for v in walk(r))
     fd = face_distortion(pos2, idx2, uv2)
@@ -461,14 +516,16 @@ def test_degenerate_faces_are_counted_and_excluded():
 def test_edge_case_models(data_dir):
     edge = data_dir / "models" / "xatlas-edge-cases"
     text = (edge / "degenerate_edge.obj").read_text()
-    v = np.array([[float(s) for s in ln.split()[1:]] for ln in text.splitlines()
-                  if ln.startswith("v ")])
+    v = np.array(
+        [[float(s) for s in ln.split()[1:]] for ln in text.splitlines() if ln.startswith("v ")]
+    )
     idx = np.array([[1, 4, 3], [1, 1, 4]]) - 1  # the file's faces
     r = measure(v, idx, v[:, [0, 2]])
     assert r["zero_area_faces"] == 1 and r["faces"] == 2 and close(r["l2_stretch"], 1.0)
     zero = (edge / "zero_area_face.obj").read_text()
-    v0 = np.array([[float(s) for s in ln.split()[1:]] for ln in zero.splitlines()
-                   if ln.startswith("v ")])
+    v0 = np.array(
+        [[float(s) for s in ln.split()[1:]] for ln in zero.splitlines() if ln.startswith("v ")]
+    )
     with pytest.raises(InputError, match="zero total surface area"):
         measure(v0, [[1, 0, 2]], v0[:, :2] + [[0, 0], [1, 0], [0, 1]])
 

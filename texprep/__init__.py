@@ -16,7 +16,7 @@ _LAZY = {
     "unwrap": "texprep.geometry.unwrap",
     "compute_tangents": "texprep.geometry.tangents",
     "measure": "texprep.metrics.distortion",
-    "best_projection": "texprep.metrics.best",
+    "best_projection": "texprep.report.best",
     "write_glb": "texprep.gltf",
 }
 

@@ -67,7 +67,8 @@ def unwrap_file(
     summary = {
         "model": str(model),
         "output": str(out),
-        "method": options.method,
+        "method": asset.meta["method"],
+        "requested_method": options.method,
         "triangles": mesh.n_faces,
         "source_vertices": mesh.n_vertices,
         "vertices": asset.mesh.n_vertices,
@@ -78,12 +79,15 @@ def unwrap_file(
         "uv_stats": stats,
         "material": material.name if material is not None else None,
     }
+    method_text = asset.meta["method"]
+    if options.method == "auto":
+        method_text = f"auto -> {method_text} (lowest L2 stretch)"
     if report:
         from texprep.metrics.distortion import measure_layout
 
         summary["metrics"] = measure_layout(mesh, asset.uv_layout)
     summary["line"] = (
         f"{model.name} ({_tris(mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
-        f"{options.method}, {summary['seam_vertices']} seam vertices"
+        f"{method_text}, {summary['seam_vertices']} seam vertices"
     )
     return summary

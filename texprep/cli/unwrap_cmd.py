@@ -36,7 +36,7 @@ def _center(text: str | None) -> tuple[float, float, float] | None:
 @handle_errors
 def unwrap(
     model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
-    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | xatlas"),
+    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | xatlas | auto (lowest L2 stretch)"),
     output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL with .glb)."),
     pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested) to bake in as the material."),
     tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),

@@ -15,6 +15,7 @@ from texprep.errors import InputError
 from texprep.types import Asset, Mesh, UVLayout
 
 METHODS = ("spherical", "cylindrical", "box", "xatlas")
+AUTO = "auto"  # pick the method with the lowest L2 stretch (texprep.report.best)
 AXES = ("auto", "x", "y", "z")
 
 
@@ -36,8 +37,8 @@ class UnwrapOptions:
     label: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise InputError(f"unknown UV method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if self.method not in (*METHODS, AUTO):
+            raise InputError(f"unknown UV method {self.method!r}; choose one of {', '.join((*METHODS, AUTO))}")
         if not (np.isfinite(self.tile_size) and self.tile_size > 0):
             raise InputError(f"tile size must be a positive number, got {self.tile_size}")
         if self.repeat is not None and not (np.isfinite(self.repeat) and self.repeat > 0):
@@ -48,11 +49,11 @@ class UnwrapOptions:
             raise InputError(f"center must be three finite numbers, got {self.center}")
         if self.uv_space not in ("tiles", "atlas"):
             raise InputError(f"uv space must be 'tiles' or 'atlas', got {self.uv_space!r}")
-        if self.uv_space == "atlas" and self.method != "xatlas":
+        if self.uv_space == "atlas" and self.method not in ("xatlas", AUTO):
             raise InputError("uv space 'atlas' needs --method xatlas")
-        if self.caps and self.method != "cylindrical":
+        if self.caps and self.method not in ("cylindrical", AUTO):
             raise InputError("caps apply to --method cylindrical only")
-        if self.xatlas is not None and self.method != "xatlas":
+        if self.xatlas is not None and self.method not in ("xatlas", AUTO):
             raise InputError("xatlas options given for a method other than xatlas")
 
     def as_dict(self) -> dict[str, Any]:
@@ -65,6 +66,8 @@ class UnwrapOptions:
 def project(mesh: Mesh, options: UnwrapOptions | None = None, **kw: Any) -> UVLayout:
     """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions)."""
     opts = options or UnwrapOptions(**kw)
+    if opts.method == AUTO:
+        return _auto(mesh, opts)
     from texprep.geometry import projection
 
     common = {"tile_size": opts.tile_size, "repeat": opts.repeat}
@@ -87,6 +90,22 @@ def project(mesh: Mesh, options: UnwrapOptions | None = None, **kw: Any) -> UVLa
     )
 
 
+def _auto(mesh: Mesh, opts: UnwrapOptions) -> UVLayout:
+    """The layout of the method with the lowest L2 stretch; its stats say what was compared."""
+    from dataclasses import replace
+
+    from texprep.report.best import best_projection
+
+    per_method = {m: replace(opts, method=m, caps=opts.caps and m == "cylindrical",
+                             xatlas=opts.xatlas if m == "xatlas" else None,
+                             uv_space=opts.uv_space if m == "xatlas" else "tiles") for m in METHODS}
+    best = best_projection(mesh, METHODS, "L2", tile_size=opts.tile_size, options=per_method)
+    layout = best.layout
+    stats = {**layout.stats, "auto": {"chosen": best.method, "metric": "l2_stretch",
+             "values": {m: r["l2_stretch"] for m, r in best.results.items()}, "errors": dict(best.errors)}}
+    return UVLayout(layout.uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
+
+
 def unwrap(mesh: Mesh | Asset, method: str = "spherical", *, options: UnwrapOptions | None = None, **kw: Any) -> Asset:
     """Project, split at the seams and (by default) add MikkTSpace tangents; returns a new Asset."""
     asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
@@ -105,7 +124,8 @@ def unwrap(mesh: Mesh | Asset, method: str = "spherical", *, options: UnwrapOpti
     source_vertex = np.asarray(source_vertex).copy()
     source_vertex.setflags(write=False)
     meta = {
-        "method": opts.method,
+        "method": layout.method,
+        "requested_method": opts.method,
         "options": opts.as_dict(),
         "uv_stats": dict(layout.stats),
         "source_vertices": source.n_vertices,

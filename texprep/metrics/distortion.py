@@ -292,6 +292,9 @@ def measure_layout(mesh: Mesh, layout: UVLayout, *, texel_aspect: float = 1.0) -
         raise InputError(f"metrics: layout vmapping points past mesh '{mesh.name}' vertices")
     positions = mesh.positions[layout.vmapping]
     return measure(
-        positions, layout.indices, layout.uv, texel_aspect=texel_aspect,
+        positions,
+        layout.indices,
+        layout.uv,
+        texel_aspect=texel_aspect,
         position_ids=layout.vmapping,
     )

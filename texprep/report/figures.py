@@ -41,7 +41,8 @@ def _png(fig) -> bytes:
 
 
 def _norm(values: np.ndarray, centred: bool):
-    from matplotlib.colors import Normalize
+    """1st-99th percentile colour range; logarithmic when a positive field spans over 10x."""
+    from matplotlib.colors import LogNorm, Normalize
 
     finite = values[np.isfinite(values)]
     if not finite.size:
@@ -50,6 +51,8 @@ def _norm(values: np.ndarray, centred: bool):
         lim = max(float(np.percentile(np.abs(finite), 99)), 1e-3)
         return Normalize(-lim, lim)
     lo, hi = (float(v) for v in np.percentile(finite, [1, 99]))
+    if lo > 0 and hi > 10 * lo:
+        return LogNorm(lo, hi)  # heavy tails (poles, caps) would wash out a linear scale
     return Normalize(lo, hi if hi > lo else lo + 1e-6)
 
 

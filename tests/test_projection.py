@@ -1,0 +1,261 @@
+"""Analytic projections: invariants on real meshes and closed forms on exact shapes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from texprep.geometry import projection as P
+from texprep.geometry.io import load_mesh
+from texprep.geometry.layout import apply_layout
+from texprep.geometry.seams import weld_corners
+from texprep.samples import models as samples
+from texprep.types import Mesh
+
+REAL = [
+    "sphere.ply",
+    "stanford-bunny.obj",
+    "max-planck.obj",
+    "igea.ply",
+    "spot/spot_triangulated.obj",
+    "gazebo.obj",
+    "not_convex.obj",
+    "suzanne.obj",
+    "xatlas-edge-cases/degenerate_edge.obj",
+    "xatlas-edge-cases/zero_area_face.obj",
+    "xatlas-edge-cases/zero_length_edge.obj",
+    "xatlas-edge-cases/duplicate_edge.obj",
+    "xatlas-edge-cases/double_sided.obj",
+]
+METHODS = {
+    "spherical": P.spherical,
+    "cylindrical": P.cylindrical,
+    "cylindrical_caps": lambda m, **k: P.cylindrical(m, caps=True, **k),
+    "box": P.box,
+}
+
+
+@pytest.fixture(scope="module")
+def real(data_dir):
+    return {name: load_mesh(data_dir / "models" / name) for name in REAL}
+
+
+def _mesh(t: trimesh.Trimesh) -> Mesh:
+    return Mesh(t.vertices, t.faces)
+
+
+def check_layout(mesh: Mesh, lay) -> None:
+    assert np.isfinite(lay.uv).all()
+    assert lay.vmapping.min() >= 0 and lay.vmapping.max() < mesh.n_vertices
+    assert len(lay.chart_ids) == mesh.n_faces
+    # the split mesh is the same surface: every face maps back to its source face
+    assert np.array_equal(lay.vmapping[lay.indices], mesh.indices)
+    out = apply_layout(mesh, lay)
+    assert np.array_equal(out.positions[out.indices], mesh.positions[mesh.indices])
+    used = len(np.unique(mesh.indices))
+    assert lay.stats["n_split_vertices"] == len(lay.uv) - used >= 0
+    assert len(np.unique(lay.indices)) == len(lay.uv)  # no orphan output vertex
+
+
+def _signed_area(tri_uv: np.ndarray) -> np.ndarray:
+    e1, e2 = tri_uv[:, 1] - tri_uv[:, 0], tri_uv[:, 2] - tri_uv[:, 0]
+    return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def u_extent(lay) -> np.ndarray:
+    cu = lay.uv[lay.indices][..., 0]
+    return cu.max(axis=1) - cu.min(axis=1)
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("name", REAL)
+def test_invariants_on_real_meshes(real, name, method):
+    mesh = real[name]
+    lay = METHODS[method](mesh)
+    check_layout(mesh, lay)
+    if method != "box":
+        # after seam splitting no face spans more than half a turn
+        half = np.pi * lay.stats["radius"] * lay.stats["tiles_per_unit"]
+        side = lay.chart_ids == 0
+        assert (u_extent(lay)[side] <= half * (1 + 1e-9)).all()
+
+
+def test_sphere_seam_is_split(real):
+    mesh = real["sphere.ply"]
+    lay = P.spherical(mesh, axis="y")
+    turn = 2 * np.pi * lay.stats["radius"] * lay.stats["tiles_per_unit"]
+    assert u_extent(lay).max() < 0.2 * turn  # unsplit seam faces would span ~a full turn
+    assert lay.stats["seam_vertices"] > 0 and lay.stats["seam_faces"] > 0
+    # each seam duplicate sits exactly one turn away from its source's other copy
+    src, counts = np.unique(lay.vmapping, return_counts=True)
+    dup = src[counts == 2]
+    pole = np.abs(mesh.positions[:, 1]) > 0.999
+    dup = dup[~pole[dup]]
+    assert len(dup) == lay.stats["seam_vertices"]
+    for s in dup:
+        u = np.sort(lay.uv[lay.vmapping == s, 0])
+        assert u[1] - u[0] == pytest.approx(turn)
+
+
+def test_pole_faces_have_their_own_pole_vertex(real):
+    mesh = real["sphere.ply"]
+    lay = P.spherical(mesh, axis="y")
+    poles = np.flatnonzero(np.hypot(mesh.positions[:, 0], mesh.positions[:, 2]) < 1e-9)
+    assert len(poles) == 2
+    n_faces = sum(int((mesh.indices == p).any(axis=1).sum()) for p in poles)
+    assert lay.stats["pole_vertices"] == n_faces == 12  # two valence-6 poles
+    for p in poles:
+        copies = np.flatnonzero(lay.vmapping == p)
+        faces = np.flatnonzero(np.isin(lay.indices, copies).any(axis=1))
+        assert len(copies) == len(faces)  # one pole vertex per face, none shared
+        for f in faces:
+            corners = lay.indices[f]
+            is_pole = np.isin(corners, copies)
+            u = lay.uv[corners, 0]
+            assert u[is_pole][0] == pytest.approx(u[~is_pole].mean())
+    # v at the poles is 0 and pi R (world units at the equator)
+    v_span = np.pi * lay.stats["radius"] * lay.stats["tiles_per_unit"]
+    assert lay.uv[:, 1].min() == pytest.approx(0.0, abs=1e-12)
+    assert lay.uv[:, 1].max() == pytest.approx(v_span)
+
+
+@pytest.mark.parametrize("tile", [1.0, 0.25])
+def test_cylinder_maps_without_stretch(tile):
+    r, height = 0.7, 3.0
+    mesh = _mesh(trimesh.creation.cylinder(radius=r, height=height, sections=64))
+    lay = P.cylindrical(mesh, tile_size=tile)
+    check_layout(mesh, lay)
+    assert np.allclose(lay.stats["axis"], [0, 0, 1])
+    assert lay.stats["radius"] == pytest.approx(r)
+    side = np.ptp(mesh.positions[mesh.indices][..., 2], axis=1) > 1e-9  # caps are flat in z
+    idx, out = mesh.indices[side], lay.indices[side]
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        d3 = np.linalg.norm(mesh.positions[idx[:, a]] - mesh.positions[idx[:, b]], axis=1)
+        duv = np.linalg.norm(lay.uv[out[:, a]] - lay.uv[out[:, b]], axis=1)
+        ratio = duv / d3 * tile
+        # arc (u) vs chord (3D) on a 64-gon is 1.0004: well inside 1 %
+        assert np.allclose(ratio, 1.0, rtol=0.01)
+    assert np.ptp(lay.uv[:, 1]) == pytest.approx(height / tile)
+
+
+def test_cylinder_caps_are_planar_unmirrored_charts():
+    mesh = samples.cylinder(radius=0.5, height=2.0, sections=48)
+    lay = P.cylindrical(mesh, caps=True, tile_size=0.5)
+    check_layout(mesh, lay)
+    assert set(np.unique(lay.chart_ids)) == {0, 1, 2}
+    assert lay.stats["pole_vertices"] == 0  # cap centres belong to the caps now
+    cap = lay.chart_ids > 0
+    a = lay.uv[lay.indices]
+    signed = _signed_area(a)
+    t = trimesh.Trimesh(mesh.positions, mesh.indices, process=False)
+    assert np.allclose(signed[cap], t.area_faces[cap] / 0.25)  # planar, world units
+    assert (signed > 0).all()
+    # charts do not share vertices
+    for k in (1, 2):
+        assert not np.intersect1d(lay.indices[lay.chart_ids == k], lay.indices[~cap]).size
+
+
+def test_box_charts_are_not_mirrored(real):
+    for mesh in (real["sphere.ply"], real["stanford-bunny.obj"], _mesh(trimesh.creation.box())):
+        lay = P.box(mesh)
+        check_layout(mesh, lay)
+        a = lay.uv[lay.indices]
+        signed = _signed_area(a)
+        t = trimesh.Trimesh(mesh.positions, mesh.indices, process=False)
+        ok = t.area_faces > 1e-12
+        assert (signed[ok] > 0).all()
+        for k in range(6):  # charts are separate
+            inside = lay.indices[lay.chart_ids == k]
+            assert not np.intersect1d(inside, lay.indices[lay.chart_ids != k]).size
+    assert real["sphere.ply"] is not None and set(
+        P.box(real["sphere.ply"]).stats["charts_used"]
+    ) == set(range(6))
+
+
+def test_box_world_units():
+    mesh = _mesh(trimesh.creation.box(extents=(2.0, 3.0, 4.0)))
+    lay = P.box(mesh, tile_size=0.5)
+    for k, (du, dv) in enumerate([(4, 3), (4, 3), (2, 4), (2, 4), (2, 3), (2, 3)]):
+        uv = lay.uv[np.unique(lay.indices[lay.chart_ids == k])]
+        assert np.allclose(np.ptp(uv, axis=0), (du / 0.5, dv / 0.5))
+
+
+@pytest.mark.parametrize("method", ["spherical", "cylindrical", "box"])
+def test_halving_tile_size_doubles_uvs(real, method):
+    mesh = real["max-planck.obj"]
+    one, half = METHODS[method](mesh, tile_size=1.0), METHODS[method](mesh, tile_size=0.5)
+    assert np.array_equal(one.indices, half.indices)
+    assert np.allclose(half.uv, 2.0 * one.uv)
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_repeat_gives_n_tiles_around(real, n):
+    sphere = P.spherical(real["sphere.ply"], axis="y", repeat=n)
+    assert sphere.stats["tiles_per_unit"] * 2 * np.pi * sphere.stats["radius"] == pytest.approx(n)
+    # every vertex sits at its longitude's u in [0, n], or one turn (n) further on the seam
+    p = real["sphere.ply"].positions[sphere.vmapping]
+    expected = (np.arctan2(p[:, 0], p[:, 2]) + np.pi) / (2 * np.pi) * n
+    pole = np.hypot(p[:, 0], p[:, 2]) < 1e-9
+    off = sphere.uv[~pole, 0] - expected[~pole]
+    assert np.allclose(np.minimum(np.abs(off), np.abs(off - n)), 0.0, atol=1e-9)
+    assert np.isclose(off, n).sum() == sphere.stats["seam_vertices"] > 0
+    assert np.ptp(sphere.uv[:, 1]) == pytest.approx(n / 2)  # square texels: v at the same scale
+    cyl = samples.cylinder(radius=0.5, height=2.0)
+    lay = P.cylindrical(cyl, axis="y", repeat=n)
+    assert np.ptp(lay.uv[:, 1]) == pytest.approx(2.0 * n / (2 * np.pi * 0.5))
+    assert 0.95 * n < np.ptp(lay.uv[: cyl.n_vertices, 0]) <= n + 1e-12
+
+
+def test_auto_axis(real):
+    assert abs(P.principal_axis(real["max-planck.obj"])[1]) > 0.95  # the bust stands on Y
+    assert np.array_equal(P.principal_axis(real["sphere.ply"]), [0, 1, 0])  # tie: +Y
+    assert np.array_equal(P.principal_axis(samples.capsule()), [0, 1, 0])
+    assert np.array_equal(P.principal_axis(_mesh(trimesh.creation.cylinder(0.2, 2.0))), [0, 0, 1])
+    a, right, front = P.axis_frame([0, 0, -2])
+    assert np.allclose(a, [0, 0, 1]) and np.allclose(np.cross(right, a), front)
+    for axis in ("x", "y", "z", [1.0, 1.0, 0.0]):
+        check_layout(real["suzanne.obj"], P.spherical(real["suzanne.obj"], axis=axis))
+
+
+def test_bad_parameters(real):
+    mesh = real["sphere.ply"]
+    for kwargs in ({"axis": "w"}, {"axis": [0, 0, 0]}, {"tile_size": 0}, {"repeat": -1}):
+        with pytest.raises(ValueError):
+            P.spherical(mesh, **kwargs)
+    with pytest.raises(ValueError):
+        P.box(mesh, tile_size=-1.0)
+
+
+def test_weld_corners_rules():
+    idx = np.array([[0, 1, 2], [2, 1, 3]])
+    uv = np.array([[[0, 0], [1, 0], [0, 1]], [[0, 1], [1, 0], [1, 1]]], float)
+    assert len(weld_corners(uv, idx)[0]) == 4
+    near = uv.copy()
+    near[1, 0, 0] += 1e-13
+    assert len(weld_corners(near, idx)[0]) == 4  # within tolerance
+    far = uv.copy()
+    far[1, 0, 0] += 1.0
+    out_uv, out_idx, vmap = weld_corners(far, idx)
+    assert len(out_uv) == 5 and np.array_equal(vmap[out_idx], idx)
+    assert np.array_equal(out_uv[out_idx], far)
+    assert len(weld_corners(uv, idx, chart=np.array([0, 1]))[0]) == 6
+    unique = np.zeros((2, 3), bool)
+    unique[:, 1] = True
+    assert len(weld_corners(uv, idx, unique=unique)[0]) == 5
+
+
+def test_sample_models_are_deterministic_and_closed():
+    from texprep.geometry.validate import mesh_report
+
+    for make in samples.MODELS.values():
+        a, b = make(), make()
+        assert np.array_equal(a.positions, b.positions) and np.array_equal(a.indices, b.indices)
+        r = mesh_report(a)
+        assert r["closed"] and r["degenerate_faces"] == 0 and r["connected_components"] == 1
+        assert trimesh.Trimesh(a.positions, a.indices, process=False).volume > 0  # outward
+        check_layout(a, P.spherical(a))
+    bust = samples.bust()
+    assert np.argmax(np.ptp(bust.positions, axis=0)) == 1  # elongated along Y
+    lay = P.cylindrical(bust)
+    assert np.allclose(lay.stats["axis"], [0, 1, 0]) and lay.stats["pole_vertices"] > 0
