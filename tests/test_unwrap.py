@@ -1,0 +1,122 @@
+"""`texprep unwrap` end to end on real models: valid glb, tangents equal to the reference."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from gltf_validator import problems, validate_many
+from mikk_reference import compare, reference_corner_tangents
+
+from texprep.geometry.unwrap import METHODS, UnwrapOptions
+from texprep.gltf import read_glb
+from texprep.unwrap_job import unwrap_file
+
+MODELS = ["spot/spot_triangulated.obj", "suzanne.obj", "sphere.ply", "max-planck.obj", "gazebo.obj", "not_convex.obj"]
+
+
+@pytest.fixture(scope="module")
+def outputs(data_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("unwrap")
+    rows = []
+    for model in MODELS:
+        for method in METHODS:
+            glb = out / f"{model.replace('/', '_')}_{method}.glb"
+            summary = unwrap_file(data_dir / "models" / model, glb, UnwrapOptions(method=method))
+            rows.append((model, method, glb, summary))
+    return rows
+
+
+def test_every_glb_passes_the_khronos_validator(outputs):
+    reports = validate_many([glb for _, _, glb, _ in outputs])
+    bad = {str(glb): problems(rep) for (_, _, glb, _), rep in zip(outputs, reports, strict=True) if problems(rep)}
+    assert bad == {}
+
+
+def test_tangents_match_the_reference_mikktspace_for_every_method(outputs):
+    for model, method, glb, _ in outputs:
+        mesh = read_glb(glb)
+        uv_gltf = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
+        ref, _ = reference_corner_tangents(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
+        # corners where MikkTSpace produced a direction at all (it returns 0 on float32 slivers)
+        real = (np.abs(ref[..., 3]) > 0) & (np.linalg.norm(ref[..., :3], axis=-1) > 0.5)
+        ours = mesh.tangents[mesh.indices]
+        ref_gltf = ref.copy()
+        # glTF's handedness is the opposite of MikkTSpace's on glTF uvs, except on its fallback
+        # (1, 0, 0) for faces without UV area, which Blender also writes unflipped (docs/tangents.md)
+        t = uv_gltf.astype(np.float32)[mesh.indices]
+        e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        no_uv_area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] == 0
+        fallback = np.all(ref[..., :3] == [1.0, 0.0, 0.0], axis=-1) & no_uv_area[:, None]
+        ref_gltf[..., 3] *= np.where(fallback, 1.0, -1.0)
+        stats = compare(ours[real], ref_gltf[real])
+        assert stats["mean"] <= 0.1 and stats["p99"] <= 1.0 and stats["same_w"] >= 0.999, (model, method, stats)
+
+
+def test_summary_and_geometry_are_consistent(outputs):
+    for model, method, glb, s in outputs:
+        mesh = read_glb(glb)
+        assert s["triangles"] == mesh.n_faces and s["vertices"] == mesh.n_vertices, (model, method)
+        assert 0 <= s["seam_vertices"] <= s["vertices"], (model, method)
+        if model == "sphere.ply":  # a closed surface cannot be unwrapped without a seam
+            assert s["seam_vertices"] > 0 and s["vertices"] > s["source_vertices"]
+        assert np.all(np.isfinite(mesh.uvs)) and np.all(np.isfinite(mesh.tangents))
+        assert s["line"].startswith(model.split("/")[-1]) and method in s["line"]
+
+
+def test_same_input_gives_the_same_bytes(data_dir, tmp_path):
+    model = data_dir / "models" / "suzanne.obj"
+    for method in ("cylindrical", "xatlas"):
+        a, b = tmp_path / f"a_{method}.glb", tmp_path / f"b_{method}.glb"
+        unwrap_file(model, a, UnwrapOptions(method=method))
+        unwrap_file(model, b, UnwrapOptions(method=method))
+        assert a.read_bytes() == b.read_bytes(), method
+
+
+def test_pack_material_is_embedded_and_valid(data_dir, tmp_path):
+    glb = tmp_path / "spot.glb"
+    s = unwrap_file(data_dir / "models/spot/spot_triangulated.obj", glb, UnwrapOptions(method="box"),
+                    pack=data_dir / "textures" / "metal_plate", tile_size_given=False)
+    assert s["material"] == "metal_plate"
+    (rep,) = validate_many([glb])
+    assert problems(rep) == []
+    import pygltflib
+
+    g = pygltflib.GLTF2().load(str(glb))
+    mat = g.materials[0]
+    assert mat.occlusionTexture.index == mat.pbrMetallicRoughness.metallicRoughnessTexture.index
+    assert mat.normalTexture is not None
+
+
+@pytest.mark.parametrize(
+    "name, content, message",
+    [
+        ("empty.obj", "# nothing\n", "empty"),
+        ("nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "finite"),
+        ("model.xyz", "1 2 3\n", "format"),
+    ],
+)
+def test_bad_models_are_one_line_exit_2_and_write_nothing(tmp_path, name, content, message):
+    src = tmp_path / name
+    src.write_text(content)
+    out = tmp_path / "out" / "x.glb"
+    res = subprocess.run([sys.executable, "-m", "texprep", "unwrap", str(src), "-o", str(out)],
+                         capture_output=True, text=True)
+    assert res.returncode == 2, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and name in lines[0] and message in lines[0].lower() and "Traceback" not in res.stderr
+    assert not out.exists() and not out.parent.exists()
+
+
+def test_degenerate_edge_cases_are_handled(data_dir, tmp_path):
+    for obj in sorted((data_dir / "models" / "xatlas-edge-cases").glob("*.obj")):
+        for method in METHODS:
+            out = tmp_path / f"{obj.stem}_{method}.glb"
+            res = subprocess.run([sys.executable, "-m", "texprep", "unwrap", str(obj), "-m", method, "-o", str(out), "--json"],
+                                 capture_output=True, text=True)
+            assert "Traceback" not in res.stderr, (obj.name, method, res.stderr)
+            if res.returncode == 0:
+                assert json.loads(res.stdout)["triangles"] >= 1 and out.exists()
+            else:
+                assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and not out.exists()
