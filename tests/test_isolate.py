@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import ctypes
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -105,3 +107,27 @@ def test_unpicklable_result_is_an_error_not_a_crash():
     with pytest.raises(TexprepError, match="cannot send the result back") as info:
         run_isolated(_unpicklable_result, label="job")
     assert not isinstance(info.value, NativeCrash)
+
+
+def _chatty() -> int:
+    print("native chatter")
+    return 1
+
+
+def test_child_prints_go_to_stderr_not_stdout(capfd):
+    assert run_isolated(_chatty, label="job") == 1
+    out, err = capfd.readouterr()
+    assert "native chatter" not in out and "native chatter" in err
+
+
+def test_works_from_a_script_without_main_guard(tmp_path):
+    # multiprocessing's spawn would re-run this script in the child and fail
+    script = tmp_path / "no_guard.py"
+    script.write_text(
+        "import operator\n"
+        "from texprep.isolate import run_isolated\n"
+        "print(run_isolated(operator.add, 2, 3, label='add'))\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "5"

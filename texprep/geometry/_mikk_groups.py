@@ -1,6 +1,11 @@
 """MikkTSpace steps 4-5: edge neighbours (BuildNeighborsFast) and vertex groups (Build4RuleGroups).
 
 Corners are numbered f*3+c, which is also the order in which C seeds its groups.
+
+Each corner has at most two neighbours (through the two edges of its face that meet at it), so
+the link graph is a set of paths and cycles, one or more per welded vertex: its "fan". Most
+vertices have one fan that is one group; that is checked with a vectorised walk around every
+fan at once, and only the other vertices go through a general connected-components search.
 """
 
 from __future__ import annotations
@@ -10,46 +15,80 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 
-def _sorted_edges(key: np.ndarray, slot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Edges sorted by (key, slot): one packed np.sort when it fits in 63 bits (4x argsort's speed)."""
-    bits = int(slot.max()).bit_length() if len(slot) else 1
-    if int(key.max()).bit_length() + bits <= 63:
-        packed = np.sort((key << bits) | slot)
-        return packed >> bits, packed & ((1 << bits) - 1)
-    order = np.argsort(key, kind="stable")  # slots already increase
-    return key[order], slot[order]
+def _nxt(s: np.ndarray) -> np.ndarray:
+    """Corner (or edge slot) e+1 of the same face, for corner numbers f*3+e."""
+    last = s // 3  # integer division by a constant is fast, % is not
+    last *= 3
+    last += 2
+    out = s + 1
+    out -= 3 * (last == s)
+    return out
 
 
 def corner_links(cw: np.ndarray, good: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Corner pairs at one welded vertex on two faces MikkTSpace makes edge neighbours.
+    """Edge slot pairs (sa, sb) that MikkTSpace makes neighbours, sa before sb in face order.
 
-    C pairs an edge with the first unpaired later use (in face order) of opposite winding;
-    each pair links corner e of f to the matching corner of g, and corner e+1 likewise.
+    Slot f*3+e is the edge from corner e to corner e+1 of face f. C pairs an edge with the
+    first unpaired later use (in face order) of opposite winding; a pair links corner e of f
+    to the matching corner of g, and corner e+1 likewise (see ``links``).
     """
-    faces = np.flatnonzero(good)
-    a = cw[faces]
-    b = a[:, [1, 2, 0]]
-    slot = (faces[:, None] * 3 + np.arange(3)).ravel()
-    a, b = a.ravel(), b.ravel()
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    key, ss = _sorted_edges(lo * (int(cw.max()) + 1) + hi, slot)
-    if len(key) < 2:
+    n_v = int(cw.max()) + 1 if cw.size else 1
+    if good.all():
+        a = cw.ravel()
+        b = np.empty_like(cw)
+        b[:, :2] = cw[:, 1:]
+        b[:, 2] = cw[:, 0]
+        b = b.ravel()
+        slot = np.arange(cw.size, dtype=np.int64)
+    else:
+        faces = np.flatnonzero(good)
+        a = cw[faces]
+        b = a[:, [1, 2, 0]].ravel()
+        a = a.ravel()
+        slot = (faces[:, None] * 3 + np.arange(3)).ravel()
+    if len(slot) < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    fwd = cw.ravel()[ss] < cw.ravel()[ss - ss % 3 + (ss % 3 + 1) % 3]
-    start = np.r_[True, key[1:] != key[:-1]]
-    run_id = np.cumsum(start) - 1
-    run_len = np.bincount(run_id)[run_id]
-    i = np.flatnonzero(start & (run_len == 2))  # manifold edges: exactly two uses
-    i = i[fwd[i] != fwd[i + 1]]
+    if len(slot) == cw.size:
+        fwd_slot = a < b
+    else:
+        fwd_slot = np.zeros(cw.size, bool)
+        fwd_slot[slot] = a < b
+    key = np.minimum(a, b)
+    key *= n_v
+    key += np.maximum(a, b)
+    bits = int(slot[-1]).bit_length()
+    if int(key.max()).bit_length() + bits <= 63:  # one packed sort: 4x argsort's speed
+        key <<= bits
+        key |= slot
+        key.sort()
+        ss = key & ((1 << bits) - 1)
+        key >>= bits
+    else:
+        order = np.argsort(key, kind="stable")  # slots already increase
+        key, ss = key[order], slot[order]
+    fwd = fwd_slot[ss]
+    eq = key[1:] == key[:-1]
+    e = np.r_[False, eq, False]
+    two = e[1:-1] & ~e[:-2]
+    two &= ~e[2:]  # runs of exactly two uses: manifold edges
+    two &= fwd[:-1] != fwd[1:]  # of opposite winding
+    i = np.flatnonzero(two)
     sa, sb = [ss[i]], [ss[i + 1]]
-    for s in np.flatnonzero(start & (run_len > 2)):  # non-manifold: C's greedy pairing
-        pa, pb = _pair_run(ss[s : s + run_len[s]], fwd[s : s + run_len[s]])
-        sa.append(pa)
-        sb.append(pb)
-    sa, sb = np.concatenate(sa), np.concatenate(sb)
-    # slot s = f*3+e is the edge corner e -> e+1; its partner runs the other way
-    nxt = lambda s: s - s % 3 + (s % 3 + 1) % 3  # noqa: E731
-    return np.r_[sa, nxt(sa)], np.r_[nxt(sb), sb]
+    multi = eq[:-1] & eq[1:]
+    if multi.any():  # non-manifold edges: C's greedy pairing, run by run
+        start = np.r_[True, ~eq]
+        run_id = np.cumsum(start) - 1
+        run_len = np.bincount(run_id)[run_id]
+        for s in np.flatnonzero(start & (run_len > 2)).tolist():
+            pa, pb = _pair_run(ss[s : s + run_len[s]], fwd[s : s + run_len[s]])
+            sa.append(pa)
+            sb.append(pb)
+    return np.concatenate(sa), np.concatenate(sb)
+
+
+def links(sa: np.ndarray, sb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Corner pairs (src, dst) at one welded vertex linked by the edge pairs (sa, sb)."""
+    return np.r_[sa, _nxt(sa)], np.r_[_nxt(sb), sb]
 
 
 def _pair_run(slots: np.ndarray, fwd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -67,9 +106,89 @@ def _pair_run(slots: np.ndarray, fwd: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.array(pa, np.int64), np.array(pb, np.int64)
 
 
-def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    graph = coo_matrix((np.ones(len(src), np.int8), (src, dst)), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
+def _successors(n: int, sa: np.ndarray, sb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """succ[c]: the corner linked to c through c's outgoing edge (slot c), or n; and has_pred.
+
+    succ has one more entry, succ[n] = n, so a walk that ended stays ended.
+    """
+    na, nb = _nxt(sa), _nxt(sb)
+    succ = np.full(n + 1, n, np.int64)
+    succ[sa] = nb
+    succ[sb] = na
+    has_pred = np.zeros(n, bool)
+    has_pred[na] = True
+    has_pred[nb] = True
+    return succ, has_pred
+
+
+WALK_MAX = 32  # fans with more corners go to the general search
+
+
+def _component_roots(cwf: np.ndarray, low: np.ndarray, k: np.ndarray, succ, has_pred):
+    """Lowest corner of each corner's connected component; links are c -- succ[c].
+
+    succ is injective and stays at one welded vertex, so the corners of a vertex form paths
+    (starting at a corner nothing links to) and cycles. A vertex is one component iff it has
+    at most one path start and the walk from there (or from any corner of a cycle) does not
+    end before it has seen all k corners of the vertex. ``low`` is each vertex's lowest corner.
+    """
+    n = len(cwf)
+    n_v = len(low)
+    heads = np.flatnonzero(~has_pred)
+    n_heads = np.bincount(cwf[heads], minlength=n_v)
+    start = low.copy()  # any corner of a cycle will do
+    start[cwf[heads]] = heads  # the path start where there is exactly one
+    single = (n_heads <= 1) & (k <= WALK_MAX)
+    # walk all fans at once: a vertex fails if its walk ends (-1 or back at the start) before
+    # step k; arrays are shrunk to the vertices still walking when they have halved
+    verts = np.flatnonzero(single & (k > 1))
+    first = start[verts]
+    kv = k[verts]
+    cur = first
+    alive = len(verts)
+    step = 1
+    while len(verts):
+        cur = succ[cur]
+        ended = (cur == n) | (cur == first)
+        fail = ended & (kv > step)
+        if fail.any():
+            single[verts[fail]] = False
+            kv = np.where(fail, 0, kv)
+        step += 1
+        alive = np.count_nonzero(kv > step - 1) if step > 2 else len(verts)
+        if alive * 2 <= len(verts):
+            keep = kv >= step
+            verts, first, kv, cur = verts[keep], first[keep], kv[keep], cur[keep]
+        elif step > kv.max():
+            break
+    roots = low[cwf]
+    rest = np.flatnonzero(~single[cwf])
+    if len(rest):
+        roots[rest] = _general_roots(rest, succ, n)
+    return roots
+
+
+def _general_roots(nodes: np.ndarray, succ: np.ndarray, n: int) -> np.ndarray:
+    """Lowest corner of the component of each of nodes (sorted; closed under links)."""
+    loc = np.full(n, -1, np.int64)
+    loc[nodes] = np.arange(len(nodes))
+    s = succ[nodes]
+    e = np.flatnonzero(s < n)
+    m = len(nodes)
+    graph = coo_matrix((np.ones(len(e), np.int8), (e, loc[s[e]])), shape=(m, m))
+    labels = connected_components(graph, directed=False)[1]
+    low = np.full(labels.max() + 1, m, np.int64)
+    np.minimum.at(low, labels, np.arange(m))
+    return nodes[low[labels]]
+
+
+def _labels(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Component ids numbered by their lowest corner (as scipy's connected_components does),
+    and each id's lowest corner."""
+    is_root = roots == np.arange(len(roots))
+    ids = np.cumsum(is_root, dtype=np.int32).astype(np.int64)
+    ids -= 1
+    return ids[roots], np.flatnonzero(is_root)
 
 
 def build_groups(cw, good, any_, orient) -> tuple[np.ndarray, np.ndarray]:
@@ -81,44 +200,52 @@ def build_groups(cw, good, any_, orient) -> tuple[np.ndarray, np.ndarray]:
     replayed exactly, in C's seed order, on the few components that contain such triangles.
     """
     n = cw.size
-    src, dst = corner_links(cw, good)
-    tf, tg = src // 3, dst // 3
-    plain = ~any_[tf] & ~any_[tg]
-    easy = plain & (orient[tf] == orient[tg])
+    cwf = cw.ravel()
+    sa, sb = corner_links(cw, good)
+    fa, fb = sa // 3, sb // 3
+    plain = ~any_[fa] & ~any_[fb]
+    easy = plain & (orient[fa] == orient[fb])
     member = np.repeat(good & ~any_, 3)
-    comp = _components(n, src[easy], dst[easy])
+    low = np.full(int(cwf.max()) + 1, n, np.int64)  # the lowest corner of each welded vertex
+    np.minimum.at(low, cwf, np.arange(n))
+    k = np.bincount(cwf, minlength=len(low))
+    roots = _component_roots(cwf, low, k, *_successors(n, sa[easy], sb[easy]))
+    comp, comp_root = _labels(roots)
     group = np.where(member, comp, -1)
-    n_groups = int(comp.max()) + 1
-    orient_now = orient.copy()
+    g_orient = orient[comp_root // 3]  # a component without "any" triangles has one orientation
     if any_.any():
         cond = ~plain
-        sup = _components(n, np.r_[src[easy], src[cond]], np.r_[dst[easy], dst[cond]])
-        hard = np.zeros(sup.max() + 1, bool)
+        sup = _component_roots(cwf, low, k, *_successors(n, sa[easy | cond], sb[easy | cond]))
+        hard = np.zeros(n, bool)
         hard[sup[np.repeat(any_, 3)]] = True
         hard_node = hard[sup]
         group[hard_node] = -1
-        links = easy | cond
-        n_groups = _replay(
-            group, hard_node & member, src[links], dst[links], any_, orient_now, n_groups
+        src, dst = links(sa, sb)
+        sel = np.r_[easy | cond, easy | cond]
+        replayed = _replay(
+            group, hard_node & member, src[sel], dst[sel], any_, orient.copy(), len(comp_root)
         )
-    g_orient = np.zeros(n_groups, bool)
-    used = np.flatnonzero(group >= 0)
-    g_orient[group[used]] = orient_now[used // 3]
+        g_orient = np.r_[g_orient, np.array(replayed, bool)]
     return group, g_orient
 
 
-def _replay(group, seeds, src, dst, any_, orient, next_id) -> int:
-    """Build4RuleGroups' flood fill on the components holding "any" triangles, in seed order."""
+def _replay(group, seeds, src, dst, any_, orient, next_id) -> list[bool]:
+    """Build4RuleGroups' flood fill on the components holding "any" triangles, in seed order.
+
+    Groups get ids from next_id on; returns their orientations.
+    """
     inside = seeds[src] | seeds[dst] | any_[src // 3] | any_[dst // 3]
     adj: dict[int, list[int]] = {}
     for s, d in zip(src[inside].tolist(), dst[inside].tolist(), strict=True):
         adj.setdefault(s, []).append(d)
         adj.setdefault(d, []).append(s)
+    orients: list[bool] = []
     touched = np.zeros(len(any_), bool)  # "any" triangle already has a corner in some group
     for seed in np.flatnonzero(seeds).tolist():
         if group[seed] >= 0:
             continue
         o = orient[seed // 3]
+        orients.append(bool(o))
         group[seed] = next_id
         stack = [seed]
         while stack:
@@ -134,4 +261,4 @@ def _replay(group, seeds, src, dst, any_, orient, next_id) -> int:
                 group[m] = next_id
                 stack.append(m)
         next_id += 1
-    return next_id
+    return orients

@@ -14,15 +14,29 @@ FLT_MIN = np.float32(np.finfo(np.float32).tiny)  # MikkTSpace's NotZero(x) is |x
 
 
 def weld_ids(table: np.ndarray) -> np.ndarray:
-    """Id per row of a float32 (N, k) table, equal iff all values compare equal (as C's ==)."""
+    """Id per row of a float32 (N, k) table, equal iff all values compare equal (as C's ==).
+
+    The id is the index of the first row with the same values. Rows are grouped by a 64-bit
+    hash (one argsort), and the result is checked exactly against the values.
+    """
     rows = np.ascontiguousarray(table, dtype=np.float32) + np.float32(0.0)  # -0.0 becomes +0.0
-    bits = rows.view(np.uint32).astype(np.uint64)
-    h = np.zeros(len(rows), np.uint64)
+    n = len(rows)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    bits = rows.view(np.uint32)
+    h = np.zeros(n, np.uint64)
     for c in range(bits.shape[1]):  # a cheap 64-bit hash, checked exactly below
         h = (h ^ bits[:, c]) * np.uint64(0x100000001B3) + np.uint64(c + 1)
-    _, first, inv = np.unique(h, return_index=True, return_inverse=True)
-    if np.array_equal(rows.view(np.uint32), rows.view(np.uint32)[first[inv]]):
-        return first[inv]
+    order = np.argsort(h)
+    hs = h[order]
+    starts = np.flatnonzero(np.r_[True, hs[1:] != hs[:-1]])
+    if len(starts) == n:  # every hash distinct: every row is its own id
+        return np.arange(n, dtype=np.int64)
+    first = np.minimum.reduceat(order, starts)  # the lowest row index of each hash
+    ids = np.empty(n, np.int64)
+    ids[order] = np.repeat(first, np.diff(np.r_[starts, n]))
+    if np.array_equal(bits, bits[ids]):
+        return ids
     # a hash collision (never seen in practice): exact but slower row-unique
     void = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
     _, first, inv = np.unique(void, return_index=True, return_inverse=True)
@@ -31,7 +45,10 @@ def weld_ids(table: np.ndarray) -> np.ndarray:
 
 def dot32(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x*x + y*y + z*z over the first axis, in C's order and float32 (wasm has no FMA)."""
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    out = a[0] * b[0]
+    out += a[1] * b[1]
+    out += a[2] * b[2]
+    return out
 
 
 @dataclass(frozen=True)
@@ -42,19 +59,33 @@ class TriInfo:
     any: np.ndarray  # (F,) GROUP_WITH_ANY: zero UV area or zero derivative (good triangles only)
     orient: np.ndarray  # (F,) ORIENT_PRESERVING: signed UV area > 0
     os: np.ndarray  # (3, F) float32 unit dP/du (zero for "any" triangles)
+    d1: np.ndarray  # (3, F) float32 p1 - p0
+    d2: np.ndarray  # (3, F) float32 p2 - p0
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    s = a[0] == b[0]
+    s &= a[1] == b[1]
+    s &= a[2] == b[2]
+    return s
 
 
 def tri_info(p: np.ndarray, t: np.ndarray) -> TriInfo:
     """Per-triangle data from positions p (3, 3, F) and uvs t (2, 3, F), float32 like the C code."""
-    same = [(p[:, i] == p[:, j]).all(0) for i, j in ((0, 1), (0, 2), (1, 2))]
-    good = ~(same[0] | same[1] | same[2])
+    bad = _same(p[:, 0], p[:, 1])
+    bad |= _same(p[:, 0], p[:, 2])
+    bad |= _same(p[:, 1], p[:, 2])
+    good = ~bad
     t21 = t[:, 1] - t[:, 0]
     t31 = t[:, 2] - t[:, 0]
     d1 = p[:, 1] - p[:, 0]
     d2 = p[:, 2] - p[:, 0]
-    area = t21[0] * t31[1] - t21[1] * t31[0]  # float32 so its sign and zero match C
-    vos = t31[1] * d1 - t21[1] * d2  # eq 18: area * dP/du
-    vot = t21[0] * d2 - t31[0] * d1  # eq 19: area * dP/dv
+    area = t21[0] * t31[1]
+    area -= t21[1] * t31[0]  # float32 so its sign and zero match C
+    vos = t31[1] * d1
+    vos -= t21[1] * d2  # eq 18: area * dP/du
+    vot = t21[0] * d2
+    vot -= t31[0] * d1  # eq 19: area * dP/dv
     orient = area > 0
     abs_area = np.abs(area)
     nz_area = abs_area > FLT_MIN
@@ -63,5 +94,5 @@ def tri_info(p: np.ndarray, t: np.ndarray) -> TriInfo:
     with np.errstate(divide="ignore", invalid="ignore"):
         ok = nz_area & (len_s / abs_area > FLT_MIN) & (len_t / abs_area > FLT_MIN)
         scale = np.where(nz_area & (len_s > FLT_MIN), np.where(orient, 1, -1) / len_s, 0)
-    os = vos * scale.astype(np.float32)
-    return TriInfo(good=good, any=~ok & good, orient=orient, os=os)
+    vos *= scale.astype(np.float32)
+    return TriInfo(good=good, any=~ok & good, orient=orient, os=vos, d1=d1, d2=d2)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry._mikk_core import mikk_corners
+from texprep.geometry._mikk_core import mikk_corners, mikk_spaces
 from texprep.types import Mesh
 
 SPLIT_ANGLE_DEG = 1e-3  # corners of one vertex closer than this share it
@@ -32,26 +32,52 @@ def compute_tangents_with_map(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
         missing = " and ".join(k for k in ("normals", "uvs") if getattr(mesh, k) is None)
         raise InputError(f"mesh '{mesh.name}' has no {missing}: tangents need both")
     uv_gltf = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
-    tan, src = mikk_corners(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
+    table, src = mikk_spaces(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
     # glTF's v points down, so its bitangent sign is MikkTSpace's flipped; the default tangent of
-    # corners no group reached keeps w = -1, as MikkTSpace on bottom-left uvs (Blender) writes it
-    tan[..., 3] = np.where(src >= 0, -tan[..., 3], tan[..., 3])
-    corner_n = mesh.normals[mesh.indices]
-    tan[..., :3] = _unit_tangent(tan[..., :3], corner_n)
-    new_index, vmap = _split(mesh.indices, tan, src, mesh.n_vertices)
-    tangents = np.full((len(vmap), 4), np.nan)
-    tangents[new_index.ravel()] = tan.reshape(-1, 4)
-    unused = np.isnan(tangents[:, 3])  # vertices no face uses get a placeholder
+    # corners no group reached (the last row) keeps w = -1, as MikkTSpace on bottom-left uvs
+    # (Blender) writes it
+    table[:-1, 3] *= -1
+    corners = _CornerTangents(table, src.ravel(), mesh.indices.ravel(), mesh.normals)
+    new_index, vmap = _split(mesh.indices, corners, mesh.n_vertices)
+    rep = np.full(len(vmap), -1, np.int64)  # the last corner of each new vertex gives its tangent
+    np.maximum.at(rep, new_index.ravel(), np.arange(new_index.size))
+    used = rep >= 0
+    tangents = np.empty((len(vmap), 4))
+    tangents[used] = corners.at(rep[used])
+    unused = ~used  # vertices no face uses get a placeholder
     tangents[unused, :3] = _unit_tangent(np.zeros((unused.sum(), 3)), mesh.normals[vmap][unused])
     tangents[unused, 3] = 1.0
-    out = mesh.replace(
-        positions=mesh.positions[vmap],
-        normals=mesh.normals[vmap],
-        uvs=mesh.uvs[vmap],
-        indices=new_index,
-        tangents=tangents,
-    )
+    if len(vmap) == mesh.n_vertices:  # nothing split: vmap is the identity
+        out = mesh.replace(tangents=tangents)
+    else:
+        out = mesh.replace(
+            positions=mesh.positions[vmap],
+            normals=mesh.normals[vmap],
+            uvs=mesh.uvs[vmap],
+            indices=new_index,
+            tangents=tangents,
+        )
     return out, vmap
+
+
+class _CornerTangents:
+    """glTF tangent per corner, from the group table; rows are made only for the corners asked."""
+
+    def __init__(self, table: np.ndarray, src: np.ndarray, v: np.ndarray, normals: np.ndarray):
+        self.table, self.src, self.v, self.normals = table, src, v, normals
+        t = table[:, :3]
+        self.bad = np.einsum("ij,ij->i", t, t) < 1e-24  # groups of zero-angle slivers
+        w_pos = (table[:, 3] > 0).astype(np.int64)
+        self.key = src * 2 + w_pos[src]  # corners from one group and sign share a tangent
+
+    def at(self, corners: np.ndarray) -> np.ndarray:
+        g = self.src[corners]
+        t = np.take(self.table, g, axis=0)
+        fix = np.flatnonzero(self.bad[g])
+        if len(fix):  # filled per corner, from its own normal
+            n = self.normals[self.v[corners[fix]]]
+            t[fix, :3] = _unit_tangent(t[fix, :3], n)
+        return t
 
 
 def _unit_tangent(t: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -66,36 +92,42 @@ def _unit_tangent(t: np.ndarray, n: np.ndarray) -> np.ndarray:
     return t
 
 
-def _split(indices: np.ndarray, tan: np.ndarray, src: np.ndarray, n_v: int):
+def _split(indices: np.ndarray, corners: _CornerTangents, n_v: int):
     """New corner indices and vmapping: one vertex per distinct (tangent, w) at each old vertex."""
     v = indices.ravel()
-    t = tan.reshape(-1, 4)
-    key = src.ravel() * 2 + (t[:, 3] > 0)  # corners from one group and sign share a tangent
+    key = corners.key
     first = np.full(n_v, -3, np.int64)
     first[v] = key
     odd = np.flatnonzero(key != first[v])
     rank = np.zeros(len(v), np.int64)
     count = np.ones(n_v, np.int64)
     if len(odd):
-        _rank_candidates(v, t, key, np.unique(v[odd]), rank, count)
+        mark = np.zeros(n_v, bool)
+        mark[v[odd]] = True
+        _rank_candidates(v, corners, np.flatnonzero(mark[v]), rank, count)
     offset = np.cumsum(count) - count
     return (offset[v] + rank).reshape(indices.shape), np.repeat(np.arange(n_v), count)
 
 
-def _rank_candidates(v, t, key, verts, rank, count) -> None:
+def _rank_candidates(v, corners: _CornerTangents, at, rank, count) -> None:
     """At vertices with differing corners, number the tangents that differ beyond the tolerance."""
     cos_tol = np.cos(np.radians(SPLIT_ANGLE_DEG))
-    at = np.flatnonzero(np.isin(v, verts))
+    key = corners.key
     at = at[np.lexsort((key[at], v[at]))]
+    t = corners.at(at)  # row i belongs to corner at[i]
+    w, xyz = t[:, 3].tolist(), t[:, :3]
+    keys = key[at].tolist()
     bounds = np.flatnonzero(np.r_[True, v[at][1:] != v[at][:-1], True])
-    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
-        reps: list[int] = []  # one corner per distinct tangent at this vertex
-        for c in at[lo:hi].tolist():
+    local = np.zeros(len(at), np.int64)
+    for lo, hi in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+        reps: list[int] = []  # one corner (row) per distinct tangent at this vertex
+        for c in range(lo, hi):
             for r, rc in enumerate(reps):
-                if key[rc] == key[c] or (t[rc, 3] == t[c, 3] and t[rc, :3] @ t[c, :3] >= cos_tol):
-                    rank[c] = r
+                if keys[rc] == keys[c] or (w[rc] == w[c] and xyz[rc] @ xyz[c] >= cos_tol):
+                    local[c] = r
                     break
             else:
-                rank[c] = len(reps)
+                local[c] = len(reps)
                 reps.append(c)
         count[v[at[lo]]] = len(reps)
+    rank[at] = local

@@ -9,6 +9,7 @@ default, in *tiles*: one tile covers ``tile_size`` world units on every chart. W
 from __future__ import annotations
 
 import math
+import numbers
 from collections import Counter
 from dataclasses import asdict, dataclass, fields
 from typing import Any
@@ -172,7 +173,7 @@ def _check_input(mesh: Mesh, options: XatlasOptions, tile_size: float, uv_space:
     """Refuse what xatlas would crash on or answer with garbage; return the 3D surface area."""
     if uv_space not in ("tiles", "atlas"):
         raise InputError(f"uv_space must be 'tiles' or 'atlas', got {uv_space!r}")
-    if not (isinstance(tile_size, int | float) and math.isfinite(tile_size) and tile_size > 0):
+    if not (isinstance(tile_size, numbers.Real) and math.isfinite(tile_size) and tile_size > 0):
         raise InputError(f"tile_size must be a finite number > 0, got {tile_size!r}")
     if mesh.n_faces == 0:
         raise InputError(f"mesh '{mesh.name}' has no faces to unwrap")
@@ -317,18 +318,6 @@ def _to_layout(
         stats.update(extra)
     return UVLayout(
         uv=uv, indices=indices, vmapping=vmapping, method=METHOD, chart_ids=chart_ids, stats=stats
-    )
-
-
-def apply_layout(mesh: Mesh, layout: UVLayout) -> Mesh:
-    """The mesh re-indexed onto the layout's vertices, attributes carried through vmapping."""
-    vm = layout.vmapping
-    return mesh.replace(
-        positions=mesh.positions[vm],
-        indices=layout.indices,
-        normals=None if mesh.normals is None else mesh.normals[vm],
-        uvs=layout.uv,
-        tangents=None,  # tangents follow the UVs, so the old ones are wrong: recompute
     )
 
 
