@@ -14,6 +14,8 @@ Examples:
 
   texprep unwrap bust.obj --method xatlas
 
+  texprep unwrap bust.obj --method xatlas --resolution 2048 --padding 4 --xatlas-opt max_iterations=4
+
   texprep unwrap bust.obj --method cylindrical --caps --tile-size 0.25 -o bust.glb
 
   texprep unwrap sphere.ply --method spherical --repeat 4 --pack out/metal_plate --json
@@ -32,6 +34,21 @@ def _center(text: str | None) -> tuple[float, float, float] | None:
     return vals  # type: ignore[return-value]
 
 
+def _key_value(text: str) -> tuple[str, object]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise InputError(f"--xatlas-opt takes KEY=VALUE, got {text!r}")
+    low = raw.strip().lower()
+    if low in ("true", "false"):
+        return key.strip(), low == "true"
+    for kind in (int, float):
+        try:
+            return key.strip(), kind(raw)
+        except ValueError:
+            pass
+    raise InputError(f"--xatlas-opt {key}: {raw!r} is not a number or true/false")
+
+
 @app.command(epilog=EXAMPLES)
 @handle_errors
 def unwrap(
@@ -45,9 +62,10 @@ def unwrap(
     center: str | None = typer.Option(None, "--center", help="Projection centre x,y,z (default: bounding-box centre)."),
     caps: bool = typer.Option(False, "--caps", help="Cylindrical: project faces facing along the axis planarly as their own charts."),
     resolution: int = typer.Option(0, "--resolution", help="xatlas: atlas resolution in texels (0: automatic)."),
-    padding: int = typer.Option(1, "--padding", help="xatlas: texels between charts."),
+    padding: int = typer.Option(0, "--padding", help="xatlas: texels between charts."),
     texels_per_unit: float = typer.Option(0.0, "--texels-per-unit", help="xatlas: texels per world unit (0: automatic)."),
     max_chart_area: float = typer.Option(0.0, "--max-chart-area", help="xatlas: largest chart area in world units squared (0: no limit)."),
+    xatlas_opt: list[str] = typer.Option([], "--xatlas-opt", help="xatlas: any other chart/pack option as KEY=VALUE (repeatable), e.g. max_iterations=4."),
     uv_space: str = typer.Option("tiles", "--uv-space", help="xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
     no_tangents: bool = typer.Option(False, "--no-tangents", help="Skip MikkTSpace tangents."),
     report: bool = typer.Option(False, "--report", help="Also print the headline distortion numbers."),
@@ -61,8 +79,9 @@ def unwrap(
     if method == "xatlas":
         from texprep.geometry.xatlas_unwrap import XatlasOptions
 
-        xopts = XatlasOptions(
-            resolution=resolution, padding=padding, texels_per_unit=texels_per_unit, max_chart_area=max_chart_area
+        xopts = XatlasOptions.from_kwargs(
+            resolution=resolution, padding=padding, texels_per_unit=texels_per_unit, max_chart_area=max_chart_area,
+            **dict(_key_value(kv) for kv in xatlas_opt),
         )
     opts = UnwrapOptions(
         method=method,
