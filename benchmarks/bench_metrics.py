@@ -29,7 +29,10 @@ def uv_sphere(n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     theta = np.linspace(0.0, np.pi, rows + 1)
     phi = np.linspace(0.0, 2 * np.pi, cols + 1)
     t, p = np.meshgrid(theta, phi, indexing="ij")
-    pos = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1).reshape(-1, 3)
+    pos = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1)
+    pos[:, -1] = pos[:, 0]  # bit-equal seam copies, so the seam welds
+    pos[0], pos[-1] = pos[0, 0], pos[-1, 0]
+    pos = pos.reshape(-1, 3)
     uv = np.stack([p / (2 * np.pi), 1.0 - t / np.pi], -1).reshape(-1, 2)
     ij = np.arange((rows + 1) * (cols + 1)).reshape(rows + 1, cols + 1)
     a, b = ij[:-1, :-1].ravel(), ij[:-1, 1:].ravel()
@@ -46,7 +49,7 @@ def _ours(n_faces: int, repeat: int, queue) -> None:
     from texprep.metrics.distortion import measure
 
     pos, idx, uv = uv_sphere(n_faces)
-    measure(pos[:300], idx[:100] % 300, uv[:300])  # import and warm up outside the timing
+    measure(*uv_sphere(2000))  # import and warm up outside the timing
     base = _rss_mb()
     times = []
     for _ in range(repeat):
@@ -82,9 +85,12 @@ def _run(target, n_faces: int, repeat: int):
     queue = ctx.Queue()
     proc = ctx.Process(target=target, args=(n_faces, repeat, queue))
     proc.start()
-    result = queue.get()
-    proc.join()
-    return result
+    try:
+        return queue.get(timeout=600)
+    finally:
+        proc.join(timeout=5)
+        if proc.exitcode not in (0, None):
+            print(f"{target.__name__} child exited with {proc.exitcode}", file=sys.stderr)
 
 
 def main() -> None:

@@ -36,7 +36,7 @@ def group_ids(*cols: np.ndarray) -> tuple[np.ndarray, int]:
     h = np.zeros(len(cols[0]), dtype=np.uint64)
     with np.errstate(over="ignore"):
         for c in cols:
-            h = (h ^ c.astype(np.uint64)) * _MIX
+            h = (h ^ c.view(np.uint64)) * _MIX
             h ^= h >> np.uint64(31)
     order = np.argsort(h)
     hs = h[order]
@@ -68,6 +68,9 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     n_faces = len(indices)
     ub = _bits(uv)
     uv_id, n_uv = group_ids(pos_id, ub[:, 0], ub[:, 1])
+    small = np.int32 if max(len(pos_id), n_uv) < 2**31 else np.int64  # halves the traffic
+    pos_id = pos_id.astype(small, copy=False)
+    uv_id = uv_id.astype(small, copy=False)
     pa = pos_id[indices]  # half-edge h = 3 f + e runs from corner e to corner e + 1
     pb = np.concatenate([pa[:, 1:], pa[:, :1]], axis=1).reshape(-1)
     pa = pa.reshape(-1)
@@ -75,9 +78,9 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     ubb = np.concatenate([ua[:, 1:], ua[:, :1]], axis=1).reshape(-1)
     ua = ua.reshape(-1)
     n_pos = np.int64(pos_id.max()) + 1
-    key = np.minimum(pa, pb) * n_pos + np.maximum(pa, pb)
+    key = np.minimum(pa, pb).astype(np.int64) * n_pos + np.maximum(pa, pb)
     # a UV vertex implies its position, so the unordered UV pair names the side exactly
-    key2 = np.minimum(ua, ubb) * np.int64(n_uv) + np.maximum(ua, ubb)
+    key2 = np.minimum(ua, ubb).astype(np.int64) * np.int64(n_uv) + np.maximum(ua, ubb)
     collapsed = np.nonzero(pa == pb)[0]
     if len(collapsed):  # an edge collapsed in 3D joins nothing: give each a unique key
         key[collapsed] = -1 - np.arange(len(collapsed))
