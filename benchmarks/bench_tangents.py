@@ -1,11 +1,15 @@
 """Time compute_tangents on a ~1.3M-triangle icosphere against the WASM reference in node.
 
-usage: python benchmarks/bench_tangents.py [--subdivisions 8] [--repeat 3]
+usage: python benchmarks/bench_tangents.py [--subdivisions 8] [--faces N] [--repeat 3]
+
+--faces keeps only the first N faces (e.g. 1000000 for the 1M-triangle target); the timings are
+best-of-repeat wall clock, so note the machine's load (printed) when comparing runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -42,10 +46,14 @@ def best_of(fn, repeat: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--subdivisions", type=int, default=8)
+    ap.add_argument("--faces", type=int, default=None, help="keep only the first N faces")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     mesh = sphere_mesh(args.subdivisions)
+    if args.faces is not None:
+        mesh = mesh.replace(indices=mesh.indices[: args.faces])
     uv_gltf = np.column_stack([mesh.uvs[:, 0], 1 - mesh.uvs[:, 1]])
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     t_ours = best_of(lambda: compute_tangents(mesh), args.repeat)
     t_corner = best_of(
         lambda: corner_tangents(mesh.positions, mesh.normals, uv_gltf, mesh.indices), args.repeat
@@ -61,6 +69,7 @@ def main() -> None:
         ("mikktspace wasm, node process incl. I/O", t_node),
     ]
     print(f"mesh: {mesh.n_faces:,} triangles, {mesh.n_vertices:,} vertices (best of {args.repeat})")
+    print(f"load average before timing: {load}; {os.cpu_count()} cpus")
     print(f"{'what':<44} {'seconds':>8} {'vs wasm':>8}")
     for name, sec in rows:
         print(f"{name:<44} {sec:8.3f} {sec / (wasm_ms / 1000):8.2f}")

@@ -86,6 +86,21 @@ def degenerate_uv_sphere() -> Mesh:
     return mesh
 
 
+def hourglass(k: int) -> Mesh:
+    """Two cones (k triangles each) sharing their apex: one vertex with two closed fans."""
+    ring = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    pos = [[0.0, 0.0, 0.0]]
+    tris = []
+    for z in (1.0, -1.0):
+        base = len(pos)
+        pos += [[np.cos(a), np.sin(a), z] for a in ring]
+        for i in range(k):
+            a, b = base + i, base + (i + 1) % k
+            tris.append([0, a, b] if z > 0 else [0, b, a])
+    pos = np.array(pos)
+    return Mesh(pos, np.array(tris), normals=pos + [0, 0, 0.5], uvs=pos[:, :2] * 0.4 + 0.5)
+
+
 def _gltf_uv(mesh: Mesh) -> np.ndarray:
     return np.column_stack([mesh.uvs[:, 0], 1 - mesh.uvs[:, 1]])
 
@@ -109,6 +124,26 @@ def test_procedural_meshes_match_wasm_mikktspace(make):
     m = make()
     stats = _assert_matches_reference(m.positions, m.normals, _gltf_uv(m), m.indices)
     assert stats["max"] < 0.01  # every corner, degenerate cases included
+
+
+@pytest.mark.parametrize("k", [7, 50])
+def test_bowtie_vertex_fans_match_wasm_mikktspace(k):
+    """The apex has two closed fans (two groups); k=50 is past the fast walk's fan size."""
+    m = hourglass(k)
+    stats = _assert_matches_reference(m.positions, m.normals, _gltf_uv(m), m.indices)
+    assert stats["max"] < 0.01
+
+
+@pytest.mark.parametrize("make", [uv_sphere, mirrored_plane, degenerate_uv_sphere, hourglass])
+def test_fan_walk_and_general_component_search_agree(make, monkeypatch):
+    """The vectorised fan walk is a shortcut: the general search alone gives the same corners."""
+    from texprep.geometry import _mikk_groups
+
+    m = make(7) if make is hourglass else make()
+    args = (m.positions, m.normals, _gltf_uv(m), m.indices)
+    fast = corner_tangents(*args)
+    monkeypatch.setattr(_mikk_groups, "WALK_MAX", 0)
+    np.testing.assert_array_equal(corner_tangents(*args), fast)
 
 
 def test_naive_accumulation_is_not_mikktspace(data_dir):

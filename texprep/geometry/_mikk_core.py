@@ -49,7 +49,7 @@ def _face_pass(table: np.ndarray, idx: np.ndarray):
     angle times its projected dP/du (0 for corners of "any" and degenerate triangles).
     """
     n_f = len(idx)
-    comps = [np.ascontiguousarray(table[:, k]) for k in range(table.shape[1])]
+    comps = np.ascontiguousarray(table.T)  # (attribute, vertex)
     idx_t = np.ascontiguousarray(idx.T)
     good, any_, orient = (np.empty(n_f, bool) for _ in range(3))
     weights = np.empty((3, 3, n_f), np.float32)
@@ -136,7 +136,7 @@ def mikk_corners(positions, normals, uvs, indices) -> tuple[np.ndarray, np.ndarr
     (-1: the default tangent (1, 0, 0, -1) of corners no group reached).
     """
     table, src = mikk_spaces(positions, normals, uvs, indices)
-    return table[src], src  # src -1 picks the last row: the default
+    return np.take(table, src, axis=0, mode="wrap"), src  # -1: the last row, the default
 
 
 def _degen_epilogue(src: np.ndarray, cw: np.ndarray, good: np.ndarray) -> None:

@@ -112,7 +112,7 @@ def _successors(n: int, sa: np.ndarray, sb: np.ndarray) -> tuple[np.ndarray, np.
     succ has one more entry, succ[n] = n, so a walk that ended stays ended.
     """
     na, nb = _nxt(sa), _nxt(sb)
-    succ = np.full(n + 1, n, np.int64)
+    succ = np.full(n + 1, n, np.int32 if n < 2**31 - 1 else np.int64)  # int32: faster gathers
     succ[sa] = nb
     succ[sb] = na
     has_pred = np.zeros(n, bool)
@@ -185,8 +185,8 @@ def _general_roots(nodes: np.ndarray, succ: np.ndarray, n: int) -> np.ndarray:
 def _labels(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Component ids numbered by their lowest corner (as scipy's connected_components does),
     and each id's lowest corner."""
-    is_root = roots == np.arange(len(roots))
-    ids = np.cumsum(is_root, dtype=np.int32).astype(np.int64)
+    is_root = roots == np.arange(len(roots), dtype=roots.dtype)
+    ids = np.cumsum(is_root)
     ids -= 1
     return ids[roots], np.flatnonzero(is_root)
 
@@ -206,8 +206,9 @@ def build_groups(cw, good, any_, orient) -> tuple[np.ndarray, np.ndarray]:
     plain = ~any_[fa] & ~any_[fb]
     easy = plain & (orient[fa] == orient[fb])
     member = np.repeat(good & ~any_, 3)
-    low = np.full(int(cwf.max()) + 1, n, np.int64)  # the lowest corner of each welded vertex
-    np.minimum.at(low, cwf, np.arange(n))
+    dtype = np.int32 if n < 2**31 - 1 else np.int64
+    low = np.full(int(cwf.max()) + 1, n, dtype)  # the lowest corner of each welded vertex
+    np.minimum.at(low, cwf, np.arange(n, dtype=dtype))
     k = np.bincount(cwf, minlength=len(low))
     roots = _component_roots(cwf, low, k, *_successors(n, sa[easy], sb[easy]))
     comp, comp_root = _labels(roots)

@@ -45,15 +45,16 @@ def compute_tangents_with_map(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     tangents = np.empty((len(vmap), 4))
     tangents[used] = corners.at(rep[used])
     unused = ~used  # vertices no face uses get a placeholder
-    tangents[unused, :3] = _unit_tangent(np.zeros((unused.sum(), 3)), mesh.normals[vmap][unused])
+    n_unused = mesh.normals[vmap[unused]]
+    tangents[unused, :3] = _unit_tangent(np.zeros((len(n_unused), 3)), n_unused)
     tangents[unused, 3] = 1.0
     if len(vmap) == mesh.n_vertices:  # nothing split: vmap is the identity
         out = mesh.replace(tangents=tangents)
     else:
         out = mesh.replace(
-            positions=mesh.positions[vmap],
-            normals=mesh.normals[vmap],
-            uvs=mesh.uvs[vmap],
+            positions=np.take(mesh.positions, vmap, axis=0),
+            normals=np.take(mesh.normals, vmap, axis=0),
+            uvs=np.take(mesh.uvs, vmap, axis=0),
             indices=new_index,
             tangents=tangents,
         )
@@ -72,7 +73,7 @@ class _CornerTangents:
 
     def at(self, corners: np.ndarray) -> np.ndarray:
         g = self.src[corners]
-        t = np.take(self.table, g, axis=0)
+        t = np.take(self.table, g, axis=0, mode="wrap")  # -1: the last row, the default
         fix = np.flatnonzero(self.bad[g])
         if len(fix):  # filled per corner, from its own normal
             n = self.normals[self.v[corners[fix]]]
