@@ -69,3 +69,15 @@ def test_pipeline_runs_stages_in_order_and_checks_result():
 def test_unwrap_options_are_checked_before_any_work(kwargs, message):
     with pytest.raises(InputError, match=message):
         unwrap_stage(**kwargs)
+
+
+def test_frozen_arrays_are_shared_not_copied_but_writable_bases_are_not():
+    mesh = Mesh(TRI, [[0, 1, 2]])
+    again = mesh.replace(name="again")
+    assert again.positions is mesh.positions  # immutable: sharing is safe
+    base = TRI.copy()
+    view = base[:]
+    view.setflags(write=False)  # read-only view of memory someone can still write
+    m2 = Mesh(view, [[0, 1, 2]])
+    base[0, 0] = 9.0
+    assert m2.positions[0, 0] == 0.0

@@ -18,8 +18,24 @@ from typing import Any
 import numpy as np
 
 
+def _is_frozen(value: Any, dtype: Any) -> bool:
+    """True for a C-contiguous read-only array whose memory nobody can write through."""
+    if not isinstance(value, np.ndarray) or value.dtype != np.dtype(dtype) or value.flags.writeable:
+        return False
+    base = value.base
+    while isinstance(base, np.ndarray):
+        if base.flags.writeable:
+            return False
+        base = base.base
+    return base is None and value.flags.c_contiguous
+
+
 def frozen_array(value: Any, dtype: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray:
     """Return a read-only contiguous copy of ``value`` checked against ``shape`` (None = any)."""
+    if _is_frozen(value, dtype):
+        arr = value  # already immutable all the way down: sharing it is safe and saves a copy
+        if arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape, strict=False)):
+            return arr
     arr = np.ascontiguousarray(value, dtype=dtype)
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)):
         want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
