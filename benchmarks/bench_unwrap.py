@@ -1,6 +1,6 @@
 """Unwrap benchmark: time and peak memory per method, tangents and glb writing, vs raw xatlas.
 
-Run: python benchmarks/bench_unwrap.py [--data DIR] [--no-xatlas-1m]
+Run: python benchmarks/bench_unwrap.py [--data DIR] [--xatlas-1m]
 Each measurement runs in a fresh child process, so peak RSS (ru_maxrss above the child's
 baseline after loading the mesh) covers native memory too. Targets at 1M triangles:
 spherical and cylindrical <= 0.5 s, tangents <= 1 s, glb writing <= 1 s.
@@ -102,14 +102,14 @@ def prepare(data: Path, workdir: Path) -> list[tuple[str, Path, int]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared" / "data")))
-    ap.add_argument("--no-xatlas-1m", action="store_true", help="skip xatlas on the 1M mesh (slow)")
+    ap.add_argument("--xatlas-1m", action="store_true", help="also run xatlas on the 1M mesh (many minutes)")
     args = ap.parse_args()
     tasks = ["spherical", "cylindrical", "box", "xatlas", "xatlas-isolated", "raw-xatlas", "tangents", "glb"]
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
         for name, npz, nf in prepare(Path(args.data), Path(tmp)):
             for task in tasks:
-                if args.no_xatlas_1m and nf > 500_000 and "xatlas" in task:
+                if not args.xatlas_1m and nf > 500_000 and "xatlas" in task:
                     continue
                 res = measure(npz, task)
                 rows.append((name, nf, task, res))

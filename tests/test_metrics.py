@@ -172,6 +172,28 @@ def test_face_jacobian_equals_linear_map_restricted_to_the_plane():
     np.testing.assert_allclose(frames.area, 0.5 * np.linalg.norm(np.cross(e.T, f.T), axis=1))
 
 
+def test_in_place_kernels_match_the_plain_formulas_bit_for_bit():
+    rng = np.random.default_rng(3)
+    e, f = rng.normal(size=(2, 3, 1000))
+    e[:, :3] = 0.0  # zero-length edge
+    d1, d2 = rng.normal(size=(2, 2, 1000))
+    fr = jacobian.face_frames(e, f)
+    x1 = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    cx, cy, cz = (e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0])
+    twice = np.sqrt(cx * cx + cy * cy + cz * cz)
+    safe = np.where(x1 > 0, x1, 1.0)
+    x2, y2 = (e[0] * f[0] + e[1] * f[1] + e[2] * f[2]) / safe, twice / safe
+    for got, want in zip(fr, (x1, x2, y2, 0.5 * twice), strict=True):
+        np.testing.assert_array_equal(got, want)
+    j = jacobian.jacobians(fr, d1, d2)
+    x1s, y2s = np.where(x1 > 0, x1, 1.0), np.where(y2 > 0, y2, 1.0)
+    r = x2 / x1s
+    want = (d1[0] / x1s, (d2[0] - r * d1[0]) / y2s, d1[1] / x1s, (d2[1] - r * d1[1]) / y2s)
+    for got, w in zip(j, want, strict=True):
+        np.testing.assert_array_equal(got, w)
+    np.testing.assert_array_equal(jacobian.sigma1(j), jacobian.singular_values(j)[0])
+
+
 # ---------------------------------------------------------------- closed forms
 def test_planar_stretch_u_equals_2x():
     pos, idx = grid()
@@ -417,6 +439,71 @@ def test_group_ids_survives_a_hash_collision(monkeypatch):
     monkeypatch.setattr(charts, "_MIX", np.uint64(0))  # every row hashes to zero
     ids, n = charts.group_ids(np.array([3, 1, 3, 2]), np.array([0, 0, 0, 0]))
     assert n == 3 and ids[0] == ids[2] and len({ids[0], ids[1], ids[3]}) == 3
+
+
+def test_group_ids_restores_full_hash_order_within_equal_top_bits(monkeypatch):
+    # with _MIX = 1 a small value hashes to itself, so all of 4..7 share the top hash bits
+    # (8 rows: the low 3 bits hold the row index) and only the full hash tells them apart
+    monkeypatch.setattr(charts, "_MIX", np.uint64(1))
+    ids, n = charts.group_ids(np.array([5, 4, 5, 4, 6, 7, 6, 9]))
+    assert n == 5 and ids.tolist() == [1, 0, 1, 0, 2, 3, 2, 4]  # rank of the hash
+
+
+def test_packed_sort_is_a_stable_argsort():
+    rng = np.random.default_rng(7)
+    key = rng.integers(0, 50, 10_000)  # many ties
+    order, ks = charts._sort_with_index(key.copy(), 6)
+    np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+    np.testing.assert_array_equal(ks, np.sort(key))
+    assert charts._sort_with_index(key, 63 - 13) is None  # key and index need 64 bits
+
+
+def topology_cases():
+    rng = np.random.default_rng(0)
+    pos = rng.integers(0, 5, (300, 3)).astype(float)  # coincident points weld
+    uv = rng.integers(0, 3, (300, 2)) / 3.0
+    idx = rng.integers(0, 300, (2000, 3))  # non-manifold and collapsed edges
+    yield pos, idx, uv
+    pos, idx, ang, z = cylinder(6, 1.0)
+    yield pos, idx, np.c_[ang, z]
+
+
+def test_uv_topology_without_packed_sort_is_identical(monkeypatch):
+    for pos, idx, uv in topology_cases():
+        pid = charts.weld_positions(pos)
+        fast = charts.uv_topology(idx, pid, uv)
+        monkeypatch.setattr(charts, "_sort_with_index", lambda key, bits: None)
+        slow = charts.uv_topology(idx, pid, uv)
+        monkeypatch.undo()
+        assert fast.n_charts == slow.n_charts and len(fast.seam_a) > 0
+        for a, b in zip(fast, slow, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_seams_are_distinct_welded_edges_with_differing_sides():
+    for pos, idx, uv in topology_cases():
+        pid = charts.weld_positions(pos)
+        topo = charts.uv_topology(idx, pid, uv)
+        ends = np.sort(np.c_[pid[topo.seam_a], pid[topo.seam_b]], axis=1)
+        assert len(np.unique(ends, axis=0)) == len(ends)  # each seam edge once
+        assert (ends[:, 0] != ends[:, 1]).all()  # never a collapsed edge
+        # brute force: the welded edges with two or more sides and differing UV pairs
+        sides: dict = {}
+        uv_key = [tuple(x) for x in np.c_[pid, uv + 0.0]]
+        for tri in idx:
+            for e in range(3):
+                a, b = tri[e], tri[(e + 1) % 3]
+                if pid[a] != pid[b]:
+                    edge = tuple(sorted((pid[a], pid[b])))
+                    sides.setdefault(edge, set()).add(frozenset((uv_key[a], uv_key[b])))
+        counts = {}
+        for tri in idx:
+            for e in range(3):
+                a, b = tri[e], tri[(e + 1) % 3]
+                edge = tuple(sorted((pid[a], pid[b])))
+                counts[edge] = counts.get(edge, 0) + 1
+        want = {e for e, s in sides.items() if counts[e] >= 2 and len(s) > 1}
+        assert {tuple(e) for e in ends.tolist()} == want
 
 
 # ---------------------------------------------------------------- layouts and meshes

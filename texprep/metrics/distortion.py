@@ -13,7 +13,7 @@ import numpy as np
 
 from texprep.errors import InputError
 from texprep.metrics.charts import flipped_faces, uv_topology, weld_positions
-from texprep.metrics.jacobian import face_frames, jacobians, singular_values
+from texprep.metrics.jacobian import Jacobians, face_frames, jacobians, sigma1, singular_values
 from texprep.types import Mesh, UVLayout
 
 DEGENERATE_REL = 1e-12  # a face below this fraction of the mean face area counts as zero-area
@@ -87,10 +87,13 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analy
     n = len(idx)
     corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
     pos_t = np.ascontiguousarray(pos.T)
-    p = [np.take(pos_t[c], corner) for c in range(3)]  # p[c][i] = coordinate c of corner i
-    e = np.stack([p[c][1] - p[c][0] for c in range(3)])
-    f = np.stack([p[c][2] - p[c][0] for c in range(3)])
-    del p
+    e = np.empty((3, n))  # edge vectors p1 - p0 and p2 - p0, component-major
+    f = np.empty((3, n))
+    for c in range(3):
+        pc = np.take(pos_t[c], corner)  # pc[i] = coordinate c of corner i
+        np.subtract(pc[1], pc[0], out=e[c])
+        np.subtract(pc[2], pc[0], out=f[c])
+    del pc, pos_t
     frames = face_frames(e, f)
     del e, f
     area3d = frames.area
@@ -99,8 +102,12 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analy
         raise InputError("metrics: the model has zero total surface area")
     tex_t = np.ascontiguousarray(tex.T)
     tu, tv = np.take(tex_t[0], corner), np.take(tex_t[1], corner)
-    d1 = np.stack([tu[1] - tu[0], tv[1] - tv[0]])
-    d2 = np.stack([tu[2] - tu[0], tv[2] - tv[0]])
+    del tex_t
+    d1 = np.empty((2, n))
+    d2 = np.empty((2, n))
+    for c, t in enumerate((tu, tv)):
+        np.subtract(t[1], t[0], out=d1[c])
+        np.subtract(t[2], t[0], out=d2[c])
     area_raw = 0.5 * (d1[0] * d2[1] - d1[1] * d2[0])
     in_unit = bool(min(tu.min(), tv.min()) >= 0.0 and max(tu.max(), tv.max()) <= 1.0)
     del tu, tv
@@ -117,8 +124,12 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analy
     bad = np.nonzero(degenerate)[0]
     if len(bad) == n:
         raise InputError("metrics: every face has zero 3D or UV area")
-    s1, s2 = singular_values(jacobians(frames, d1, d2))
-    del d1, d2
+    jac = jacobians(frames, d1, d2)
+    del d1, d2, frames
+    s1 = sigma1(jac)
+    # sigma2 = |alpha| / (A sigma1) below; the SVD's own sigma2 is only needed where that fails
+    s2_bad = singular_values(Jacobians(*(x[bad] for x in jac)))[1]
+    del jac
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if len(bad):
             k2 = float(np.delete(abs_uv, bad).sum() / np.delete(area3d, bad).sum())
@@ -127,7 +138,7 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analy
         ratio = abs_uv / area3d  # = sigma1 * sigma2, exact for the invariants
         s2v = ratio / s1
         np.minimum(s2v, s1, out=s2v)
-        s2v[bad] = s2[bad]
+        s2v[bad] = s2_bad
         s2 = s2v
         s1[zero3d] = 0.0
         s2[zero3d] = 0.0

@@ -35,16 +35,27 @@ def face_frames(e: np.ndarray, f: np.ndarray) -> FaceFrames:
 
     Component-major (3, F) input keeps every row contiguous, which is what makes this fast.
     Zero-length edges give x1 = 0 (the caller masks those faces as degenerate).
+    In-place ufuncs keep the temporaries few; the operation order is that of the formulas.
     """
-    x1 = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-    cx = e[1] * f[2] - e[2] * f[1]
-    cy = e[2] * f[0] - e[0] * f[2]
-    cz = e[0] * f[1] - e[1] * f[0]
-    twice_area = np.sqrt(cx * cx + cy * cy + cz * cz)
+    t = np.empty_like(e[0])
+    x1 = np.multiply(e[0], e[0])
+    x1 += np.multiply(e[1], e[1], out=t)
+    x1 += np.multiply(e[2], e[2], out=t)
+    np.sqrt(x1, out=x1)
+    twice_area = np.zeros_like(x1)
+    c = np.empty_like(x1)
+    for i, j in ((1, 2), (2, 0), (0, 1)):  # cross product components c_x, c_y, c_z
+        np.multiply(e[i], f[j], out=c)
+        c -= np.multiply(e[j], f[i], out=t)
+        twice_area += np.multiply(c, c, out=c)
+    np.sqrt(twice_area, out=twice_area)
     safe = np.where(x1 > 0, x1, 1.0)
-    x2 = (e[0] * f[0] + e[1] * f[1] + e[2] * f[2]) / safe
-    y2 = twice_area / safe
-    return FaceFrames(x1, x2, y2, 0.5 * twice_area)
+    x2 = np.multiply(e[0], f[0], out=c)
+    x2 += np.multiply(e[1], f[1], out=t)
+    x2 += np.multiply(e[2], f[2], out=t)
+    x2 /= safe
+    y2 = np.divide(twice_area, safe, out=t)
+    return FaceFrames(x1, x2, y2, np.multiply(twice_area, 0.5, out=twice_area))
 
 
 def jacobians(frames: FaceFrames, d1: np.ndarray, d2: np.ndarray) -> Jacobians:
@@ -52,12 +63,35 @@ def jacobians(frames: FaceFrames, d1: np.ndarray, d2: np.ndarray) -> Jacobians:
     x1 = np.where(frames.x1 > 0, frames.x1, 1.0)
     y2 = np.where(frames.y2 > 0, frames.y2, 1.0)
     # Q^-1 = [[1/x1, -x2/(x1 y2)], [0, 1/y2]] because Q is upper triangular
-    r = frames.x2 / x1
-    a = d1[0] / x1
-    c = d1[1] / x1
-    b = (d2[0] - r * d1[0]) / y2
-    d = (d2[1] - r * d1[1]) / y2
+    r = np.divide(frames.x2, x1)
+    a = np.divide(d1[0], x1)
+    c = np.divide(d1[1], x1, out=x1)
+    b = np.multiply(r, d1[0])
+    np.subtract(d2[0], b, out=b)
+    b /= y2
+    d = np.multiply(r, d1[1], out=r)
+    np.subtract(d2[1], d, out=d)
+    d /= y2
     return Jacobians(a, b, c, d)
+
+
+def sigma1(j: Jacobians) -> np.ndarray:
+    """The larger singular value alone, by the same formula as `singular_values`."""
+    t = np.add(j.a, j.d)
+    t *= 0.5
+    s1 = np.multiply(t, t, out=t)  # E^2
+    u = np.subtract(j.c, j.b)
+    u *= 0.5
+    s1 += np.multiply(u, u, out=u)  # + H^2
+    np.sqrt(s1, out=s1)
+    np.subtract(j.a, j.d, out=u)
+    u *= 0.5
+    v = np.multiply(u, u, out=u)  # F^2
+    w = np.add(j.c, j.b)
+    w *= 0.5
+    v += np.multiply(w, w, out=w)  # + G^2
+    s1 += np.sqrt(v, out=v)
+    return s1
 
 
 def singular_values(j: Jacobians) -> tuple[np.ndarray, np.ndarray]:
