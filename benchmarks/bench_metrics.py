@@ -1,9 +1,10 @@
 """Metrics benchmark: `measure` on a 1M-triangle UV sphere, vs pymeshlab's distortion filter.
 
-Run: python benchmarks/bench_metrics.py [--faces 1000000] [--repeat 3]
+Run: python benchmarks/bench_metrics.py [--faces 1000000] [--repeat 3] [--stages]
 Every measurement runs in a fresh child process. Ours reports wall time (best of --repeat),
 the tracemalloc peak (numpy registers its buffers with tracemalloc) and the peak-RSS growth;
 pymeshlab allocates natively, so only its RSS growth is meaningful. Target: <= 1 s, <= 1 GB.
+--stages also times the pieces of `measure` (best of --repeat each, same child process).
 """
 
 from __future__ import annotations
@@ -43,6 +44,34 @@ def uv_sphere(n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _stages(n_faces: int, repeat: int, queue) -> None:
+    from texprep.metrics import charts
+    from texprep.metrics.distortion import _analyse, _summary
+
+    pos, idx, uv = uv_sphere(n_faces)
+    pid = charts.weld_positions(pos)
+    an = _analyse(pos, idx, uv, 1.0, pid, per_face=False)
+    rows = [
+        ("weld_positions", _best(lambda: charts.weld_positions(pos), repeat)),
+        ("uv_topology", _best(lambda: charts.uv_topology(idx, pid, uv), repeat)),
+        (
+            "_analyse (incl. uv_topology)",
+            _best(lambda: _analyse(pos, idx, uv, 1.0, pid, False), repeat),
+        ),
+        ("_summary (percentiles, sums)", _best(lambda: _summary(an), repeat)),
+    ]
+    queue.put(rows)
 
 
 def _ours(n_faces: int, repeat: int, queue) -> None:
@@ -97,6 +126,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--faces", type=int, default=1_000_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--stages", action="store_true", help="also time the pieces of measure")
     args = ap.parse_args()
     ours = _run(_ours, args.faces, args.repeat)
     peer = _run(_pymeshlab, args.faces, args.repeat)
@@ -112,6 +142,9 @@ def main() -> None:
     print(f"time ratio texprep / pymeshlab: {ours[1] / peer[1]:.2f}")
     ok = ours[1] <= 1.0 and ours[2] <= 1024
     print(f"target (<= 1 s, <= 1 GB): {'met' if ok else 'MISSED'}")
+    if args.stages:
+        for name, t in _run(_stages, args.faces, args.repeat):
+            print(f"  {name:42s} {t:8.3f} s")
 
 
 if __name__ == "__main__":

@@ -53,7 +53,8 @@ class _Analysis:
 
 def _readonly(**arrays: np.ndarray) -> dict[str, np.ndarray]:
     for a in arrays.values():
-        a.setflags(write=False)
+        if a is not None:
+            a.setflags(write=False)
     return arrays
 
 
@@ -82,7 +83,9 @@ def _check(positions: Any, indices: Any, uv: Any, texel_aspect: float):
     return pos, idx, tex
 
 
-def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analysis:
+def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None, per_face=True) -> _Analysis:
+    """Per-face arrays and what the summary needs; ``per_face=False`` (for `measure`) skips
+    the arrays the summary never reads (sigma-hat and stretch, left as None)."""
     pos, idx, tex = _check(positions, indices, uv, texel_aspect)
     n = len(idx)
     corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
@@ -143,13 +146,15 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None) -> _Analy
         s1[zero3d] = 0.0
         s2[zero3d] = 0.0
         k = math.sqrt(k2)
-        s1h, s2h = s1 / k, s2 / k
         big_k = s1 / s2
         log_area = np.log(ratio / k2)
-        stretch = np.sqrt(0.5 * (s1h**-2 + s2h**-2))
+        s1h = s2h = stretch = None
+        if per_face:
+            s1h, s2h = s1 / k, s2 / k
+            stretch = np.sqrt(0.5 * (s1h**-2 + s2h**-2))
+            stretch[bad] = 1.0
     big_k[bad] = 1.0  # neutral values: degenerate faces never show NaN or inf
     log_area[bad] = 0.0
-    stretch[bad] = 1.0
     if pos_id is None:
         pos_id = weld_positions(pos)
     topo = uv_topology(idx, np.asarray(pos_id, dtype=np.int64), tex)
@@ -294,7 +299,7 @@ def measure(
         positions = mesh_or_positions
         if indices is None or uv is None:
             raise TypeError("measure(positions, indices, uv) needs all three arrays")
-    return _summary(_analyse(positions, indices, uv, texel_aspect, position_ids))
+    return _summary(_analyse(positions, indices, uv, texel_aspect, position_ids, per_face=False))
 
 
 def measure_layout(mesh: Mesh, layout: UVLayout, *, texel_aspect: float = 1.0) -> dict[str, Any]:
