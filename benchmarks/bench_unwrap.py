@@ -1,8 +1,9 @@
 """Unwrap benchmark: time and peak memory per method, tangents and glb writing, vs raw xatlas.
 
 Run: python benchmarks/bench_unwrap.py [--data DIR] [--xatlas-1m]
-Each measurement runs in a fresh child process, so peak RSS (ru_maxrss above the child's
-baseline after loading the mesh) covers native memory too. Targets at 1M triangles:
+Each measurement runs in a fresh child process; peak memory is the kernel's peak RSS (VmHWM,
+reset just before the step) above the RSS at its start, so it covers native memory too; for
+isolated xatlas the grandchild's whole peak RSS is added. Targets at 1M triangles:
 spherical and cylindrical <= 0.5 s, tangents <= 1 s, glb writing <= 1 s.
 """
 
@@ -23,8 +24,17 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 
-def _rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+def _status_mb(field: str) -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024.0
+    raise KeyError(field)
+
+
+def _reset_peak() -> float:
+    """Reset the kernel's peak-RSS counter (VmHWM) and return the current RSS in MB."""
+    Path("/proc/self/clear_refs").write_text("5")
+    return _status_mb("VmRSS")
 
 
 def _child(npz: str, task: str, queue) -> None:
@@ -37,7 +47,7 @@ def _child(npz: str, task: str, queue) -> None:
     if task in ("tangents", "glb"):
         prepared = uw.unwrap(mesh, "spherical", tangents=(task == "glb"))
         split = prepared.mesh
-    base = _rss_mb()
+    base = _reset_peak()
     t0 = time.perf_counter()
     if task == "raw-xatlas":
         import xatlas
@@ -57,8 +67,9 @@ def _child(npz: str, task: str, queue) -> None:
     else:
         uw.project(mesh, uw.UnwrapOptions(method=task, isolate=False))
     dt = time.perf_counter() - t0
-    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    queue.put((dt, max(_rss_mb() - base, child)))
+    peak = _status_mb("VmHWM") - base  # what the step added on top of the loaded inputs
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0  # isolated xatlas
+    queue.put((dt, peak + child))
 
 
 def measure(npz: Path, task: str) -> tuple[float, float] | str:
@@ -103,7 +114,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared" / "data")))
     ap.add_argument("--xatlas-1m", action="store_true", help="also run xatlas on the 1M mesh (many minutes)")
+    ap.add_argument("--exact-memory", action="store_true",
+                    help="fixed glibc mmap thresholds: exact per-step peaks, but times then include page faults")
     args = ap.parse_args()
+    if args.exact_memory:  # freed big arrays go back to the OS, so each step's peak is its own
+        os.environ["MALLOC_MMAP_THRESHOLD_"] = "131072"
+        os.environ["MALLOC_TRIM_THRESHOLD_"] = "131072"
     tasks = ["spherical", "cylindrical", "box", "xatlas", "xatlas-isolated", "raw-xatlas", "tangents", "glb"]
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
