@@ -120,3 +120,27 @@ def test_degenerate_edge_cases_are_handled(data_dir, tmp_path):
                 assert json.loads(res.stdout)["triangles"] >= 1 and out.exists()
             else:
                 assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_auto_method_picks_the_lowest_l2_and_report_prints_headlines(data_dir, tmp_path):
+    from texprep.metrics.distortion import measure_layout
+
+    model = data_dir / "models" / "suzanne.obj"
+    s = unwrap_file(model, tmp_path / "auto.glb", UnwrapOptions(method="auto"), report=True)
+    auto = s["uv_stats"]["auto"]
+    assert s["method"] == auto["chosen"] == min(auto["values"], key=auto["values"].get)
+    assert set(auto["values"]) == set(METHODS) and "auto -> " in s["line"]
+    assert s["metrics"]["l2_stretch"] == auto["values"][s["method"]]
+    from texprep.geometry.io import load_mesh
+    from texprep.geometry.unwrap import project
+
+    mesh = load_mesh(model)
+    l2 = {m: measure_layout(mesh, project(mesh, UnwrapOptions(method=m)))["l2_stretch"] for m in ("spherical", "box")}
+    assert auto["values"]["spherical"] == pytest.approx(l2["spherical"]) and auto["values"]["box"] == pytest.approx(l2["box"])
+    res = subprocess.run([sys.executable, "-m", "texprep", "unwrap", str(model), "-m", "cylindrical", "--report",
+                          "-o", str(tmp_path / "c.glb")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    out = res.stdout.splitlines()
+    assert len(out) == 2 and out[0].startswith("suzanne.obj (968 tris) -> c.glb") and out[1].startswith("L2 ")
+    for key in ("Linf", "mean K", "flips", "charts", "seam length"):
+        assert key in out[1]
