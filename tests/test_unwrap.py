@@ -144,3 +144,24 @@ def test_auto_method_picks_the_lowest_l2_and_report_prints_headlines(data_dir, t
     assert len(out) == 2 and out[0].startswith("suzanne.obj (968 tris) -> c.glb") and out[1].startswith("L2 ")
     for key in ("Linf", "mean K", "flips", "charts", "seam length"):
         assert key in out[1]
+
+
+def test_non_square_pack_keeps_texels_square(data_dir, tmp_path):
+    from texprep.geometry.io import load_mesh
+    from texprep.geometry.unwrap import project
+    from texprep.metrics.distortion import measure_layout
+
+    model = data_dir / "models" / "max-planck.obj"
+    s = unwrap_file(model, tmp_path / "wood.glb", UnwrapOptions(method="box"), report=True,
+                    pack=data_dir / "textures" / "wood_cabinet_worn_long")
+    assert s["texel_aspect"] == 2.0  # the pack is 1024 x 512
+    mesh = load_mesh(model)
+    square = project(mesh, UnwrapOptions(method="box"))
+    wide = project(mesh, UnwrapOptions(method="box", texel_aspect=2.0))
+    np.testing.assert_allclose(wide.uv[:, 1], 2.0 * square.uv[:, 1])
+    np.testing.assert_allclose(wide.uv[:, 0], square.uv[:, 0])
+    # measured in texels, the stretched v is no distortion at all: the same numbers as square
+    plain = measure_layout(mesh, square)
+    assert s["metrics"]["l2_stretch"] == pytest.approx(plain["l2_stretch"], rel=1e-9)
+    assert s["metrics"]["angle"]["mean"] == pytest.approx(plain["angle"]["mean"], rel=1e-9)
+    assert measure_layout(mesh, wide)["angle"]["mean"] > plain["angle"]["mean"] + 0.1  # uncorrected: skewed

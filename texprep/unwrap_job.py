@@ -58,6 +58,9 @@ def unwrap_file(
             material = resolve_pack(pack, Path(tmp))
             if not tile_size_given and material.tile_size_m:
                 options = replace(options, tile_size=float(material.tile_size_m))
+            width, height = material.resolution
+            if width and height and width != height:  # a non-square tile: keep its texels square
+                options = replace(options, texel_aspect=width / height)
         say(f"unwrapping ({options.method})")
         options = replace(options, label=options.label or model.name)
         asset = unwrap(Asset(mesh=mesh, material=material), options=options)
@@ -75,6 +78,7 @@ def unwrap_file(
         "seam_vertices": asset.meta["seam_vertices"],
         "charts": asset.uv_layout.n_charts if asset.uv_layout is not None else 0,
         "tile_size": options.tile_size,
+        "texel_aspect": options.texel_aspect,
         "bytes": out.stat().st_size,
         "uv_stats": stats,
         "material": material.name if material is not None else None,
@@ -85,7 +89,7 @@ def unwrap_file(
     if report:
         from texprep.metrics.distortion import measure_layout
 
-        summary["metrics"] = measure_layout(mesh, asset.uv_layout)
+        summary["metrics"] = measure_layout(mesh, asset.uv_layout, texel_aspect=options.texel_aspect)
     summary["line"] = (
         f"{model.name} ({_tris(mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
         f"{method_text}, {summary['seam_vertices']} seam vertices"

@@ -34,6 +34,7 @@ class UnwrapOptions:
     isolate: bool = True
     timeout: float | None = None
     tangents: bool = True
+    texel_aspect: float = 1.0  # texture width / height: v is scaled by it so texels stay square
     label: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -43,6 +44,8 @@ class UnwrapOptions:
             raise InputError(f"tile size must be a positive number, got {self.tile_size}")
         if self.repeat is not None and not (np.isfinite(self.repeat) and self.repeat > 0):
             raise InputError(f"repeat must be a positive number, got {self.repeat}")
+        if not (np.isfinite(self.texel_aspect) and self.texel_aspect > 0):
+            raise InputError(f"texel aspect must be a positive number, got {self.texel_aspect}")
         if self.axis not in AXES:
             raise InputError(f"axis must be one of {', '.join(AXES)}, got {self.axis!r}")
         if self.center is not None and (len(self.center) != 3 or not np.all(np.isfinite(self.center))):
@@ -68,6 +71,20 @@ def project(mesh: Mesh, options: UnwrapOptions | None = None, **kw: Any) -> UVLa
     opts = options or UnwrapOptions(**kw)
     if opts.method == AUTO:
         return _auto(mesh, opts)
+    layout = _project(mesh, opts)
+    if opts.texel_aspect != 1.0 and opts.uv_space == "tiles":
+        layout = _square_texels(layout, opts.texel_aspect)
+    return layout
+
+
+def _square_texels(layout: UVLayout, aspect: float) -> UVLayout:
+    """A W x H tile spans tile_size in u and tile_size * H / W in v: scale v by W / H."""
+    uv = layout.uv * np.array([1.0, aspect])
+    stats = {**layout.stats, "texel_aspect": aspect}
+    return UVLayout(uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
+
+
+def _project(mesh: Mesh, opts: UnwrapOptions) -> UVLayout:
     from texprep.geometry import projection
 
     common = {"tile_size": opts.tile_size, "repeat": opts.repeat}

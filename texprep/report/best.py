@@ -181,7 +181,7 @@ def measure_method(mesh: Mesh, method: str, options: UnwrapOptions | None = None
 
     layout = project(mesh, opts)
     _check_uv(layout.uv, mesh.name)
-    metrics = dict(measure_layout(mesh, layout))
+    metrics = dict(measure_layout(mesh, layout, texel_aspect=opts.texel_aspect))
     return Measured(method, metrics, mesh.positions[layout.vmapping], layout.indices, layout.uv, layout)
 
 

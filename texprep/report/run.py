@@ -96,6 +96,7 @@ def build_report(
     pack: dict[str, Any] | None = None,
     progress: Progress | None = None,
     keep_geometry: bool = True,
+    texel_aspect: float = 1.0,
 ) -> ReportRun:
     """Measure every model with every method; a failing cell becomes that cell's error.
 
@@ -129,7 +130,7 @@ def build_report(
         cells, ok = [], {}
         for method in cols:
             say(done, total, f"{name} / {method}")
-            cell, measured = _cell(mesh, method, err, tile_size)
+            cell, measured = _cell(mesh, method, err, tile_size, texel_aspect)
             cells.append(cell)
             if measured is not None:
                 ok[method] = cell["metrics"]
@@ -150,7 +151,7 @@ def build_report(
         "schema_version": SCHEMA_VERSION,
         "generator": {"name": "texprep", "version": __version__},
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        "options": {"methods": list(wanted) if wanted else None, "tile_size": float(tile_size), "pack": pack},
+        "options": {"methods": list(wanted) if wanted else None, "tile_size": float(tile_size), "texel_aspect": float(texel_aspect), "pack": pack},
         "methods": all_methods,
         "models": rows,
         "summary": {
@@ -165,7 +166,7 @@ def build_report(
     return run
 
 
-def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: float):
+def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: float, texel_aspect: float = 1.0):
     t0 = time.perf_counter()
     cell: dict[str, Any] = {"method": method, "status": "error", "seconds": 0.0, "metrics": None, "error": None, "images": {}}
     measured = None
@@ -173,7 +174,7 @@ def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: flo
         cell["error"] = f"model could not be loaded: {load_error}"
         return cell, None
     try:
-        base = UnwrapOptions(method="spherical" if method == AS_IS else method, tile_size=tile_size)
+        base = UnwrapOptions(method="spherical" if method == AS_IS else method, tile_size=tile_size, texel_aspect=texel_aspect)
         measured = measure_method(mesh, method, base)
         cell.update(status="ok", metrics=jsonable(measured.metrics))
     except Exception as exc:  # an xatlas crash or a degenerate model fails this cell only
@@ -251,7 +252,8 @@ def run_report(
         require("matplotlib", "report")
     pack_info = _pack_info(pack) if pack is not None else None
     size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
-    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress)
+    aspect = (pack_info or {}).get("texel_aspect") or 1.0
+    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect)
     paths = write_report(run, out_dir, figures=figures, progress=progress)
     run.report["files"] = {k: str(v) for k, v in paths.items()}
     return run.report
@@ -265,4 +267,6 @@ def _pack_info(pack: str | Path) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
         material = resolve_pack(pack, Path(tmp))
     tile = material.tile_size_m
-    return {"name": material.name, "path": str(pack), "tile_size_m": None if tile is None else float(tile)}
+    width, height = material.resolution
+    return {"name": material.name, "path": str(pack), "tile_size_m": None if tile is None else float(tile),
+            "texel_aspect": width / height if width and height else 1.0}
