@@ -46,3 +46,27 @@ def test_zip_pack_matches_folder(tmp_path):
     from_zip = ingest_pack(plan, tmp_path / "oz")
     from_dir = ingest_pack(pack, tmp_path / "od")
     assert {r: m.sha256 for r, m in from_zip.maps.items()} == {r: m.sha256 for r, m in from_dir.maps.items()}
+
+
+def test_ingest_stage_checks_options_up_front_and_attaches_the_pack(tmp_path):
+    import pytest
+
+    from texprep.errors import InputError
+    from texprep.geometry.unwrap import unwrap_stage
+    from texprep.ingest import ingest_stage
+    from texprep.pipeline import run
+    from texprep.samples.models import capsule
+    from texprep.samples.packs import write_sample_pack
+    from texprep.types import Asset
+
+    raw = write_sample_pack(tmp_path / "raw", size=64)
+    with pytest.raises(InputError, match="normal convention"):
+        ingest_stage(raw, tmp_path / "out", normal_convention="yx")
+    with pytest.raises(InputError, match="not found"):
+        ingest_stage(tmp_path / "missing", tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # nothing ran yet
+    stages = [ingest_stage(raw, tmp_path / "out", tile_size_m=0.5), unwrap_stage("box", tile_size=0.5)]
+    asset = run(stages, Asset(mesh=capsule()))
+    assert asset.material is not None and {"albedo", "normal", "arm"} <= set(asset.material.maps)
+    assert asset.material.tile_size_m == 0.5 and asset.mesh.tangents is not None
+    assert (tmp_path / "out" / "material.json").is_file()
