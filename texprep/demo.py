@@ -24,6 +24,8 @@ def run_demo(
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run every stage on the procedural samples; returns a JSON-ready summary."""
+    from texprep.atomic import atomic_dir
+    from texprep.errors import InputError
     from texprep.gltf import write_glb
     from texprep.ingest import ingest_pack
     from texprep.metrics.distortion import measure_layout
@@ -32,8 +34,15 @@ def run_demo(
 
     say = progress or (lambda _m: None)
     out = Path(out_dir)
+    for folder in (out, *out.parents):  # the first existing one must be a folder
+        if folder.exists():
+            if not folder.is_dir():
+                raise InputError("demo output must be a folder, not a file", folder)
+            break
     say("writing the procedural sample pack")
-    raw = write_sample_pack(out / "sample-pack-raw", normal="dx")
+    raw = out / "sample-pack-raw"
+    with atomic_dir(raw) as tmp:  # fresh each run: stray files there would join the pack
+        write_sample_pack(tmp, normal="dx")
     say("ingesting it")
     pack = ingest_pack(raw, out / "sample-pack", tile_size_m=DEMO_TILE_M)
     results: list[dict[str, Any]] = []

@@ -35,7 +35,7 @@ def ingest(
 
     result = ingest_pack(
         pack, out, res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
-        max_pixels=max_pixels or DEFAULT_MAX_PIXELS, force=force,
+        max_pixels=DEFAULT_MAX_PIXELS if max_pixels is None else max_pixels, force=force,
     )
     manifest = dict(result.manifest)
     status = manifest.pop("status", "written")

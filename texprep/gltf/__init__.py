@@ -84,6 +84,8 @@ def _json(data: bytes, path: Path) -> dict[str, Any]:
 
 def _split_glb(raw: bytes, path: Path) -> tuple[dict[str, Any], memoryview | None]:
     """(JSON document, BIN chunk) of a GLB container."""
+    if len(raw) < 12:
+        raise InputError(f"truncated GLB ({len(raw)} bytes, the header alone is 12)", path)
     _, version, length = struct.unpack_from("<4sII", raw, 0)
     if version != 2 or length > len(raw):
         raise InputError(f"GLB version {version} / length {length} not supported", path)
@@ -129,9 +131,12 @@ def _accessor(doc: dict[str, Any], index: int, buffers: list[memoryview], path: 
     width, count = TYPE_WIDTH[acc["type"]], acc["count"]
     stride = view.get("byteStride") or width * dtype.itemsize
     offset = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-    arr = np.ndarray(
-        (count, width), dtype, buffers[view["buffer"]], offset, (stride, dtype.itemsize)
-    )
+    try:
+        arr = np.ndarray(
+            (count, width), dtype, buffers[view["buffer"]], offset, (stride, dtype.itemsize)
+        )
+    except (TypeError, ValueError, IndexError) as exc:  # view runs past its (truncated) buffer
+        raise InputError(f"accessor {index}: does not fit its buffer ({exc})", path) from None
     if dtype.kind == "f":
         out = arr.astype(np.float64)
     elif acc.get("normalized"):

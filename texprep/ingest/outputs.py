@@ -66,8 +66,9 @@ def write_albedo(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[st
     if c.info.format == "jpeg" or (c.info.format == "png" and c.info.bit_depth == 8 and c.info.channels in (3, 4)):
         return _copy(c, out, stem, "albedo", max_pixels)
     arr, info = imageio.read(c.file.path, max_pixels)
-    if info.is_float:
-        arr = _srgb_encode(arr)
+    if info.is_float:  # colour only: alpha is linear coverage, never sRGB-encoded
+        n = 1 if arr.shape[2] in (1, 2) else 3
+        arr = np.concatenate([_srgb_encode(arr[..., :n]), np.clip(arr[..., n:], 0.0, 1.0)], axis=2)
     if arr.shape[2] < 3:  # grey (with or without alpha) -> RGB, alpha kept
         rgb = np.repeat(arr[..., :1], 3, axis=2)
         arr = np.concatenate([rgb, arr[..., 1:2]], axis=2) if arr.shape[2] == 2 else rgb
@@ -107,9 +108,11 @@ def write_arm(plan: Plan, out: Path, stem: str, max_pixels: int) -> dict[str, An
     with ThreadPoolExecutor(max_workers=3) as pool:  # OIIO decodes without the GIL: read in parallel
         decoded = pool.map(lambda c: imageio.read(c.file.path, max_pixels)[0] if c else None, parts.values())
         pixels = dict(zip(parts, decoded, strict=True))
-    target = imageio.write(out / f"{stem}.png", pack_arm(pixels["ao"], pixels["roughness"], pixels["metalness"]))
+    packed = pack_arm(pixels["ao"], pixels["roughness"], pixels["metalness"])
+    target = imageio.write(out / f"{stem}.png", packed)
     defaults = {r: ARM_DEFAULTS[r] for r, c in parts.items() if c is None}
-    resampled = [c.file.name for c in used if (c.info.width, c.info.height) != plan.resolution]
+    size = (packed.shape[1], packed.shape[0])  # the ARM's own size, not the largest map's
+    resampled = [c.file.name for c in used if (c.info.width, c.info.height) != size]
     return _finish(target, "arm", "packed R=ao G=roughness B=metalness", used, layout=layout,
                    defaults=defaults, resampled=resampled, resample_filter=RESAMPLE_FILTER)
 

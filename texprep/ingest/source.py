@@ -66,21 +66,30 @@ def _zip_files(zpath: Path, dest: Path, max_bytes: int) -> list[PackFile]:
     return files
 
 
-def _dir_files(root: Path) -> list[PackFile]:
+def _dir_files(root: Path, exclude: Path | None = None) -> list[PackFile]:
+    """Every file under ``root`` except hidden ones and those under ``exclude`` (the output)."""
     files = []
+    skip_dir = exclude.resolve() if exclude is not None else None
     for p in sorted(root.rglob("*")):
         rel = p.relative_to(root)
+        if skip_dir is not None and (skip_dir == p.resolve() or skip_dir in p.resolve().parents):
+            continue  # an output folder inside the pack: its files are ours, not the pack's
         if p.is_file() and not _skip(rel.parts):
             files.append(PackFile(rel.as_posix(), p, str(p)))
     return files
 
 
 @contextlib.contextmanager
-def open_pack(path: str | Path, max_bytes: int) -> Iterator[tuple[str, list[PackFile]]]:
-    """Yield (kind, files) for a folder or a .zip; a zip's images live in a temp dir meanwhile."""
+def open_pack(
+    path: str | Path, max_bytes: int, exclude: str | Path | None = None
+) -> Iterator[tuple[str, list[PackFile]]]:
+    """Yield (kind, files) for a folder or a .zip; a zip's images live in a temp dir meanwhile.
+
+    ``exclude`` (the output folder) is left out of a folder's listing when it lies inside it.
+    """
     path = Path(path)
     if path.is_dir():
-        yield "dir", _dir_files(path)
+        yield "dir", _dir_files(path, None if exclude is None else Path(exclude))
     elif path.is_file() and zipfile.is_zipfile(path):
         with tempfile.TemporaryDirectory(prefix="texprep-zip-") as tmp:
             yield "zip", _zip_files(path, Path(tmp), max_bytes)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,44 @@ def _manifest(plan: Plan, maps: dict[str, Any], options: dict[str, Any], fp: str
     }
 
 
+def check_out_dir(out_dir: Path, src: Path) -> None:
+    """Refuse an output that is a file, sits under a file, or would swallow the pack itself.
+
+    atomic_dir replaces ``out_dir`` whole, so an output equal to the pack (or a folder that
+    contains it) would delete the sources, and an existing file would silently become a folder.
+    """
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError("output must be a folder, not a file", out_dir)
+    for parent in out_dir.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError("output's parent is a file, not a folder", parent)
+            break
+    out_abs, src_abs = out_dir.resolve(), src.resolve()
+    if out_abs == src_abs or out_abs in src_abs.parents:
+        raise InputError(f"output folder would replace the pack {src} (its sources); pick another -o", out_dir)
+    # only a folder a previous ingest wrote (or an empty one) may be replaced whole
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST_NAME).is_file():
+        raise InputError("output folder exists and is not a texprep ingest output; pick a new or empty folder", out_dir)
+
+
+def _old_manifest(out_dir: Path) -> dict | None:
+    """The manifest of a previous run, or None when absent, unreadable or of another format."""
+    if not out_dir.is_dir():
+        return None
+    try:
+        return read_manifest(out_dir)
+    except InputError:  # an old format or a broken file: not up to date, just rewrite
+        return None
+
+
+def _intact(out_dir: Path, manifest: dict) -> bool:
+    try:
+        return outputs_intact(out_dir, manifest)
+    except (KeyError, TypeError, OSError):  # a hand-edited manifest: rewrite
+        return False
+
+
 def ingest_pack(
     pack: str | Path | MaterialPack,
     out_dir: str | Path,
@@ -79,15 +118,18 @@ def ingest_pack(
         res = res if res is not None else opts.get("res")
         normal_convention = normal_convention or opts.get("normal_convention")
         pack = pack.root
-    if tile_size_m is not None and not tile_size_m > 0:
+    if tile_size_m is not None and not (math.isfinite(tile_size_m) and tile_size_m > 0):
         raise InputError(f"--tile-size-m must be positive, got {tile_size_m}")
     src, out_dir = Path(pack), Path(out_dir)
+    if not max_pixels > 0:
+        raise InputError(f"--max-pixels must be a positive number of pixels, got {max_pixels}")
+    check_out_dir(out_dir, src)
     options = {"res": res, "normal_convention": normal_convention, "tile_size_m": tile_size_m}
-    with open_pack(src, max_bytes=max_pixels * 16) as (kind, files):
+    with open_pack(src, max_bytes=max_pixels * 16, exclude=out_dir) as (kind, files):
         plan = plan_pack(src, kind, files, res=res, normal_convention=normal_convention, max_pixels=max_pixels)
         fp = fingerprint({c.file.name: c.sha256 for c in plan.candidates}, options)
-        old = read_manifest(out_dir) if out_dir.is_dir() else None
-        if not force and old is not None and old.get("fingerprint") == fp and outputs_intact(out_dir, old):
+        old = _old_manifest(out_dir)
+        if not force and old is not None and old.get("fingerprint") == fp and _intact(out_dir, old):
             return pack_from_manifest(out_dir, {**old, "status": "unchanged"})
         with atomic_dir(out_dir) as tmp:
             maps = _write_maps(plan, tmp, max_pixels)

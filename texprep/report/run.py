@@ -199,6 +199,14 @@ def _model_row(model_id, name, path, mesh, err, cells, ok, cols) -> dict[str, An
     }
 
 
+def check_report_dir(out: Path) -> None:
+    """Refuse a file, or a folder whose images/ some other tool wrote (images/ is replaced whole)."""
+    if out.exists() and not out.is_dir():
+        raise InputError("report output must be a folder, not a file", out)
+    if (out / "images").is_dir() and not (out / "report.json").is_file():
+        raise InputError("folder has an images/ folder that no texprep report wrote; pick another -o", out)
+
+
 def write_report(run: ReportRun, out_dir: str | Path, *, figures: bool = True, progress: Progress | None = None) -> dict[str, Path]:
     """Write images/ (swapped in whole), then report.json, report.md and report.html atomically."""
     from texprep.atomic import atomic_dir, write_text
@@ -206,8 +214,7 @@ def write_report(run: ReportRun, out_dir: str | Path, *, figures: bool = True, p
     from texprep.report.markdown import render_markdown
 
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InputError("report output must be a folder, not a file", out)
+    check_report_dir(out)
     report = run.report
     images: dict[str, bytes] = {}
     if figures:
@@ -244,8 +251,10 @@ def run_report(
     for m in models:
         if not isinstance(m, Mesh) and not Path(m).is_file():
             raise InputError("not a file" if Path(m).exists() else "model file not found", m)
-    if Path(out_dir).exists() and not Path(out_dir).is_dir():
-        raise InputError("report output must be a folder, not a file", out_dir)
+    check_report_dir(Path(out_dir))
+    parent = next((p for p in Path(out_dir).parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise InputError("report output's parent is a file, not a folder", parent)
     if figures:
         from texprep.errors import require
 
