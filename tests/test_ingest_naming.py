@@ -48,3 +48,15 @@ def test_table_roles_are_known():
     assert {role for _, role, _ in MAP_TOKENS} <= set(ROLES)
     tokens = [tok for tok, _, _ in MAP_TOKENS]
     assert len(tokens) == len(set(tokens)), "a token must map to one role"
+
+
+def test_dash_separated_generic_names_with_a_resolution():
+    from texprep.ingest.naming import parse_name
+
+    m = parse_name("brick-roughness-1k.png")
+    assert (m.slug, m.role, m.res_label) == ("brick", "roughness", "1k")
+    m = parse_name("Wood Floor-Albedo-2K.png")
+    assert (m.role, m.res_label) == ("albedo", "2k")
+    m = parse_name("normal-dx-2k.png")
+    assert (m.role, m.convention) == ("normal", "dx")
+    assert parse_name("4k.png") is None  # a resolution alone names no map

@@ -133,10 +133,13 @@ def parse_name(filename: str) -> NameMatch | None:
         _, role, conv = hit
         res = tokens[-2].split("-")[0].lower()
         return NameMatch("_".join(tokens[:-2]), role, conv, res, "ambientcg")
-    # generic: [<slug>_]<map>, also "slug-map"
+    # generic: [<slug>_]<map>[_<res>], also "slug-map-2k"
     dashed = [t for tok in tokens for t in tok.split("-") if t]
+    res = None
+    if len(dashed) >= 2 and _PH_RES.match(dashed[-1]):
+        res, dashed = dashed[-1].lower(), dashed[:-1]
     hit = _map_suffix(dashed)
     if hit:
         n, role, conv = hit
-        return NameMatch("_".join(dashed[:-n]), role, conv, None, "generic")
+        return NameMatch("_".join(dashed[:-n]), role, conv, res, "generic")
     return None
