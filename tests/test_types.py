@@ -64,6 +64,9 @@ def test_pipeline_runs_stages_in_order_and_checks_result():
         ({"axis": "w"}, "axis"),
         ({"caps": True, "method": "box"}, "caps"),
         ({"uv_space": "atlas"}, "xatlas"),
+        ({"method": "box", "repeat": 3}, "repeat applies"),
+        ({"method": "xatlas", "axis": "z"}, "axis applies"),
+        ({"method": "box", "center": (0, 0, 0)}, "center applies"),
     ],
 )
 def test_unwrap_options_are_checked_before_any_work(kwargs, message):

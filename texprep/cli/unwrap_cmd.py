@@ -76,7 +76,9 @@ def unwrap(
     from texprep.unwrap_job import unwrap_file
 
     xopts = None
-    if method == "xatlas":
+    given = resolution != 0 or padding != 0 or texels_per_unit != 0.0 or max_chart_area != 0.0 or xatlas_opt
+    # auto runs xatlas too; for any other method UnwrapOptions rejects the given xatlas options
+    if method in ("xatlas", "auto") or given:
         from texprep.geometry.xatlas_unwrap import XatlasOptions
 
         xopts = XatlasOptions.from_kwargs(

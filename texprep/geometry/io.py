@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from texprep.errors import InputError
-from texprep.geometry.validate import check_geometry, face_cross
+from texprep.errors import InputError, TexprepError
+from texprep.geometry.validate import check_geometry, check_indices, face_cross
 from texprep.types import Mesh
 
 SUPPORTED = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -41,7 +41,14 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(ok, v / np.where(ok, length, 1.0), fallback)
 
 
-def _from_trimesh(geom, transform: np.ndarray | None) -> _Part | None:
+def _cofactor(m3: np.ndarray) -> np.ndarray:
+    """det(M) * inv(M).T, defined (and finite) for singular M too, e.g. a zero-scale node."""
+    return np.stack([np.cross(m3[1], m3[2]), np.cross(m3[2], m3[0]), np.cross(m3[0], m3[1])])
+
+
+def _from_trimesh(
+    geom, transform: np.ndarray | None, path: Path, weld: bool = False
+) -> _Part | None:
     import trimesh
 
     if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
@@ -50,15 +57,24 @@ def _from_trimesh(geom, transform: np.ndarray | None) -> _Part | None:
     vn = geom._cache.cache.get("vertex_normals")
     pos = np.asarray(geom.vertices, np.float64)
     faces = np.asarray(geom.faces, np.int64)
+    check_indices(faces, len(pos), path)
     uv = getattr(geom.visual, "uv", None)
     uv = None if uv is None or len(uv) != len(pos) else np.asarray(uv, np.float64)
     vn = None if vn is None or len(vn) != len(pos) else np.asarray(vn, np.float64)
+    if weld and uv is None and vn is None:
+        # STL stores every triangle with its own corners: weld exactly equal positions so the
+        # mesh is connected (smooth normals, real seams) instead of a triangle soup
+        pos, inverse = np.unique(pos, axis=0, return_inverse=True)
+        faces = inverse.reshape(-1)[faces]
     if transform is not None and not np.allclose(transform, np.eye(4)):
         m3 = transform[:3, :3]
         pos = pos @ m3.T + transform[:3, 3]
+        det = np.linalg.det(m3)
         if vn is not None:
-            vn = vn @ np.linalg.inv(m3)  # normals transform by the inverse transpose
-        if np.linalg.det(m3) < 0:
+            # normals transform by the inverse transpose; its direction is the cofactor
+            # matrix's (times sign(det)), which also exists for a singular (zero-scale) node
+            vn = vn @ (_cofactor(m3) * (-1.0 if det < 0 else 1.0)).T
+        if det < 0:
             faces = faces[:, [0, 2, 1]]  # a mirroring transform flips the winding back
     return _Part(pos, faces, vn, uv)
 
@@ -68,30 +84,46 @@ def _read_trimesh(path: Path) -> list[_Part]:
 
     # process=False: merging vertices would weld the UV seams trimesh split on load
     loaded = trimesh.load(str(path), process=False)
+    weld = path.suffix.lower() == ".stl"
     if isinstance(loaded, trimesh.Scene):
         parts = []
         for node in loaded.graph.nodes_geometry:
             transform, name = loaded.graph[node]
-            part = _from_trimesh(loaded.geometry[name], np.asarray(transform, np.float64))
+            part = _from_trimesh(
+                loaded.geometry[name], np.asarray(transform, np.float64), path, weld
+            )
             if part is not None:
                 parts.append(part)
         return parts
-    part = _from_trimesh(loaded, None)
+    part = _from_trimesh(loaded, None, path, weld)
     return [] if part is None else [part]
 
 
-def _read_meshlab(path: Path) -> list[_Part]:
+def _meshlab_arrays(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """(positions, faces, vertex count, uvs) as pymeshlab reads them (runs in a child process)."""
     import pymeshlab
 
     ms = pymeshlab.MeshSet()
-    ms.load_new_mesh(str(path))
+    ms.load_new_mesh(path)
     m = ms.current_mesh()
     faces = np.asarray(m.face_matrix(), np.int64)
+    uv = np.asarray(m.vertex_tex_coord_matrix(), np.float64) if m.has_vertex_tex_coord() else None
+    return np.asarray(m.vertex_matrix(), np.float64), faces, m.vertex_number(), uv
+
+
+def _read_meshlab(path: Path) -> list[_Part]:
+    from texprep.isolate import run_isolated
+
+    # a child process: on some broken files (an OFF face index out of range) pymeshlab loads
+    # garbage and corrupts its heap, which aborts the interpreter it runs in
+    positions, faces, n, uv = run_isolated(
+        _meshlab_arrays, str(path), label=f"pymeshlab reading '{path.name}'"
+    )
     if len(faces) == 0:
         return []
-    uv = np.asarray(m.vertex_tex_coord_matrix(), np.float64) if m.has_vertex_tex_coord() else None
+    check_indices(faces, n, path)
     # pymeshlab computes (unnormalised) normals itself, so file normals cannot be told apart
-    return [_Part(np.asarray(m.vertex_matrix(), np.float64), faces, None, uv)]
+    return [_Part(positions, faces, None, uv)]
 
 
 def _merge(parts: list[_Part], path: Path) -> Mesh:
@@ -132,15 +164,29 @@ def load_mesh(path: str | Path) -> Mesh:
     error = None
     try:
         parts = _read_trimesh(p)
+    except InputError as exc:  # readable, but unusable (e.g. face indices out of range)
+        parts, error = [], exc
     except Exception as exc:  # trimesh raises many types for broken files
         parts, error = [], exc
-    if not parts and ext in MESHLAB_FALLBACK:
+    # an InputError means trimesh read the file and its content is unusable: pymeshlab would
+    # only read the same bad data (on bad face indices it corrupts its heap and aborts)
+    if not parts and ext in MESHLAB_FALLBACK and not isinstance(error, InputError):
         try:
             parts = _read_meshlab(p)
+        except InputError:
+            raise
         except Exception as exc:  # pymeshlab raises its own exception type
             error = error or exc
     if not parts:
+        if isinstance(error, InputError):
+            raise error
         if error is not None:
-            raise InputError(f"cannot parse mesh: {type(error).__name__}: {error}", p) from error
+            # a TexprepError from the pymeshlab child already names the reader and the error
+            detail = (
+                error.message
+                if isinstance(error, TexprepError)
+                else f"{type(error).__name__}: {error}"
+            )
+            raise InputError(f"cannot parse mesh: {detail}", p) from error
         raise InputError("mesh is empty (no faces)", p)
     return _merge(parts, p)

@@ -54,6 +54,10 @@ class UnwrapOptions:
             raise InputError(f"uv space must be 'tiles' or 'atlas', got {self.uv_space!r}")
         if self.uv_space == "atlas" and self.method not in ("xatlas", AUTO):
             raise InputError("uv space 'atlas' needs --method xatlas")
+        around = ("spherical", "cylindrical", AUTO)  # the methods with an axis and a centre
+        for name, value, unset in (("repeat", self.repeat, None), ("axis", self.axis, "auto"), ("center", self.center, None)):
+            if value != unset and self.method not in around:
+                raise InputError(f"{name} applies to --method spherical or cylindrical, not {self.method}")
         if self.caps and self.method not in ("cylindrical", AUTO):
             raise InputError("caps apply to --method cylindrical only")
         if self.xatlas is not None and self.method not in ("xatlas", AUTO):
@@ -113,9 +117,15 @@ def _auto(mesh: Mesh, opts: UnwrapOptions) -> UVLayout:
 
     from texprep.report.best import best_projection
 
-    per_method = {m: replace(opts, method=m, caps=opts.caps and m == "cylindrical",
-                             xatlas=opts.xatlas if m == "xatlas" else None,
-                             uv_space=opts.uv_space if m == "xatlas" else "tiles") for m in METHODS}
+    def for_method(m: str) -> UnwrapOptions:
+        around = m in ("spherical", "cylindrical")
+        return replace(opts, method=m, caps=opts.caps and m == "cylindrical",
+                       xatlas=opts.xatlas if m == "xatlas" else None,
+                       uv_space=opts.uv_space if m == "xatlas" else "tiles",
+                       repeat=opts.repeat if around else None, axis=opts.axis if around else "auto",
+                       center=opts.center if around else None)
+
+    per_method = {m: for_method(m) for m in METHODS}
     best = best_projection(mesh, METHODS, "L2", tile_size=opts.tile_size, options=per_method)
     layout = best.layout
     stats = {**layout.stats, "auto": {"chosen": best.method, "metric": "l2_stretch",

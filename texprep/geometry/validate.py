@@ -17,9 +17,23 @@ def check_geometry(positions: np.ndarray, faces: np.ndarray, path: str | Path) -
     """Raise InputError if the mesh has no faces or non-finite coordinates."""
     if len(faces) == 0 or len(positions) == 0:
         raise InputError("mesh is empty (no faces)", path)
+    check_indices(faces, len(positions), path)
     bad = ~np.isfinite(positions).all(axis=1)
     if bad.any():
         raise InputError(f"{int(bad.sum())} vertices have NaN or infinite coordinates", path)
+
+
+def check_indices(faces: np.ndarray, n_vertices: int, path: str | Path) -> None:
+    """Raise InputError if a face refers to a vertex index outside [0, n_vertices)."""
+    if not len(faces):
+        return
+    bad = ((faces < 0) | (faces >= n_vertices)).any(axis=1)
+    if bad.any():
+        raise InputError(
+            f"{int(bad.sum())} faces refer to vertices that do not exist "
+            f"(the mesh has {n_vertices} vertices)",
+            path,
+        )
 
 
 def face_cross(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:

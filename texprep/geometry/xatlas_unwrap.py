@@ -251,9 +251,17 @@ def xatlas_layout(
     options = options or XatlasOptions()
     _check_input(mesh, options, tile_size, uv_space)
     label = label or f"{METHOD} on '{mesh.name}'"
-    centre = 0.5 * (mesh.positions.min(axis=0) + mesh.positions.max(axis=0))
+    lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    scale = _xatlas_scale(float(np.max(hi - lo)))
+    chart_kw, pack_kw = options.chart_kwargs(), options.pack_kwargs()
+    # options in world units follow the positions into xatlas's units
+    chart_kw["max_chart_area"] *= scale * scale
+    chart_kw["max_boundary_length"] *= scale
+    pack_kw["texels_per_unit"] /= scale
     args = (
-        (mesh.positions - centre).astype(np.float32),  # centred: float32 keeps its precision
+        # centred: float32 keeps its precision; scaled: xatlas's absolute epsilons fit the mesh
+        ((mesh.positions - centre) * scale).astype(np.float32),
         mesh.indices.astype(np.uint32),
         None
         if mesh.normals is None or not np.isfinite(mesh.normals).all()
@@ -261,15 +269,34 @@ def xatlas_layout(
         None
         if mesh.uvs is None or not np.isfinite(mesh.uvs).all()
         else mesh.uvs.astype(np.float32),
-        options.chart_kwargs(),
-        options.pack_kwargs(),
+        chart_kw,
+        pack_kw,
     )
     raw = (
         run_isolated(_run_xatlas, *args, label=label, timeout=timeout)
         if isolate
         else _run_xatlas(*args)
     )
+    raw["texels_per_unit"] *= scale  # back to texels per world unit
     return _to_layout(mesh, raw, tile_size, uv_space, label, options)
+
+
+# xatlas works in float32 with absolute epsilons (~1e-7 on areas): it drops every face of a
+# mesh a few millimetres across as degenerate, and overflows (then loops for minutes) on one
+# 1e12 units across. Meshes outside [1, 2**16] units are scaled by a power of two into it.
+_XATLAS_MIN_EXTENT, _XATLAS_MAX_EXTENT = 1.0, 2.0**16
+
+
+def _xatlas_scale(extent: float) -> float:
+    """A power of two taking a bounding-box extent into [1, 2**16] (1.0 if it already is)."""
+    if not (math.isfinite(extent) and extent > 0):
+        return 1.0
+    exp = math.frexp(extent)[1]  # extent = m * 2**exp, 0.5 <= m < 1
+    if extent < _XATLAS_MIN_EXTENT:
+        return 2.0 ** (1 - exp)  # extent -> [1, 2)
+    if extent > _XATLAS_MAX_EXTENT:
+        return 2.0 ** (16 - exp)  # extent -> [2**15, 2**16)
+    return 1.0
 
 
 def _to_layout(
