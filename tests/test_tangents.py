@@ -260,3 +260,24 @@ def test_unused_vertex_gets_a_unit_placeholder():
     out = compute_tangents(extra)
     assert out.n_vertices == extra.n_vertices
     np.testing.assert_allclose(out.tangents[-1], [0, 1, 0, 1], atol=1e-12)
+
+
+@pytest.mark.parametrize("make", [uv_sphere, mirrored_plane, degenerate_uv_sphere, hourglass])
+def test_threaded_path_gives_the_same_corners(make, monkeypatch):
+    """Large meshes weld and pair edges on a second thread: the result is the same, bit for bit
+    (degenerate_uv_sphere has position-degenerate faces, so the pairing is redone)."""
+    from texprep.geometry import _mikk_core
+
+    m = make(7) if make is hourglass else make()
+    args = (m.positions, m.normals, _gltf_uv(m), m.indices)
+    monkeypatch.setattr(_mikk_core, "THREAD_MIN_FACES", 1 << 62)
+    single, single_src = _mikk_core.mikk_corners(*args)
+    single_out, single_map = compute_tangents_with_map(m)
+    monkeypatch.setattr(_mikk_core, "THREAD_MIN_FACES", 0)
+    threaded, threaded_src = _mikk_core.mikk_corners(*args)
+    threaded_out, threaded_map = compute_tangents_with_map(m)
+    np.testing.assert_array_equal(threaded, single)
+    np.testing.assert_array_equal(threaded_src, single_src)
+    np.testing.assert_array_equal(threaded_map, single_map)
+    np.testing.assert_array_equal(threaded_out.tangents, single_out.tangents)
+    np.testing.assert_array_equal(threaded_out.indices, single_out.indices)

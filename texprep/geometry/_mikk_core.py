@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
-from texprep.geometry._mikk_groups import build_groups
+from texprep.geometry._mikk_groups import build_groups, vertex_links
 from texprep.geometry._mikk_tri import FLT_MIN, dot32, tri_info, weld_ids
 
 
@@ -97,6 +99,15 @@ def _eval_tspace(weights: np.ndarray, group: np.ndarray, n_g: int) -> np.ndarray
     return _safe_normalize(np.ascontiguousarray(acc[:, :n_g].T))
 
 
+THREAD_MIN_FACES = 1 << 16  # smaller meshes run on one thread (same result)
+
+
+def _welded(attrs: np.ndarray, idx: np.ndarray):
+    """Welded corner ids (F, 3) and vertex_links of them (assuming every face is good)."""
+    cw = weld_ids(attrs)[idx]
+    return cw, vertex_links(cw)
+
+
 def mikk_spaces(positions, normals, uvs, indices) -> tuple[np.ndarray, np.ndarray]:
     """MikkTSpace as a table of spaces and a row of it per corner.
 
@@ -104,10 +115,21 @@ def mikk_spaces(positions, normals, uvs, indices) -> tuple[np.ndarray, np.ndarra
     (1, 0, 0, -1) of corners no group reached) and ``src`` (F, 3): the group each corner got
     its tangent from, -1 for the default. ``table[src]`` is what the reference returns.
     """
+    src, _, make_table = mikk_stages(positions, normals, uvs, indices)
+    return make_table(), src
+
+
+def mikk_stages(positions, normals, uvs, indices):
+    """mikk_spaces in two steps: (src, g_orient, make_table), make_table() giving the table.
+
+    g_orient (G,) is each group's orientation (table[:G, 3] is +1 where it is True); the
+    tangent sums left to make_table can run on another thread (src is not shared with it).
+    """
     idx = np.asarray(indices, np.int64).reshape(-1, 3)
     n_f = len(idx)
     if n_f == 0:
-        return np.array([[1.0, 0.0, 0.0, -1.0]]), np.full((0, 3), -1, np.int64)
+        table0 = np.array([[1.0, 0.0, 0.0, -1.0]])
+        return np.full((0, 3), -1, np.int64), np.zeros(0, bool), lambda: table0
     # the reference consumes float32: weld on those values
     attrs = np.concatenate(
         [
@@ -116,17 +138,29 @@ def mikk_spaces(positions, normals, uvs, indices) -> tuple[np.ndarray, np.ndarra
         ],
         axis=1,
     )
-    cw = weld_ids(attrs)[idx]
-    good, any_, orient, weights = _face_pass(attrs, idx)
-    group, g_orient = build_groups(cw, good, any_, orient)
+    if n_f >= THREAD_MIN_FACES:  # the integer welding and edge pairing on a second thread
+        with ThreadPoolExecutor(1) as pool:
+            welded = pool.submit(_welded, attrs, idx)
+            good, any_, orient, weights = _face_pass(attrs, idx)
+            cw, links_all_good = welded.result()
+    else:
+        cw, links_all_good = _welded(attrs, idx)
+        good, any_, orient, weights = _face_pass(attrs, idx)
+    group, g_orient = build_groups(cw, good, any_, orient, links_all_good)
     n_g = len(g_orient)
-    table = np.empty((n_g + 1, 4))
-    table[:n_g, :3] = _eval_tspace(weights, group, n_g)
-    table[:n_g, 3] = np.where(g_orient, 1.0, -1.0)
-    table[n_g] = [1.0, 0.0, 0.0, -1.0]
+
+    def make_table() -> np.ndarray:
+        table = np.empty((n_g + 1, 4))
+        table[:n_g, :3] = _eval_tspace(weights, group, n_g)
+        table[:n_g, 3] = np.where(g_orient, 1.0, -1.0)
+        table[n_g] = [1.0, 0.0, 0.0, -1.0]
+        return table
+
     src = group.reshape(n_f, 3)
-    _degen_epilogue(src, cw, good)
-    return table, src
+    if not good.all():  # the epilogue changes src; make_table needs the groups before it
+        src = src.copy()
+        _degen_epilogue(src, cw, good)
+    return src, g_orient, make_table
 
 
 def mikk_corners(positions, normals, uvs, indices) -> tuple[np.ndarray, np.ndarray]:

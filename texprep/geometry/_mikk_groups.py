@@ -25,15 +25,17 @@ def _nxt(s: np.ndarray) -> np.ndarray:
     return out
 
 
-def corner_links(cw: np.ndarray, good: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def corner_links(cw: np.ndarray, good: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Edge slot pairs (sa, sb) that MikkTSpace makes neighbours, sa before sb in face order.
+
+    ``good`` None means every face is good (not position-degenerate).
 
     Slot f*3+e is the edge from corner e to corner e+1 of face f. C pairs an edge with the
     first unpaired later use (in face order) of opposite winding; a pair links corner e of f
     to the matching corner of g, and corner e+1 likewise (see ``links``).
     """
     n_v = int(cw.max()) + 1 if cw.size else 1
-    if good.all():
+    if good is None or good.all():
         a = cw.ravel()
         b = np.empty_like(cw)
         b[:, :2] = cw[:, 1:]
@@ -121,6 +123,18 @@ def _successors(n: int, sa: np.ndarray, sb: np.ndarray) -> tuple[np.ndarray, np.
     return succ, has_pred
 
 
+def _cut_links(succ, has_pred, sa, sb, n) -> None:
+    """Undo what _successors set for the pairs (sa, sb), in place.
+
+    Each slot is in at most one pair and _nxt is a bijection, so every entry set by one of
+    these pairs was set by it alone.
+    """
+    succ[sa] = n
+    succ[sb] = n
+    has_pred[_nxt(sa)] = False
+    has_pred[_nxt(sb)] = False
+
+
 WALK_MAX = 32  # fans with more corners go to the general search
 
 
@@ -191,8 +205,25 @@ def _labels(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ids[roots], np.flatnonzero(is_root)
 
 
-def build_groups(cw, good, any_, orient) -> tuple[np.ndarray, np.ndarray]:
+def vertex_links(cw: np.ndarray, good: np.ndarray | None = None):
+    """What build_groups needs of the welded corners alone: corner_links(cw, good) (sa, sb),
+    the lowest corner of each welded vertex, its number of corners, and _successors of all
+    the pairs (build_groups cuts the links that are not between equal orientations)."""
+    n = cw.size
+    cwf = cw.ravel()
+    sa, sb = corner_links(cw, good)
+    dtype = np.int32 if n < 2**31 - 1 else np.int64
+    low = np.full(int(cwf.max()) + 1, n, dtype)  # the lowest corner of each welded vertex
+    np.minimum.at(low, cwf, np.arange(n, dtype=dtype))
+    k = np.bincount(cwf, minlength=len(low))
+    return sa, sb, low, k, *_successors(n, sa, sb)
+
+
+def build_groups(cw, good, any_, orient, links_all_good=None) -> tuple[np.ndarray, np.ndarray]:
     """Group id per corner f*3+c (-1: in no group) and each group's orientation.
+
+    ``links_all_good``: vertex_links(cw) computed beforehand (as if every face were good); used
+    only when every face is good.
 
     A group is what Build4RuleGroups floods from a seed corner: corners at one welded vertex,
     connected through edge neighbours of equal orientation. "Any" triangles (no UV area) join
@@ -201,20 +232,27 @@ def build_groups(cw, good, any_, orient) -> tuple[np.ndarray, np.ndarray]:
     """
     n = cw.size
     cwf = cw.ravel()
-    sa, sb = corner_links(cw, good)
+    if links_all_good is None or not good.all():
+        links_all_good = vertex_links(cw, good)
+    sa, sb, low, k, succ, has_pred = links_all_good  # succ, has_pred are changed in place
     fa, fb = sa // 3, sb // 3
-    plain = ~any_[fa] & ~any_[fb]
-    easy = plain & (orient[fa] == orient[fb])
-    member = np.repeat(good & ~any_, 3)
-    dtype = np.int32 if n < 2**31 - 1 else np.int64
-    low = np.full(int(cwf.max()) + 1, n, dtype)  # the lowest corner of each welded vertex
-    np.minimum.at(low, cwf, np.arange(n, dtype=dtype))
-    k = np.bincount(cwf, minlength=len(low))
-    roots = _component_roots(cwf, low, k, *_successors(n, sa[easy], sb[easy]))
+    has_any = bool(any_.any())
+    easy = orient[fa] == orient[fb]
+    if has_any:
+        plain = ~any_[fa] & ~any_[fb]
+        easy &= plain
+    cut = np.flatnonzero(~easy)
+    if len(cut):  # the links of the pairs that are not easy (same as _successors of the easy)
+        _cut_links(succ, has_pred, sa[cut], sb[cut], n)
+    roots = _component_roots(cwf, low, k, succ, has_pred)
     comp, comp_root = _labels(roots)
-    group = np.where(member, comp, -1)
+    if has_any or not good.all():
+        group = np.where(np.repeat(good & ~any_, 3), comp, -1)  # members only
+    else:
+        group = comp
     g_orient = orient[comp_root // 3]  # a component without "any" triangles has one orientation
-    if any_.any():
+    if has_any:
+        member = np.repeat(good & ~any_, 3)
         cond = ~plain
         sup = _component_roots(cwf, low, k, *_successors(n, sa[easy | cond], sb[easy | cond]))
         hard = np.zeros(n, bool)

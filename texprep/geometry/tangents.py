@@ -7,10 +7,13 @@ w = -w_mikk because glTF's v axis points down, and a vertex is split where its c
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry._mikk_core import mikk_corners, mikk_spaces
+from texprep.geometry import _mikk_core
+from texprep.geometry._mikk_core import mikk_corners, mikk_stages
 from texprep.types import Mesh
 
 SPLIT_ANGLE_DEG = 1e-3  # corners of one vertex closer than this share it
@@ -32,44 +35,69 @@ def compute_tangents_with_map(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
         missing = " and ".join(k for k in ("normals", "uvs") if getattr(mesh, k) is None)
         raise InputError(f"mesh '{mesh.name}' has no {missing}: tangents need both")
     uv_gltf = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
-    table, src = mikk_spaces(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
+    src, g_orient, make_table = mikk_stages(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
+    corners = _CornerTangents(src.ravel(), g_orient, mesh.indices.ravel(), mesh.normals)
+    if src.size >= 3 * _mikk_core.THREAD_MIN_FACES:  # the group sums on a second thread
+        with ThreadPoolExecutor(1) as pool:
+            table = pool.submit(make_table)
+            pending = _split_candidates(mesh.indices, corners.key, mesh.n_vertices)
+            table = table.result()
+    else:
+        table = make_table()
+        pending = _split_candidates(mesh.indices, corners.key, mesh.n_vertices)
     # glTF's v points down, so its bitangent sign is MikkTSpace's flipped; the default tangent of
     # corners no group reached (the last row) keeps w = -1, as MikkTSpace on bottom-left uvs
     # (Blender) writes it
     table[:-1, 3] *= -1
-    corners = _CornerTangents(table, src.ravel(), mesh.indices.ravel(), mesh.normals)
-    new_index, vmap = _split(mesh.indices, corners, mesh.n_vertices)
+    corners.set_table(table)
+    new_index, vmap = _split(mesh.indices, corners, *pending)
     rep = np.full(len(vmap), -1, np.int64)  # the last corner of each new vertex gives its tangent
     np.maximum.at(rep, new_index.ravel(), np.arange(new_index.size))
     used = rep >= 0
-    tangents = np.empty((len(vmap), 4))
-    tangents[used] = corners.at(rep[used])
-    unused = ~used  # vertices no face uses get a placeholder
-    n_unused = mesh.normals[vmap[unused]]
-    tangents[unused, :3] = _unit_tangent(np.zeros((len(n_unused), 3)), n_unused)
-    tangents[unused, 3] = 1.0
+    if used.all():
+        tangents = corners.at(rep)
+    else:
+        tangents = np.empty((len(vmap), 4))
+        tangents[used] = corners.at(rep[used])
+        unused = ~used  # vertices no face uses get a placeholder
+        n_unused = mesh.normals[vmap[unused]]
+        tangents[unused, :3] = _unit_tangent(np.zeros((len(n_unused), 3)), n_unused)
+        tangents[unused, 3] = 1.0
     if len(vmap) == mesh.n_vertices:  # nothing split: vmap is the identity
-        out = mesh.replace(tangents=tangents)
+        out = mesh.replace(tangents=_frozen(tangents))
     else:
         out = mesh.replace(
-            positions=np.take(mesh.positions, vmap, axis=0),
-            normals=np.take(mesh.normals, vmap, axis=0),
-            uvs=np.take(mesh.uvs, vmap, axis=0),
-            indices=new_index,
-            tangents=tangents,
+            positions=_frozen(np.take(mesh.positions, vmap, axis=0)),
+            normals=_frozen(np.take(mesh.normals, vmap, axis=0)),
+            uvs=_frozen(np.take(mesh.uvs, vmap, axis=0)),
+            indices=_frozen(new_index),
+            tangents=_frozen(tangents),
         )
     return out, vmap
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """a (new, owned by nobody else) made read-only, so Mesh takes it without a copy."""
+    if a.base is not None:
+        a.base.setflags(write=False)
+    a.setflags(write=False)
+    return a
 
 
 class _CornerTangents:
     """glTF tangent per corner, from the group table; rows are made only for the corners asked."""
 
-    def __init__(self, table: np.ndarray, src: np.ndarray, v: np.ndarray, normals: np.ndarray):
-        self.table, self.src, self.v, self.normals = table, src, v, normals
-        t = table[:, :3]
-        self.bad = np.einsum("ij,ij->i", t, t) < 1e-24  # groups of zero-angle slivers
-        w_pos = (table[:, 3] > 0).astype(np.int64)
+    def __init__(self, src: np.ndarray, g_orient: np.ndarray, v: np.ndarray, normals: np.ndarray):
+        self.src, self.v, self.normals = src, v, normals
+        # glTF's w is +1 where the group does not preserve orientation (and -1 for the default)
+        w_pos = np.r_[~g_orient, False].astype(np.int64)
         self.key = src * 2 + w_pos[src]  # corners from one group and sign share a tangent
+
+    def set_table(self, table: np.ndarray) -> None:
+        """The group table (with glTF's w); needed before ``at``."""
+        t = table[:, :3]
+        self.table = table
+        self.bad = np.einsum("ij,ij->i", t, t) < 1e-24  # groups of zero-angle slivers
 
     def at(self, corners: np.ndarray) -> np.ndarray:
         g = self.src[corners]
@@ -93,19 +121,26 @@ def _unit_tangent(t: np.ndarray, n: np.ndarray) -> np.ndarray:
     return t
 
 
-def _split(indices: np.ndarray, corners: _CornerTangents, n_v: int):
-    """New corner indices and vmapping: one vertex per distinct (tangent, w) at each old vertex."""
+def _split_candidates(indices: np.ndarray, key: np.ndarray, n_v: int):
+    """The corners at vertices whose corners have different keys (None: there are none)."""
     v = indices.ravel()
-    key = corners.key
     first = np.full(n_v, -3, np.int64)
     first[v] = key
     odd = np.flatnonzero(key != first[v])
+    if not len(odd):
+        return n_v, None
+    mark = np.zeros(n_v, bool)
+    mark[v[odd]] = True
+    return n_v, np.flatnonzero(mark[v])
+
+
+def _split(indices: np.ndarray, corners: _CornerTangents, n_v: int, candidates):
+    """New corner indices and vmapping: one vertex per distinct (tangent, w) at each old vertex."""
+    v = indices.ravel()
     rank = np.zeros(len(v), np.int64)
     count = np.ones(n_v, np.int64)
-    if len(odd):
-        mark = np.zeros(n_v, bool)
-        mark[v[odd]] = True
-        _rank_candidates(v, corners, np.flatnonzero(mark[v]), rank, count)
+    if candidates is not None:
+        _rank_candidates(v, corners, candidates, rank, count)
     offset = np.cumsum(count) - count
     return (offset[v] + rank).reshape(indices.shape), np.repeat(np.arange(n_v), count)
 
@@ -115,13 +150,18 @@ def _rank_candidates(v, corners: _CornerTangents, at, rank, count) -> None:
     cos_tol = np.cos(np.radians(SPLIT_ANGLE_DEG))
     key = corners.key
     at = at[np.lexsort((key[at], v[at]))]
-    t = corners.at(at)  # row i belongs to corner at[i]
+    va, ka = v[at], key[at]
+    # corners of one vertex with one key have the same row (the same group, and the same normal
+    # where a row is filled per corner): the first of each such run decides for all of it
+    runs = np.flatnonzero(np.r_[True, (va[1:] != va[:-1]) | (ka[1:] != ka[:-1])])
+    t = corners.at(at)[runs]  # row i belongs to run i
     w, xyz = t[:, 3].tolist(), t[:, :3]
-    keys = key[at].tolist()
-    bounds = np.flatnonzero(np.r_[True, v[at][1:] != v[at][:-1], True])
-    local = np.zeros(len(at), np.int64)
+    keys = ka[runs].tolist()
+    vr = va[runs]
+    bounds = np.flatnonzero(np.r_[True, vr[1:] != vr[:-1], True])
+    local = np.zeros(len(runs), np.int64)
     for lo, hi in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
-        reps: list[int] = []  # one corner (row) per distinct tangent at this vertex
+        reps: list[int] = []  # one run (row) per distinct tangent at this vertex
         for c in range(lo, hi):
             for r, rc in enumerate(reps):
                 if keys[rc] == keys[c] or (w[rc] == w[c] and xyz[rc] @ xyz[c] >= cos_tol):
@@ -130,5 +170,5 @@ def _rank_candidates(v, corners: _CornerTangents, at, rank, count) -> None:
             else:
                 local[c] = len(reps)
                 reps.append(c)
-        count[v[at[lo]]] = len(reps)
-    rank[at] = local
+        count[vr[lo]] = len(reps)
+    rank[at] = np.repeat(local, np.diff(np.r_[runs, len(at)]))
