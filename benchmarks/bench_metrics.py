@@ -18,6 +18,7 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
+from timing import best_of
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -46,14 +47,6 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
 
 def _stages(n_faces: int, repeat: int, queue) -> None:
     from texprep.metrics import charts
@@ -63,13 +56,13 @@ def _stages(n_faces: int, repeat: int, queue) -> None:
     pid = charts.weld_positions(pos)
     an = _analyse(pos, idx, uv, 1.0, pid, per_face=False)
     rows = [
-        ("weld_positions", _best(lambda: charts.weld_positions(pos), repeat)),
-        ("uv_topology", _best(lambda: charts.uv_topology(idx, pid, uv), repeat)),
+        ("weld_positions", best_of(lambda: charts.weld_positions(pos), repeat)),
+        ("uv_topology", best_of(lambda: charts.uv_topology(idx, pid, uv), repeat)),
         (
             "_analyse (incl. uv_topology)",
-            _best(lambda: _analyse(pos, idx, uv, 1.0, pid, False), repeat),
+            best_of(lambda: _analyse(pos, idx, uv, 1.0, pid, False), repeat),
         ),
-        ("_summary (percentiles, sums)", _best(lambda: _summary(an), repeat)),
+        ("_summary (percentiles, sums)", best_of(lambda: _summary(an), repeat)),
     ]
     queue.put(rows)
 

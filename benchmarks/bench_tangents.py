@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from timing import best_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
@@ -33,14 +34,6 @@ def sphere_mesh(subdivisions: int) -> Mesh:
     v = 0.5 + np.arcsin(np.clip(p[:, 2], -1, 1)) / np.pi
     return Mesh(p, np.asarray(ico.faces), normals=p, uvs=np.column_stack([u, v]), name="icosphere")
 
-
-def best_of(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
