@@ -425,8 +425,9 @@ def test_real_models_read_and_rewrite(tmp_path, data_dir):
 
 
 def test_with_real_mikktspace_tangents(tmp_path, pack):
-    tangents = pytest.importorskip("texprep.geometry.tangents")
-    mesh = tangents.compute_tangents(sphere_mesh(2).replace(tangents=None))  # may split vertices
+    from texprep.geometry.tangents import compute_tangents
+
+    mesh = compute_tangents(sphere_mesh(2).replace(tangents=None))  # may split vertices
     assert mesh.tangents is not None
     out = write_glb(Asset(mesh, pack), tmp_path / "mikk.glb")
     report = assert_valid(out)

@@ -15,13 +15,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pymeshlab
 import pytest
 from scipy.stats import spearmanr
 from test_metrics import grid, read_obj
 
 from texprep.metrics.distortion import face_distortion
-
-pymeshlab = pytest.importorskip("pymeshlab")
 
 PINNED = "2025.7.post1"
 

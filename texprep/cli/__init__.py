@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import sys
 
-import typer
-
 from texprep.cli import demo_cmd, ingest_cmd, report_cmd, unwrap_cmd  # noqa: F401  (registers commands)
 from texprep.cli.app import app
 
@@ -18,4 +16,4 @@ def main() -> None:
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
 
-__all__ = ["app", "main", "typer"]
+__all__ = ["app", "main"]

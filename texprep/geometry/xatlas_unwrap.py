@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from texprep.errors import InputError, TexprepError
+from texprep.geometry.validate import face_areas
 from texprep.types import Mesh, UVLayout
 
 METHOD = "xatlas"
@@ -156,11 +157,9 @@ def _run_xatlas(
 
 def _face_areas(points: np.ndarray, indices: np.ndarray) -> np.ndarray:
     """Unsigned triangle areas; points are (N, 2) or (N, 3)."""
-    tri = points[indices]
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     if points.shape[1] == 2:
-        return 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+        return np.abs(_signed_uv_areas(points, indices))
+    return face_areas(points, indices)
 
 
 def _signed_uv_areas(uv: np.ndarray, indices: np.ndarray) -> np.ndarray:

@@ -133,8 +133,9 @@ def recommend(results: Mapping[str, Mapping[str, Any]], order: Sequence[str]) ->
 
 
 def surface_area(mesh: Mesh) -> float:
-    p = mesh.positions[mesh.indices]
-    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+    from texprep.geometry.validate import face_areas
+
+    return float(face_areas(mesh.positions, mesh.indices).sum())
 
 
 def check_measurable(mesh: Mesh) -> None:
