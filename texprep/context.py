@@ -1,0 +1,87 @@
+"""Run settings handed to every stage: where outputs go, isolation, timeouts, cache, progress.
+
+A stage's own options say *what* it computes (a method and its parameters); the context says
+*how this run* executes it. Keeping them apart lets one stage list run from the CLI, a recipe,
+a process pool or a Dask worker with the same results.
+"""
+
+from __future__ import annotations
+
+import logging
+import string
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from texprep.errors import InputError
+
+DEFAULT_TEMPLATE = "{model}_{method}.glb"
+DEFAULT_TIMEOUT_S = 3600.0  # one native child (xatlas) may run an hour before it is killed
+
+
+def template_fields(template: str) -> tuple[str, ...]:
+    """The ``{name}`` fields a file-name template uses (InputError naming the template if bad)."""
+    try:
+        names = [f for _, f, _, _ in string.Formatter().parse(template) if f is not None]
+    except ValueError as exc:
+        raise InputError(f"output name template {template!r} is malformed: {exc}") from None
+    for name in names:
+        if not name.isidentifier():
+            raise InputError(f"output name template {template!r}: field {{{name}}} must be a plain name")
+    return tuple(dict.fromkeys(names))
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """How a stage list runs; ``progress`` and ``logger`` stay in this process (not shipped)."""
+
+    out_dir: Path | None = None
+    name_template: str = DEFAULT_TEMPLATE
+    isolate: bool = True
+    timeout: float | None = DEFAULT_TIMEOUT_S
+    cache_dir: Path | None = None
+    overwrite: bool = False
+    label: str | None = None  # names the job in errors, e.g. the model's file name
+    values: Mapping[str, str] = field(default_factory=dict)  # this cell's matrix values
+    progress: Callable[[str], None] | None = field(default=None, compare=False, repr=False)
+    logger: logging.Logger | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.timeout is not None and not self.timeout > 0:
+            raise InputError(f"timeout must be a positive number of seconds, got {self.timeout}")
+        template_fields(self.name_template)
+        object.__setattr__(self, "values", MappingProxyType(dict(self.values)))
+        for name in ("out_dir", "cache_dir"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, Path):
+                object.__setattr__(self, name, Path(value))
+
+    def say(self, message: str) -> None:
+        if self.progress is not None:
+            self.progress(message)
+        if self.logger is not None:
+            self.logger.info(message)
+
+    def with_values(self, **values: Any) -> RunContext:
+        return replace(self, values={**self.values, **{k: str(v) for k, v in values.items()}})
+
+    def output_path(self, template: str | None = None, **values: Any) -> Path:
+        """The output file for this cell: ``out_dir / template.format(values)``."""
+        tpl = template or self.name_template
+        merged = {**self.values, **{k: str(v) for k, v in values.items()}}
+        missing = [f for f in template_fields(tpl) if f not in merged]
+        if missing:
+            raise InputError(
+                f"output name template {tpl!r} uses {{{missing[0]}}}, which this run does not "
+                f"define (it has: {', '.join(sorted(merged)) or 'nothing'})"
+            )
+        name = tpl.format(**merged)
+        if not name or Path(name).is_absolute() or ".." in Path(name).parts:
+            raise InputError(f"output name {name!r} (from template {tpl!r}) must stay inside the output folder")
+        return (self.out_dir or Path(".")) / name
+
+    def shippable(self) -> RunContext:
+        """A copy that pickles: the progress callback and logger stay behind."""
+        return replace(self, progress=None, logger=None)
