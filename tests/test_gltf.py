@@ -15,7 +15,7 @@ from PIL import Image
 
 from texprep import __version__
 from texprep.errors import InputError
-from texprep.gltf import encode_glb, gather, read_glb, write_glb
+from texprep.gltf import encode_glb, gather, read_glb, stamped_pieces, write_glb
 from texprep.gltf.model import GltfModel
 from texprep.types import Asset, MaterialPack, Mesh, TextureMap
 
@@ -126,6 +126,8 @@ def test_layout_alignment_and_chunks(tmp_path, pack):
     image_views = {img["bufferView"] for img in doc["images"]}
     for i, view in enumerate(doc["bufferViews"]):
         assert ("target" in view) == (i not in image_views)  # images have no GPU target
+    record = doc["asset"].pop("extras")["texprep"]  # ownership stamp (docs/safety.md)
+    assert record["command"] == "write_glb" and record["version"] == __version__ and len(record["sha256"]) == 64
     assert doc["asset"] == {"generator": f"texprep {__version__}", "version": "2.0"}
 
 
@@ -164,7 +166,7 @@ def test_same_input_same_bytes(tmp_path, pack):
     a = write_glb(asset, tmp_path / "a.glb").read_bytes()
     b = write_glb(asset, tmp_path / "b.glb").read_bytes()
     assert a == b
-    assert encode_glb(gather(asset)) == a  # the streamed write equals the in-memory encode
+    assert b"".join(stamped_pieces(gather(asset))) == a  # the streamed write equals the in-memory encode
     assert not list(tmp_path.glob(".*.tmp"))  # atomic write left no temp file behind
 
 

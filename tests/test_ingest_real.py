@@ -10,6 +10,7 @@ import pytest
 from texprep.ingest import MANIFEST_NAME, ingest_pack, load_pack
 from texprep.ingest.hashing import sha256_file
 from texprep.ingest.imageio import probe, read
+from texprep.ownership import RECORD
 
 PACKS = {
     "denim_fabric": {"albedo", "normal", "arm", "displacement", "roughness"},
@@ -52,7 +53,7 @@ def test_roles_and_manifest(ingested, name):
     assert pack.maps["arm"].colorspace == "linear" and pack.maps["normal"].colorspace == "linear"
     if "albedo" in pack.maps:
         assert pack.maps["albedo"].colorspace == "srgb"
-    assert {p.name for p in pack.root.iterdir()} == {m.path.name for m in pack.maps.values()} | {MANIFEST_NAME}
+    assert {p.name for p in pack.root.iterdir()} == {m.path.name for m in pack.maps.values()} | {MANIFEST_NAME, RECORD}
 
 
 def test_non_square_and_16bit(ingested, data_dir):

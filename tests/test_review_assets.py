@@ -57,15 +57,25 @@ def test_output_inside_pack_reruns(tmp_path):
     assert third.manifest["status"] == "written" and third.tile_size_m == 2.0
 
 
-@pytest.mark.parametrize("text", ['{"format": "texprep.material/0", "maps": {}}', "{broken"])
-def test_stale_or_broken_manifest_is_rewritten(tmp_path, text):
+def test_stale_manifest_is_rewritten(tmp_path):
     pack = _pack(tmp_path / "pack")
     out = tmp_path / "out"
     out.mkdir()
-    (out / "material.json").write_text(text)
+    (out / "material.json").write_text('{"format": "texprep.material/0", "maps": {}}')
     result = ingest_pack(pack, out)
     assert result.manifest["status"] == "written"
     assert json.loads((out / "material.json").read_text())["format"] == "texprep.material/1"
+
+
+def test_broken_manifest_is_not_proof_of_ownership(tmp_path):
+    # a file named material.json is not texprep's just by its name (issue #7): kept, exit 2
+    pack = _pack(tmp_path / "pack")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "material.json").write_text("{broken")
+    with pytest.raises(InputError, match="did not write"):
+        ingest_pack(pack, out)
+    assert (out / "material.json").read_text() == "{broken"
 
 
 @pytest.mark.parametrize("bad", [float("inf"), float("nan"), -1.0])
@@ -155,7 +165,12 @@ def test_demo_output_file_is_input_error_and_raw_pack_is_fresh(tmp_path, monkeyp
     demo.run_demo(out, methods=("box",), models=("capsule",))
     raw = out / "sample-pack-raw"
     stray = next(raw.glob("*_nor_dx_*.png"))
-    shutil.copyfile(stray, raw / stray.name.replace("nor_dx", "nor_gl"))  # stale extra file
+    extra = raw / stray.name.replace("nor_dx", "nor_gl")
+    shutil.copyfile(stray, extra)  # a file texprep did not write: refused and kept (issue #7)
+    with pytest.raises(InputError, match="did not write"):
+        demo.run_demo(out, methods=("box",), models=("capsule",))
+    assert extra.exists()
+    extra.unlink()
     summary = demo.run_demo(out, methods=("box",), models=("capsule",))
     assert not list(raw.glob("*_nor_gl_*"))
     manifest = json.loads(Path(summary["pack"]["manifest"]).read_text())

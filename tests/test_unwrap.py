@@ -130,7 +130,8 @@ def test_auto_method_picks_the_lowest_l2_and_report_prints_headlines(data_dir, t
     auto = s["uv_stats"]["auto"]
     assert s["method"] == auto["chosen"] == min(auto["values"], key=auto["values"].get)
     assert set(auto["values"]) == set(METHODS) and "auto -> " in s["line"]
-    assert s["metrics"]["l2_stretch"] == auto["values"][s["method"]]
+    # the summary measures the float32 glb, auto the float64 layout (docs/unwrap.md)
+    assert s["metrics"]["l2_stretch"] == pytest.approx(auto["values"][s["method"]], rel=1e-6)
     from texprep.geometry.io import load_mesh
     from texprep.geometry.unwrap import project
 
@@ -162,6 +163,6 @@ def test_non_square_pack_keeps_texels_square(data_dir, tmp_path):
     np.testing.assert_allclose(wide.uv[:, 0], square.uv[:, 0])
     # measured in texels, the stretched v is no distortion at all: the same numbers as square
     plain = measure_layout(mesh, square)
-    assert s["metrics"]["l2_stretch"] == pytest.approx(plain["l2_stretch"], rel=1e-9)
-    assert s["metrics"]["angle"]["mean"] == pytest.approx(plain["angle"]["mean"], rel=1e-9)
+    assert s["metrics"]["l2_stretch"] == pytest.approx(plain["l2_stretch"], rel=1e-6)  # float32 glb
+    assert s["metrics"]["angle"]["mean"] == pytest.approx(plain["angle"]["mean"], rel=1e-6)
     assert measure_layout(mesh, wide)["angle"]["mean"] > plain["angle"]["mean"] + 0.1  # uncorrected: skewed

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import string
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -18,6 +18,7 @@ from typing import Any
 from texprep.errors import InputError
 
 DEFAULT_TEMPLATE = "{model}_{method}.glb"
+CACHE_NAME = ".texprep-cache"  # the default cache folder inside the output folder
 DEFAULT_TIMEOUT_S = 3600.0  # one native child (xatlas) may run an hour before it is killed
 
 
@@ -64,6 +65,10 @@ class RunContext:
         if self.logger is not None:
             self.logger.info(message)
 
+    def cache_root(self) -> Path:
+        """Where stages share work between cells (ingested packs): ``cache_dir`` or out/.cache."""
+        return self.cache_dir or (self.out_dir or Path(".")) / CACHE_NAME
+
     def with_values(self, **values: Any) -> RunContext:
         return replace(self, values={**self.values, **{k: str(v) for k, v in values.items()}})
 
@@ -81,6 +86,10 @@ class RunContext:
         if not name or Path(name).is_absolute() or ".." in Path(name).parts:
             raise InputError(f"output name {name!r} (from template {tpl!r}) must stay inside the output folder")
         return (self.out_dir or Path(".")) / name
+
+    def __reduce__(self):  # a mappingproxy does not pickle: rebuild from plain field values
+        values = (getattr(self, f.name) for f in fields(self))
+        return (type(self), tuple(dict(v) if isinstance(v, MappingProxyType) else v for v in values))
 
     def shippable(self) -> RunContext:
         """A copy that pickles: the progress callback and logger stay behind."""

@@ -11,31 +11,158 @@ re-imports the caller's ``__main__``, which breaks scripts without a ``__main__`
 'fork' is unsafe in a parent that runs threads. Call and result travel as pickles (protocol 5,
 so numpy arrays go as raw buffers): the call on the child's stdin, the result on a pipe of its
 own, so whatever the native code prints cannot corrupt it.
+
+Bounded: every child has a timeout (``DEFAULT_TIMEOUT_S``, or ``$TEXPREP_CHILD_TIMEOUT``;
+``timeout=math.inf`` for none). A child never outlives its parent: it starts in a session of
+its own, asks the kernel (Linux ``PR_SET_PDEATHSIG``) for SIGTERM when the parent dies, and
+forks the worker off a small guard that, on that signal, kills the worker and removes the
+child's private temporary folder (its TMPDIR). Folders left by a killed process group (no
+process holds their flock any more) are removed by the next run_isolated. Rules: docs/loading.md, "Child processes".
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import math
 import os
 import pickle
 import selectors
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import traceback
 from collections.abc import Callable
 from typing import Any
 
-from texprep.errors import NativeCrash, TexprepError
+from texprep.errors import InputError, NativeCrash, TexprepError
 
 _PROTOCOL = 5
 _WAIT_S = 5.0  # how long a child that sent its result (or died) may take to be reaped
+DEFAULT_TIMEOUT_S = 1800.0  # 30 min: far above any real unwrap or load, far below "forever"
+TIMEOUT_ENV = "TEXPREP_CHILD_TIMEOUT"
+_TMP_PREFIX = "texprep-child-"
+_PR_SET_PDEATHSIG = 1
 _BOOT = (  # the parent's sys.path first, so the child imports what the parent imports
     "import pickle, sys; sys.path[:0] = pickle.load(sys.stdin.buffer); "
-    "from texprep.isolate import _serve; _serve(int(sys.argv[1]))"
+    "from texprep.isolate import _boot; _boot(sys.argv[1:])"
 )
+
+
+def child_timeout() -> float:
+    """The default child timeout in seconds: $TEXPREP_CHILD_TIMEOUT or DEFAULT_TIMEOUT_S."""
+    raw = os.environ.get(TIMEOUT_ENV, "").strip()
+    if not raw:
+        return DEFAULT_TIMEOUT_S
+    try:
+        value = float(raw)
+    except ValueError:
+        value = 0.0
+    if not value > 0:
+        raise InputError(f"{TIMEOUT_ENV}={raw!r} is not a positive number of seconds")
+    return value
+
+
+def _die_with_parent(parent: int, sig: int) -> None:
+    """Ask the kernel to send ``sig`` when our parent dies; exit now if it already has."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+    if os.getppid() != parent:  # died before prctl took effect: nobody is waiting for us
+        os._exit(1)
+
+
+def _boot(argv: list[str]) -> None:
+    """Child side: a guard process that forks the worker, then waits for it or for the signal
+    that the parent died; either way the private temporary folder goes with it."""
+    result_fd, parent, tmp = int(argv[0]), int(argv[1]), argv[2]
+    _die_with_parent(parent, signal.SIGTERM)
+    if not hasattr(os, "fork"):  # pragma: no cover - not POSIX: no guard
+        _serve(result_fd)
+        return
+    guard = os.getpid()
+    worker = os.fork()
+    if worker == 0:
+        _die_with_parent(guard, signal.SIGKILL)  # native code cannot block a SIGKILL
+        code = 0
+        try:
+            _serve(result_fd)
+        except BaseException:  # noqa: BLE001 - the result pipe already tells the parent
+            code = 1
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)
+    os.close(result_fd)  # only the worker writes the result: its death is the parent's EOF
+    os.close(0)
+
+    def stop(signum: int, _frame: object) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(worker, signal.SIGKILL)
+        shutil.rmtree(tmp, ignore_errors=True)
+        os._exit(128 + signum)
+
+    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+        signal.signal(sig, stop)
+    _, status = os.waitpid(worker, 0)
+    shutil.rmtree(tmp, ignore_errors=True)
+    if os.WIFSIGNALED(status):  # die the same way, so the parent names the signal
+        sig = os.WTERMSIG(status)
+        with contextlib.suppress(Exception):
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        signal.signal(sig, signal.SIG_DFL)
+        os.kill(guard, sig)
+    os._exit(os.WEXITSTATUS(status) if os.WIFEXITED(status) else 1)
+
+
+def _sweep_stale() -> None:
+    """Remove the temporary folders of children that are all gone (a killed process group).
+
+    A folder is in use while someone holds the flock on its ``.lock`` (the parent, the guard
+    and the worker share it), which also holds across PID namespaces sharing one /tmp.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    root = tempfile.gettempdir()
+    try:
+        names = [n for n in os.listdir(root) if n.startswith(_TMP_PREFIX)]
+    except OSError:
+        return
+    for name in names:
+        folder = os.path.join(root, name)
+        try:
+            fd = os.open(os.path.join(folder, ".lock"), os.O_RDWR)
+        except OSError:
+            continue  # being set up, or not a folder of ours
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue  # held: its child is alive
+        finally:
+            os.close(fd)  # closing releases a lock we got
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _lock_folder(tmp: str) -> int:
+    """An fd holding the flock that marks ``tmp`` as in use (-1 where flock does not exist)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return -1
+    fd = os.open(os.path.join(tmp, ".lock"), os.O_CREAT | os.O_RDWR, 0o600)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    return fd
 
 
 def _serve(result_fd: int) -> None:
@@ -139,23 +266,35 @@ def run_isolated(
     ``func`` must be importable by name (a module-level function); it, the arguments and the
     result must pickle. ``label`` names the job in every error, e.g. ``"xatlas on 'spot'"``.
     ``timeout`` (seconds) bounds the child's whole run, start-up included; then it is killed.
+    None means child_timeout() (30 min, or $TEXPREP_CHILD_TIMEOUT); math.inf means no limit.
     """
-    if timeout is not None and not timeout > 0:
+    if timeout is None:
+        timeout = child_timeout()
+    if not timeout > 0:
         raise ValueError(f"timeout must be > 0 seconds or None, got {timeout!r}")
-    deadline = None if timeout is None else time.monotonic() + timeout
+    deadline = None if math.isinf(timeout) else time.monotonic() + timeout
     call = pickle.dumps(list(sys.path), protocol=_PROTOCOL) + pickle.dumps(
         (func, args, kwargs), protocol=_PROTOCOL
     )
+    _sweep_stale()
+    tmp = tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{os.getpid()}-")
+    lock_fd = _lock_folder(tmp)  # inherited by guard and worker: held while any of us lives
+    env = dict(os.environ, TMPDIR=tmp, TEMP=tmp, TMP=tmp)
     read_fd, write_fd = os.pipe()
     try:
         proc = subprocess.Popen(
-            [sys.executable, "-c", _BOOT, str(write_fd)],
+            [sys.executable, "-c", _BOOT, str(write_fd), str(os.getpid()), tmp],
             stdin=subprocess.PIPE,
             stdout=2,  # the child's prints go to our stderr, never into a caller's stdout
-            pass_fds=(write_fd,),
+            pass_fds=(write_fd,) if lock_fd < 0 else (write_fd, lock_fd),
+            env=env,
+            start_new_session=True,  # its own process group: one killpg reaches the worker too
         )
     except BaseException:
         os.close(read_fd)
+        if lock_fd >= 0:
+            os.close(lock_fd)
+        shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
         os.close(write_fd)  # the parent keeps no write end, so a dead child reads as EOF
@@ -176,9 +315,14 @@ def run_isolated(
     finally:
         os.close(read_fd)
         if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)  # guard and worker alike
             proc.kill()
         proc.wait()
         feeder.join(_WAIT_S)
+        shutil.rmtree(tmp, ignore_errors=True)
+        if lock_fd >= 0:
+            os.close(lock_fd)
     if status == "ok":
         return payload
     raise _rebuild(payload, label)

@@ -26,6 +26,7 @@ from texprep.errors import InputError
 from texprep.types import Asset
 
 StageFn = Callable[[Any, Any, RunContext], Asset]  # (asset or None, options, ctx) -> Asset
+OutputsFn = Callable[[Any, RunContext], tuple[Path, ...]]  # (options, ctx) -> files it writes
 STAGE_MODULES = ("texprep.stages",)  # imported on first lookup: registering is a side effect
 
 
@@ -37,6 +38,7 @@ class StageDef:
     options: type
     fn: StageFn
     summary: str
+    outputs: OutputsFn | None = None  # the files a run will write, known before it runs
 
     def defaults(self) -> dict[str, Any]:
         out = {}
@@ -58,8 +60,11 @@ _REGISTRY: dict[str, StageDef] = {}
 _loaded = False
 
 
-def register(name: str, options: type) -> Callable[[StageFn], StageFn]:
-    """Decorator: register a module-level ``fn(asset, options, ctx) -> Asset`` under ``name``."""
+def register(name: str, options: type, *, outputs: OutputsFn | None = None) -> Callable[[StageFn], StageFn]:
+    """Decorator: register a module-level ``fn(asset, options, ctx) -> Asset`` under ``name``.
+
+    ``outputs(options, ctx)`` names the files the stage writes (for plans, resume and clashes).
+    """
     if not dataclasses.is_dataclass(options):
         raise TypeError(f"stage {name}: options must be a dataclass, got {options!r}")
 
@@ -67,7 +72,7 @@ def register(name: str, options: type) -> Callable[[StageFn], StageFn]:
         if name in _REGISTRY and _REGISTRY[name].fn is not fn:
             raise ValueError(f"stage {name!r} is registered twice")
         summary = (fn.__doc__ or "").strip().splitlines()[0] if fn.__doc__ else ""
-        _REGISTRY[name] = StageDef(name, options, fn, summary)
+        _REGISTRY[name] = StageDef(name, options, fn, summary, outputs)
         return fn
 
     return deco
@@ -92,7 +97,8 @@ def get(name: str) -> StageDef:
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise InputError(f"unknown stage {name!r}{_suggest(name, _REGISTRY)}") from None
+        hint = _suggest(name, _REGISTRY) or f" (known: {', '.join(sorted(_REGISTRY))})"
+        raise InputError(f"unknown stage {name!r}{hint}") from None
 
 
 def _suggest(word: str, choices: Iterable[str]) -> str:
@@ -113,22 +119,28 @@ class Stage:
             raise TypeError(f"stage {self.name} returned {type(out).__name__}, not Asset")
         return out
 
+    def outputs(self, ctx: RunContext) -> tuple[Path, ...]:
+        """The files this stage writes when run with ``ctx`` (empty for in-memory stages)."""
+        fn = get(self.name).outputs
+        return () if fn is None else tuple(fn(self.options, ctx))
+
     def as_dict(self) -> dict[str, Any]:
         """The options as plain data (what run.json and --dry-run show)."""
-        return _plain(self.options)
+        return plain(self.options)
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items())
         return f"{self.name}({opts})"
 
 
-def _plain(value: Any) -> Any:
+def plain(value: Any) -> Any:
+    """Options (or any value) as JSON-ready data: dataclasses to dicts, tuples to lists, paths to str."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
     if hasattr(value, "__fspath__"):
         return str(value)
     return value
@@ -147,8 +159,12 @@ def make(name: str, options: Any = None, /, **kwargs: Any) -> Stage:
 
 
 def build_options(sdef: StageDef, values: Mapping[str, Any], where: str = "") -> Any:
-    """``sdef.options(**values)`` with unknown names, missing values and wrong types named."""
-    prefix = f"{where}stage {sdef.name}"
+    """``sdef.options(**values)`` with unknown names, missing values and wrong types named.
+
+    ``where`` replaces the default "stage NAME" prefix of messages (a recipe passes
+    "file.toml: stage 3 (uv.box)").
+    """
+    prefix = where or f"stage {sdef.name}"
     fields = {f.name: f for f in dataclasses.fields(sdef.options)}
     for key in values:
         if key not in fields:
@@ -163,6 +179,8 @@ def build_options(sdef: StageDef, values: Mapping[str, Any], where: str = "") ->
             coerced[key] = coerce(value, hints.get(key, Any))
         except (TypeError, ValueError) as exc:
             raise InputError(f"{prefix}: option {key!r}: {exc}") from None
+        except InputError as exc:  # a nested options table (e.g. [stage.xatlas]) named its own key
+            raise InputError(f"{prefix}: option {key!r}: {exc.message}", exc.path) from None
     try:
         return sdef.options(**coerced)
     except InputError as exc:
@@ -221,9 +239,13 @@ def coerce(value: Any, hint: Any) -> Any:
         if not isinstance(value, (str, Path)):
             raise TypeError(f"expected a path, got {value!r}")
         return Path(value)
-    if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        if isinstance(value, hint):
+            return value
+        if not isinstance(value, Mapping):
+            raise TypeError(f"expected a table of {hint.__name__} options, got {value!r}")
         nested = StageDef(hint.__name__, hint, lambda a, o, c: a, "")
-        return build_options(nested, value)
+        return build_options(nested, value, where=hint.__name__)
     return value
 
 

@@ -64,6 +64,9 @@ class Mesh:
     uvs: np.ndarray | None = None
     tangents: np.ndarray | None = None
     name: str = "mesh"
+    uvs1: np.ndarray | None = None  # a second UV set (glTF TEXCOORD_1), e.g. a bake atlas
+    # source_vertex[i]: the welded source vertex output vertex i copies (seam and tangent splits)
+    source_vertex: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pos = frozen_array(self.positions, np.float64, (None, 3), "positions")
@@ -74,6 +77,12 @@ class Mesh:
         object.__setattr__(self, "normals", _opt(self.normals, np.float64, (n, 3), "normals"))
         object.__setattr__(self, "uvs", _opt(self.uvs, np.float64, (n, 2), "uvs"))
         object.__setattr__(self, "tangents", _opt(self.tangents, np.float64, (n, 4), "tangents"))
+        object.__setattr__(self, "uvs1", _opt(self.uvs1, np.float64, (n, 2), "uvs1"))
+        object.__setattr__(self, "source_vertex", _opt(self.source_vertex, np.int64, (n,), "source_vertex"))
+        if self.uvs1 is not None and self.uvs is None:
+            raise ValueError("uvs1 (TEXCOORD_1) needs uvs (set 0) as well")
+        if self.source_vertex is not None and len(self.source_vertex) and self.source_vertex.min() < 0:
+            raise ValueError("source_vertex must be >= 0")
         if idx.size and (idx.min() < 0 or idx.max() >= n):
             raise ValueError(f"indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
 
@@ -84,6 +93,14 @@ class Mesh:
     @property
     def n_faces(self) -> int:
         return len(self.indices)
+
+    @property
+    def uv_sets(self) -> tuple[np.ndarray, ...]:
+        """The UV sets in TEXCOORD order: ``uvs`` (set 0, tiling) then ``uvs1`` (set 1, atlas)."""
+        sets = [] if self.uvs is None else [self.uvs]
+        if self.uvs1 is not None:
+            sets.append(self.uvs1)
+        return tuple(sets)
 
     def replace(self, **changes: Any) -> Mesh:
         return replace(self, **changes)

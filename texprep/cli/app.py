@@ -8,10 +8,39 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+import click
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
 
 from texprep.errors import TexprepError
+
+_state = {"debug": False}
+
+
+def printable(text: Any) -> Any:
+    """``text`` with undecodable file-name bytes (surrogates) shown as \\xff, so it can print."""
+    if not isinstance(text, str):
+        return text
+    return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+
+
+class _Console(Console):
+    """A rich Console that prints non-UTF-8 file names instead of raising UnicodeEncodeError."""
+
+    def print(self, *objects: Any, **kwargs: Any) -> None:  # type: ignore[override]
+        super().print(*(printable(o) for o in objects), **kwargs)
+
+
+class _Group(TyperGroup):
+    """Accepts --debug anywhere on the command line, not only before the command."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        end = args.index("--") if "--" in args else len(args)
+        _state["debug"] = "--debug" in args[:end]
+        args = [a for i, a in enumerate(args) if i >= end or a != "--debug"]
+        return super().parse_args(ctx, args)
+
 
 app = typer.Typer(
     name="texprep",
@@ -19,18 +48,18 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=_Group,
 )
-console = Console(soft_wrap=True)
-err_console = Console(stderr=True, highlight=False, soft_wrap=True)
-_state = {"debug": False}
+console = _Console(soft_wrap=True)
+err_console = _Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 @app.callback()
 def _root(
-    debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
+    debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors (anywhere on the line)."),
 ) -> None:
     """texprep: ingest PBR packs, unwrap models, bake glTF, measure distortion."""
-    _state["debug"] = debug
+    _state["debug"] = _state["debug"] or debug
 
 
 def handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
@@ -50,14 +79,21 @@ def handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except KeyboardInterrupt:
             err_console.print("interrupted", markup=False)
             raise typer.Exit(130) from None
+        except OSError as exc:  # the environment (disk, permissions, names), not a bug: exit 2
+            if _state["debug"]:
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            err_console.print(f"error: {where}{exc.strerror or exc}", markup=False)
+            raise typer.Exit(2) from None
         except Exception as exc:  # an unexpected bug: still one line unless --debug
             if _state["debug"]:
                 raise
-            err_console.print(f"error: internal: {type(exc).__name__}: {exc} (rerun with --debug)", markup=False)
+            text = " ".join(str(exc).split())  # one line even for a multi-line message
+            err_console.print(f"error: internal: {type(exc).__name__}: {text} (rerun with --debug)", markup=False)
             raise typer.Exit(1) from None
 
     return wrapper
 
 
 def emit_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
+    sys.stdout.write(json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")  # ASCII: surrogates escaped

@@ -21,14 +21,15 @@ Examples:
 @app.command(epilog=EXAMPLES)
 @handle_errors
 def demo(
-    output: Path = typer.Option(Path("texprep-demo"), "--output", "-o", help="Folder for the demo's outputs."),
+    output: Path = typer.Option(Path("texprep-demo"), "--output", "-o", help="Folder for the demo's outputs (texprep's: replaced whole, never a folder of yours)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a demo folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
 ) -> None:
     """Ingest a procedural pack, unwrap procedural models with every method, write .glb, measure."""
     from texprep.demo import run_demo
 
     with console.status("demo", spinner="dots") as status:
-        summary = run_demo(output, progress=lambda msg: status.update(msg))
+        summary = run_demo(output, progress=lambda msg: status.update(msg), overwrite=overwrite)
     if as_json:
         emit_json(summary)
         return

@@ -23,19 +23,26 @@ Example:
 @handle_errors
 def ingest(
     pack: Path = typer.Argument(..., help="Pack folder or .zip file."),
-    out: Path = typer.Option(..., "-o", "--out", help="Output folder (replaced atomically)."),
+    out: Path = typer.Option(..., "-o", "--out", help="Output folder (replaced whole, atomically; only texprep's own earlier output is replaced)."),
     res: str | None = typer.Option(None, "--res", help="Resolution to use when a pack has several: 1k, 2048 or 1024x512."),
     normal_convention: str | None = typer.Option(None, "--normal-convention", help="gl or dx: override the guess from the file name."),
     tile_size_m: float | None = typer.Option(None, "--tile-size-m", help="Real-world size of one texture tile in metres."),
     max_pixels: int | None = typer.Option(None, "--max-pixels", help="Refuse images with more pixels than this (default 16384*16384)."),
     force: bool = typer.Option(False, "--force", help="Rewrite even when the output is up to date."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an output folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
+    max_memory: str | None = typer.Option(None, "--max-memory", help="Peak memory the ingest may use, e.g. 8G or 512M (default 8G); checked from the headers before decoding."),
     as_json: bool = typer.Option(False, "--json", help="Print material.json instead of the summary line."),
 ) -> None:
+    from rich.markup import escape
+
     from texprep.ingest import DEFAULT_MAX_PIXELS, ingest_pack  # heavy: load on use
+    from texprep.ingest.budget import parse_size
+    from texprep.ingest.imageio import DEFAULT_MAX_MEMORY
 
     result = ingest_pack(
         pack, out, res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
-        max_pixels=DEFAULT_MAX_PIXELS if max_pixels is None else max_pixels, force=force,
+        max_pixels=DEFAULT_MAX_PIXELS if max_pixels is None else max_pixels, force=force, overwrite=overwrite,
+        max_memory=parse_size(max_memory, DEFAULT_MAX_MEMORY),
     )
     manifest = dict(result.manifest)
     status = manifest.pop("status", "written")
@@ -45,8 +52,9 @@ def ingest(
     w, h = result.resolution
     verb = "up to date" if status == "unchanged" else "ingested"
     extra = f", {len(manifest['left_out'])} left out" if manifest.get("left_out") else ""
+    extra += "".join(f"; {a}" for a in manifest.get("assumed", []))  # guesses and defaults
     console.print(
-        f"{verb}: [bold]{result.name}[/] {w}x{h} -> {out} ({', '.join(result.maps)}{extra})",
+        f"{verb}: [bold]{escape(result.name)}[/] {w}x{h} -> {escape(str(out))} ({', '.join(result.maps)}{extra})",
         highlight=False,
         soft_wrap=True,
     )

@@ -23,14 +23,15 @@ Examples:
 @handle_errors
 def report(
     models: list[Path] = typer.Argument(..., help="Model files: OBJ, PLY, STL, OFF, glTF or GLB."),
-    output: Path = typer.Option(..., "--output", "-o", help="Report folder: report.json, report.md, report.html, images/."),
+    output: Path = typer.Option(..., "--output", "-o", help="Report folder: report.json, report.md, report.html, images/ (texprep's: replaced whole, never a folder of yours)."),
     methods: str | None = typer.Option(
-        None, "--methods", help="Comma list of spherical, cylindrical, box, xatlas, as-is (default: all four, plus as-is for models with UVs)."
+        None, "--methods", help="Comma list of spherical, cylindrical, box, xatlas, as-is, auto (default: the four projections, plus as-is for models with UVs)."
     ),
     pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested): its name is recorded, its tile size used."),
     tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
     no_figures: bool = typer.Option(False, "--no-figures", help="Skip the matplotlib heat maps and bar chart (much faster)."),
     as_json: bool = typer.Option(False, "--json", help="Print report.json to stdout."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a report folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
 ) -> None:
     """Unwrap each MODEL with each method, measure the distortion, write a JSON/Markdown/HTML report."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -46,7 +47,8 @@ def report(
             bar.update(task, description=what, completed=done, total=total or None)
 
         result = run_report(
-            models, output, methods, pack=pack, tile_size=tile_size, figures=not no_figures, progress=progress
+            models, output, methods, pack=pack, tile_size=tile_size, figures=not no_figures, progress=progress,
+            overwrite=overwrite,
         )
     if as_json:
         emit_json(result)

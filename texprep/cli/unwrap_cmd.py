@@ -53,8 +53,9 @@ def _key_value(text: str) -> tuple[str, object]:
 @handle_errors
 def unwrap(
     model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
-    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | xatlas | auto (lowest L2 stretch)"),
-    output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL with .glb)."),
+    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | xatlas | as-is (keep the file's UVs and material) | auto (lowest L2 stretch)"),
+    output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL with .glb; MODEL.texprep.glb for a .glb MODEL)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own earlier unwrap output (never an input)."),
     pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested) to bake in as the material."),
     tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
     repeat: float | None = typer.Option(None, "--repeat", help="Repeat the pattern N times around (spherical/cylindrical); overrides --tile-size."),
@@ -96,11 +97,13 @@ def unwrap(
         uv_space=uv_space,
         tangents=not no_tangents,
     )
-    out = output or model.with_suffix(".glb")
+    from texprep.unwrap_job import default_output
+
+    out = output or default_output(model)
     with console.status("unwrapping", spinner="dots") as status:
         summary = unwrap_file(
             model, out, opts, pack=pack, tile_size_given=tile_size is not None,
-            report=report, progress=lambda msg: status.update(msg),
+            report=report, progress=lambda msg: status.update(msg), overwrite=overwrite,
         )
     if as_json:
         emit_json(summary)

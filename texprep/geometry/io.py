@@ -1,4 +1,5 @@
-"""Mesh loading: trimesh for the usual formats, pymeshlab for what trimesh cannot read."""
+"""Mesh loading: texprep's own OBJ, OFF and glTF readers, trimesh for PLY / STL, pymeshlab
+(in a child process, with a timeout) for what trimesh cannot read. Rules: docs/loading.md."""
 
 from __future__ import annotations
 
@@ -8,12 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError, TexprepError
-from texprep.geometry.validate import check_geometry, check_indices, face_cross
+from texprep.geometry.validate import check_file_size, check_geometry, check_indices, face_cross
 from texprep.types import Mesh
 
 SUPPORTED = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 # formats pymeshlab can take over when trimesh fails or finds no faces (e.g. PLY tristrips)
-MESHLAB_FALLBACK = {".obj", ".ply", ".stl", ".off"}
+MESHLAB_FALLBACK = {".ply", ".stl"}
 
 
 @dataclass
@@ -26,6 +27,9 @@ class _Part:
 
 def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (sum of face cross products); +Z where none is defined."""
+    top = float(np.abs(positions).max()) if len(positions) else 0.0
+    if top > 1e100 or 0 < top < 1e-100:  # normals ignore scale: keep the cross products finite
+        positions = positions / top
     cross = face_cross(positions, faces)
     n = len(positions)
     acc = np.stack(
@@ -66,17 +70,80 @@ def _from_trimesh(
         # mesh is connected (smooth normals, real seams) instead of a triangle soup
         pos, inverse = np.unique(pos, axis=0, return_inverse=True)
         faces = inverse.reshape(-1)[faces]
-    if transform is not None and not np.allclose(transform, np.eye(4)):
-        m3 = transform[:3, :3]
-        pos = pos @ m3.T + transform[:3, 3]
-        det = np.linalg.det(m3)
-        if vn is not None:
-            # normals transform by the inverse transpose; its direction is the cofactor
-            # matrix's (times sign(det)), which also exists for a singular (zero-scale) node
-            vn = vn @ (_cofactor(m3) * (-1.0 if det < 0 else 1.0)).T
-        if det < 0:
-            faces = faces[:, [0, 2, 1]]  # a mirroring transform flips the winding back
-    return _Part(pos, faces, vn, uv)
+    return _placed(_Part(pos, faces, vn, uv), transform)
+
+
+def _placed(part: _Part, transform: np.ndarray | None) -> _Part:
+    """``part`` moved by a node's 4x4 ``transform`` (normals and winding follow it)."""
+    if transform is None or np.allclose(transform, np.eye(4)):
+        return part
+    m3 = transform[:3, :3]
+    pos = part.positions @ m3.T + transform[:3, 3]
+    det = np.linalg.det(m3)
+    vn, faces = part.normals, part.faces
+    if vn is not None:
+        # normals transform by the inverse transpose; its direction is the cofactor
+        # matrix's (times sign(det)), which also exists for a singular (zero-scale) node
+        vn = vn @ (_cofactor(m3) * (-1.0 if det < 0 else 1.0)).T
+    if det < 0:
+        faces = faces[:, [0, 2, 1]]  # a mirroring transform flips the winding back
+    return _Part(pos, faces, vn, part.uvs)
+
+
+def _read_bounded(path: Path, size: int) -> bytes:
+    """The file's bytes, refused if it grew past the ``size`` its size check saw."""
+    with open(path, "rb") as fh:
+        data = fh.read(size + 1)
+    if len(data) != size:
+        raise InputError("file changed size while it was read", path)
+    return data
+
+
+def _read_obj(path: Path, size: int) -> list[_Part]:
+    from texprep.geometry.obj import read_obj
+
+    obj = read_obj(path, _read_bounded(path, size))
+    return [_Part(obj.positions, obj.faces, obj.normals, obj.uvs)]
+
+
+def _read_off(path: Path, size: int) -> list[_Part]:
+    from texprep.geometry.off import read_off
+
+    positions, faces = read_off(path, _read_bounded(path, size))
+    return [_Part(positions, faces, None, None)]
+
+
+def _read_gltf(path: Path, max_bytes: int | None) -> list[_Part]:
+    from texprep.gltf.read import read_primitives
+
+    return [
+        _placed(_Part(p.positions, p.faces, p.normals, p.uvs), p.transform)
+        for p in read_primitives(path, max_bytes)
+        if len(p.faces)
+    ]
+
+
+def _check_stl(path: Path) -> None:
+    """A binary STL's triangle count must match its size (trimesh would try it as text)."""
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+        size = fh.seek(0, 2)
+    if len(head) < 84:
+        if head.lstrip().startswith(b"solid"):
+            return
+        raise InputError(f"not an STL file ({size} bytes, a binary STL needs at least 84)", path)
+    count = int.from_bytes(head[80:84], "little")
+    if size == 84 + 50 * count:
+        return
+    with open(path, "rb") as fh:
+        sample = fh.read(1 << 16)
+    if sample.lstrip().startswith(b"solid") and b"\x00" not in sample:
+        return  # ASCII STL
+    raise InputError(
+        f"binary STL header says {count:,} triangles ({84 + 50 * count:,} bytes) "
+        f"but the file has {size:,} bytes",
+        path,
+    )
 
 
 def _read_trimesh(path: Path) -> list[_Part]:
@@ -115,7 +182,8 @@ def _read_meshlab(path: Path) -> list[_Part]:
     from texprep.isolate import run_isolated
 
     # a child process: on some broken files (an OFF face index out of range) pymeshlab loads
-    # garbage and corrupts its heap, which aborts the interpreter it runs in
+    # garbage and corrupts its heap, which aborts the interpreter it runs in; the default
+    # child timeout bounds a file it would read forever
     positions, faces, n, uv = run_isolated(
         _meshlab_arrays, str(path), label=f"pymeshlab reading '{path.name}'"
     )
@@ -144,12 +212,13 @@ def _merge(parts: list[_Part], path: Path) -> Mesh:
     return Mesh(positions, faces, np.concatenate(normals), uvs, name=path.stem)
 
 
-def load_mesh(path: str | Path) -> Mesh:
+def load_mesh(path: str | Path, *, max_bytes: int | None = None) -> Mesh:
     """Load one triangle mesh (a scene's meshes merged with their transforms applied).
 
     Keeps the file's vertex normals and UVs (bottom-left origin) where it has them, computes
-    area-weighted smooth normals otherwise. Raises InputError for a missing, unknown,
-    unparsable, empty or non-finite mesh.
+    area-weighted smooth normals otherwise. Raises InputError for a missing, unknown, too large
+    (over ``max_bytes``, default validate.max_mesh_bytes()), unparsable, empty, out-of-range or
+    non-finite mesh. OBJ and glTF go through texprep's own strict readers (docs/loading.md).
     """
     p = Path(path)
     if not p.exists():
@@ -161,6 +230,29 @@ def load_mesh(path: str | Path) -> Mesh:
         raise InputError(
             f"unsupported mesh format '{ext or p.name}' (supported: {', '.join(SUPPORTED)})", p
         )
+    size = check_file_size(p, max_bytes)  # before any reader touches the content
+    try:
+        if ext == ".obj":
+            parts = _read_obj(p, size)
+        elif ext == ".off":
+            parts = _read_off(p, size)
+        elif ext in (".gltf", ".glb"):
+            parts = _read_gltf(p, max_bytes)
+        else:
+            if ext == ".stl":
+                _check_stl(p)
+            parts = _read_other(p, ext)
+    except OSError as exc:  # vanished, unreadable, an I/O error: the user's file, exit 2
+        raise InputError(f"cannot read mesh: {exc.strerror or exc}", p) from exc
+    except MemoryError:
+        raise InputError("not enough memory to load this mesh", p) from None
+    if not parts:
+        raise InputError("mesh is empty (no faces)", p)
+    return _merge(parts, p)
+
+
+def _read_other(p: Path, ext: str) -> list[_Part]:
+    """PLY / STL: trimesh, then pymeshlab for what trimesh cannot read."""
     error = None
     try:
         parts = _read_trimesh(p)
@@ -188,5 +280,4 @@ def load_mesh(path: str | Path) -> Mesh:
                 else f"{type(error).__name__}: {error}"
             )
             raise InputError(f"cannot parse mesh: {detail}", p) from error
-        raise InputError("mesh is empty (no faces)", p)
-    return _merge(parts, p)
+    return parts

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from texprep.types import Mesh, UVLayout
 
 
@@ -24,3 +26,18 @@ def apply_layout(mesh: Mesh, layout: UVLayout) -> Mesh:
         tangents=None,
         name=mesh.name,
     )
+
+
+def as_written(positions, uv):
+    """Positions and UVs exactly as a .glb stores them and read_glb gives them back.
+
+    gather writes float32 positions and float32 (u, 1 - v); a reader flips v back in float64.
+    Measuring these (not the float64 layout) measures what the user gets.
+    """
+    pos = np.asarray(positions, np.float64).astype(np.float32).astype(np.float64)
+    if uv is None:
+        return pos, None
+    uv = np.asarray(uv, np.float64)
+    u = uv[:, 0].astype(np.float32).astype(np.float64)
+    v = 1.0 - (1.0 - uv[:, 1]).astype(np.float32).astype(np.float64)
+    return pos, np.column_stack([u, v])

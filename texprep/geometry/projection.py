@@ -18,6 +18,12 @@ POLE_REL = 1e-6
 CAP_ANGLE_DEG = 30.0
 # auto axis: the principal axis must beat the runner-up variance by this factor, else +Y
 AUTO_DOMINANCE = 1.05
+# auto axis, surface of revolution: the smallest eigenvalue of the normal-line moment matrix
+# (docs/projections.md) must be below this fraction of the middle one...
+REVOLUTION_RATIO = 0.1
+# ...and the middle one above this fraction of sum a |c_f - c|^2 (a sphere's normals all meet
+# its centre: every axis fits, none is found)
+REVOLUTION_MIN = 1e-3
 # auto axis: a principal axis within this many degrees of a world axis snaps to it
 AUTO_SNAP_DEG = 1.0
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -28,7 +34,53 @@ _FRONT = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 def principal_axis(mesh: Mesh) -> np.ndarray:
     """The axis ``axis='auto'`` picks for this mesh (see docs/projections.md)."""
     pos_t, idx_t = _transposed(mesh)
-    return _principal_axis(pos_t, idx_t, face_cross_t(pos_t, idx_t))
+    return _auto_axis(pos_t, idx_t, face_cross_t(pos_t, idx_t))[0]
+
+
+def revolution_axis(mesh: Mesh) -> tuple[np.ndarray, np.ndarray] | None:
+    """(axis, a point on it) if ``mesh`` is a surface of revolution, else None (see docs)."""
+    pos_t, idx_t = _transposed(mesh)
+    return _revolution_axis(pos_t, idx_t, face_cross_t(pos_t, idx_t))
+
+
+def _auto_axis(pos_t, idx_t, cross) -> tuple[np.ndarray, np.ndarray | None]:
+    """The axis of revolution when there is one (with a point on it), else the principal axis."""
+    found = _revolution_axis(pos_t, idx_t, cross)
+    if found is not None:
+        return _snap(found[0]), found[1]
+    return _principal_axis(pos_t, idx_t, cross), None
+
+
+def _revolution_axis(pos_t, idx_t, cross) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every normal line of a surface of revolution meets its axis (cap normals run parallel).
+
+    With c the area centroid (on the axis by symmetry), n_f the unit normal and d_f = c_f - c
+    the face centroid's offset, that is a . (n_f x d_f) = 0 for all f: the axis is the
+    eigenvector of the smallest eigenvalue of M = sum a_f m_f m_f^T, m_f = n_f x d_f.
+    """
+    twice = np.sqrt((cross * cross).sum(axis=0))
+    total = twice.sum()
+    if not total > 0:
+        return None
+    n = np.divide(cross, twice, out=np.zeros_like(cross), where=twice > 0)
+    f = (pos_t[:, idx_t[0]] + pos_t[:, idx_t[1]] + pos_t[:, idx_t[2]]) / 3.0
+    c = (f @ twice) / total
+    d = f - c[:, None]
+    m = np.cross(n, d, axis=0)
+    moment = (m * twice) @ m.T
+    spread = float(((d * d).sum(axis=0)) @ twice)
+    ev, vec = np.linalg.eigh(moment)
+    if not (ev[1] > REVOLUTION_MIN * spread and ev[0] <= REVOLUTION_RATIO * ev[1]):
+        return None
+    return vec[:, 0], c
+
+
+def _snap(axis: np.ndarray) -> np.ndarray:
+    """Within AUTO_SNAP_DEG of a world axis: that axis; oriented to its largest component."""
+    k = int(np.argmax(np.abs(axis)))
+    if np.abs(axis[k]) >= np.cos(np.radians(AUTO_SNAP_DEG)):
+        axis = np.eye(3)[k]
+    return axis * np.sign(axis[k]) + 0.0  # + 0.0 clears negative zeros
 
 
 def _transposed(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
@@ -51,11 +103,7 @@ def _principal_axis(pos_t: np.ndarray, idx_t: np.ndarray, cross: np.ndarray) -> 
     ev, vec = np.linalg.eigh(cov)
     if ev[2] < AUTO_DOMINANCE * ev[1]:
         return np.array([0.0, 1.0, 0.0])
-    axis = vec[:, 2]
-    k = int(np.argmax(np.abs(axis)))
-    if np.abs(axis[k]) >= np.cos(np.radians(AUTO_SNAP_DEG)):
-        axis = np.eye(3)[k]
-    return axis * np.sign(axis[k]) + 0.0  # + 0.0 clears negative zeros
+    return _snap(vec[:, 2])
 
 
 def axis_frame(axis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -99,10 +147,14 @@ class _Frame:
         step = max(1, -(-mesh.n_faces // SAMPLE_FACES))
         self.sample = self.idx_t[:, ::step]
         self.sample_cross = face_cross_t(self.pos_t, self.sample)
+        on_axis = None
         if isinstance(axis, str) and axis == "auto":
-            axis = _principal_axis(self.pos_t, self.sample, self.sample_cross)
+            axis, on_axis = _auto_axis(self.pos_t, self.sample, self.sample_cross)
         self.axis, right, front = axis_frame(axis)
         self.center = self._center(center)
+        if center is None and on_axis is not None:
+            # the bounding-box centre moved onto the found axis (it is off it when tilted)
+            self.center = on_axis + ((self.center - on_axis) @ self.axis) * self.axis
         d = self.pos_t - self.center[:, None]
         self.h, self.x, self.y = self.axis @ d, right @ d, front @ d
         self.rho = np.hypot(self.x, self.y)

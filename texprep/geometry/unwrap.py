@@ -12,11 +12,25 @@ from typing import Any
 import numpy as np
 
 from texprep.errors import InputError
+from texprep.geometry.validate import check_unwrappable  # one rule for every method
 from texprep.types import Asset, Mesh, UVLayout
 
-METHODS = ("spherical", "cylindrical", "box", "xatlas")
-AUTO = "auto"  # pick the method with the lowest L2 stretch (texprep.report.best)
+# the one method vocabulary of unwrap, report and auto (docs/unwrap.md, "Methods")
+METHODS = ("spherical", "cylindrical", "box", "xatlas")  # projections: they make new UVs
+AS_IS = "as-is"  # keep the UVs the file already has
+AUTO = "auto"  # pick the projection with the lowest L2 stretch (texprep.report.best)
+METHOD_CHOICES = (*METHODS, AS_IS, AUTO)
+ALIASES = {"file": AS_IS, "asis": AS_IS, "as_is": AS_IS}
 AXES = ("auto", "x", "y", "z")
+
+
+def canonical_method(name: str) -> str:
+    """A method name as every command spells it (``file`` -> ``as-is``); InputError if unknown."""
+    key = str(name).strip().lower()
+    key = ALIASES.get(key, key)
+    if key not in METHOD_CHOICES:
+        raise InputError(f"unknown UV method {name!r}; choose one of {', '.join(METHOD_CHOICES)}")
+    return key
 
 
 @dataclass(frozen=True)
@@ -38,8 +52,7 @@ class UnwrapOptions:
     label: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        if self.method not in (*METHODS, AUTO):
-            raise InputError(f"unknown UV method {self.method!r}; choose one of {', '.join((*METHODS, AUTO))}")
+        object.__setattr__(self, "method", canonical_method(self.method))
         if not (np.isfinite(self.tile_size) and self.tile_size > 0):
             raise InputError(f"tile size must be a positive number, got {self.tile_size}")
         if self.repeat is not None and not (np.isfinite(self.repeat) and self.repeat > 0):
@@ -71,14 +84,86 @@ class UnwrapOptions:
 
 
 def project(mesh: Mesh, options: UnwrapOptions | None = None, **kw: Any) -> UVLayout:
-    """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions)."""
+    """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions).
+
+    An analytic projection sees the mesh welded by position (the file's UV seams are gone);
+    ``stats["seam_vertices"]`` follows the one definition of seam_vertex_count.
+    """
     opts = options or UnwrapOptions(**kw)
-    if opts.method == AUTO:
-        return _auto(mesh, opts)
-    layout = _project(mesh, opts)
-    if opts.texel_aspect != 1.0 and opts.uv_space == "tiles":
-        layout = _square_texels(layout, opts.texel_aspect)
-    return layout
+    check_unwrappable(mesh)
+    if opts.method == AS_IS:
+        layout = _as_is(mesh)
+    elif opts.method == AUTO:
+        layout = _auto(mesh, opts)
+    else:
+        if opts.method == "xatlas":  # xatlas welds colocal vertices itself, may read normals/UVs
+            layout = _project(mesh, opts)
+        else:
+            welded, ids = weld_for_projection(mesh)
+            layout = _project(welded, opts)
+            if ids is not None:  # some vertices shared a position: back onto the caller's vertices
+                layout = _unweld(mesh, layout)
+        if opts.texel_aspect != 1.0 and opts.uv_space == "tiles":
+            layout = _square_texels(layout, opts.texel_aspect)
+    from texprep.geometry.layout import as_written
+    from texprep.metrics.charts import seam_vertex_count
+
+    pos, uv = as_written(mesh.positions[layout.vmapping], layout.uv)
+    stats = {**layout.stats, "seam_vertices": seam_vertex_count(pos, uv, layout.indices)}
+    return UVLayout(layout.uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
+
+
+def weld_for_projection(mesh: Mesh) -> tuple[Mesh, np.ndarray | None]:
+    """The mesh with bit-equal positions merged (UVs, tangents and normals dropped).
+
+    Returns ``(welded, ids)``: ``ids[i]`` is the welded vertex of mesh vertex i; None when no
+    two vertices share a position (then ``welded`` has the same vertices).
+    """
+    from texprep.metrics.charts import weld_positions
+
+    ids = weld_positions(mesh.positions)
+    n = int(ids.max()) + 1 if len(ids) else 0
+    if n == mesh.n_vertices:
+        return Mesh(mesh.positions, mesh.indices, name=mesh.name), None
+    first = np.full(n, mesh.n_vertices, np.int64)
+    np.minimum.at(first, ids, np.arange(mesh.n_vertices))
+    order = np.argsort(first, kind="stable")  # welded vertices keep the source order
+    new_id = np.empty(n, np.int64)
+    new_id[order] = np.arange(n)
+    ids = new_id[ids]
+    return Mesh(mesh.positions[first[order]], ids[mesh.indices], name=mesh.name), ids
+
+
+def _unweld(mesh: Mesh, layout: UVLayout) -> UVLayout:
+    """A layout of the welded mesh back on ``mesh``'s vertices.
+
+    One output vertex per (layout vertex, position + normal of the source vertex): the file's
+    UV splits vanish, its hard normal edges stay.
+    """
+    from texprep.metrics.charts import _bits, group_ids
+
+    cols = _bits(mesh.positions).T if mesh.normals is None else np.hstack([_bits(mesh.positions), _bits(mesh.normals)]).T
+    normal_id, n_normal = group_ids(*(np.ascontiguousarray(c) for c in cols))
+    corner_src = mesh.indices.ravel()
+    corner_lay = layout.indices.ravel()
+    key = corner_lay * n_normal + normal_id[corner_src]
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    uv = layout.uv[corner_lay[first]]
+    vmapping = corner_src[first]
+    stats = {**layout.stats, "n_split_vertices": int(len(uv) - len(np.unique(corner_src))),
+             "n_source_vertices": mesh.n_vertices}
+    return UVLayout(uv, inverse.reshape(-1, 3), vmapping, layout.method, layout.chart_ids, stats)
+
+
+def _as_is(mesh: Mesh) -> UVLayout:
+    """The file's own UVs as a layout: one layout vertex per mesh vertex."""
+    if mesh.uvs is None:
+        raise InputError("model has no UVs, so there is nothing to keep as-is; pick a projection", mesh.name)
+    if not np.isfinite(mesh.uvs).all():
+        raise InputError("model has NaN or infinite UVs", mesh.name)
+    n = mesh.n_vertices
+    stats = {"n_source_vertices": n, "n_split_vertices": 0}
+    return UVLayout(mesh.uvs, mesh.indices, np.arange(n), AS_IS, np.zeros(mesh.n_faces, np.int64), stats)
 
 
 def _square_texels(layout: UVLayout, aspect: float) -> UVLayout:
@@ -157,7 +242,7 @@ def unwrap(mesh: Mesh | Asset, method: str = "spherical", *, options: UnwrapOpti
         "uv_stats": dict(layout.stats),
         "source_vertices": source.n_vertices,
         "source_vertex": source_vertex,
-        "seam_vertices": int(out.n_vertices - len(np.unique(source_vertex))),
+        "seam_vertices": int(layout.stats["seam_vertices"]),  # one definition: seam_vertex_count
     }
     return asset.replace(mesh=out, uv_layout=layout, meta=meta)
 
@@ -167,4 +252,4 @@ def unwrap_stage(method: str = "spherical", **kw: Any):
     from texprep.pipeline import Stage
 
     opts = UnwrapOptions(method=method, **kw)
-    return Stage(f"uv.{method}", opts.as_dict(), lambda asset: unwrap(asset, options=opts))
+    return Stage(f"uv.{opts.method}", opts.as_dict(), lambda asset: unwrap(asset, options=opts))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,41 @@ from texprep.types import Mesh
 
 # a face is zero-area below this fraction of the squared bounding-box diagonal
 ZERO_AREA_REL = 1e-12
+# beyond this |coordinate| squared lengths and areas overflow float64 (1e150**2 * 3 < 1.8e308)
+MAX_COORDINATE = 1e150
+# mesh files larger than this are refused before any reading; TEXPREP_MAX_MESH_BYTES overrides
+DEFAULT_MAX_MESH_BYTES = 1 << 30
+MAX_MESH_BYTES_ENV = "TEXPREP_MAX_MESH_BYTES"
+
+
+def max_mesh_bytes() -> int:
+    """The largest mesh file (bytes) texprep reads: $TEXPREP_MAX_MESH_BYTES or 1 GiB."""
+    raw = os.environ.get(MAX_MESH_BYTES_ENV, "").strip()
+    if not raw:
+        return DEFAULT_MAX_MESH_BYTES
+    try:
+        value = int(float(raw))
+    except (ValueError, OverflowError):  # "lots", "nan", "inf"
+        value = 0
+    if value <= 0:
+        raise InputError(f"{MAX_MESH_BYTES_ENV}={raw!r} is not a positive number of bytes")
+    return value
+
+
+def check_file_size(path: str | Path, limit: int | None = None) -> int:
+    """The size of ``path`` in bytes; InputError if it is over ``limit`` (max_mesh_bytes())."""
+    limit = max_mesh_bytes() if limit is None else limit
+    try:
+        size = Path(path).stat().st_size
+    except OSError as exc:
+        raise InputError(f"cannot read file: {exc.strerror}", path) from exc
+    if size > limit:
+        raise InputError(
+            f"file is {size:,} bytes, over the {limit:,}-byte limit for meshes "
+            f"(set {MAX_MESH_BYTES_ENV} to raise it)",
+            path,
+        )
+    return size
 
 
 def check_geometry(positions: np.ndarray, faces: np.ndarray, path: str | Path) -> None:
@@ -21,6 +57,37 @@ def check_geometry(positions: np.ndarray, faces: np.ndarray, path: str | Path) -
     bad = ~np.isfinite(positions).all(axis=1)
     if bad.any():
         raise InputError(f"{int(bad.sum())} vertices have NaN or infinite coordinates", path)
+    big = np.abs(positions).max(axis=1) > MAX_COORDINATE
+    if big.any():
+        worst = float(np.abs(positions).max())
+        raise InputError(
+            f"{int(big.sum())} vertices have coordinates beyond ±{MAX_COORDINATE:g} "
+            f"(largest {worst:g}): lengths and areas would overflow",
+            path,
+        )
+
+
+def check_unwrappable(mesh: Mesh, path: str | Path | None = None) -> None:
+    """Raise InputError if every face is degenerate (the rule every unwrap method applies).
+
+    Degenerate = a repeated corner index, or an area at most ZERO_AREA_REL times the squared
+    bounding-box diagonal (the same count as mesh_report's ``degenerate_faces``).
+    """
+    where = path if path is not None else mesh.name
+    if mesh.n_faces == 0:
+        raise InputError("mesh has no faces: nothing to unwrap", where)
+    if _degenerate(mesh.positions, mesh.indices).all():
+        raise InputError(
+            f"all {mesh.n_faces} faces are degenerate (zero area): nothing to unwrap", where
+        )
+
+
+def _degenerate(pos: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Per face: a repeated index, or zero area relative to the bounding box."""
+    diag2 = float(np.sum(np.ptp(pos, axis=0) ** 2)) if len(pos) else 0.0
+    area = face_areas(pos, idx)
+    repeated = (idx[:, 0] == idx[:, 1]) | (idx[:, 1] == idx[:, 2]) | (idx[:, 2] == idx[:, 0])
+    return repeated | (area <= ZERO_AREA_REL * diag2)
 
 
 def check_indices(faces: np.ndarray, n_vertices: int, path: str | Path) -> None:

@@ -6,6 +6,7 @@ material, images); encode.py decides *where* the bytes go.
 
 from __future__ import annotations
 
+import hashlib
 import io
 from typing import Any
 
@@ -30,6 +31,10 @@ RESTART_U16 = 65535  # primitive restart value for uint16 indices: never a real 
 PNG_COLOUR_CHUNKS = {b"iCCP", b"gAMA", b"cHRM", b"sRGB", b"cICP"}
 # Pillow modes a PNG can hold as they are; anything else is converted or refused
 PNG_MODES = {"1", "L", "LA", "P", "RGB", "RGBA", "I;16"}
+# (SOF marker, precision, components) every glTF viewer decodes: 8-bit Huffman baseline,
+# extended or progressive, grey or YCbCr; others (CMYK/YCCK, 12-bit, lossless, arithmetic)
+# are converted to PNG, or refused when Pillow cannot decode them
+WEB_JPEG = {(sof, 8, n) for sof in (0xC0, 0xC1, 0xC2) for n in (1, 3)}
 
 
 def gather(asset: Asset) -> GltfModel:
@@ -63,11 +68,11 @@ def _gather_primitive(model: GltfModel, mesh: Mesh) -> dict[str, Any]:
         attrs["NORMAL"] = model.add_accessor(normals, "VEC3", ARRAY_BUFFER)
     if mesh.tangents is not None:
         attrs["TANGENT"] = model.add_accessor(_tangents(mesh.tangents), "VEC4", ARRAY_BUFFER)
-    if mesh.uvs is not None:
+    for i, uvs in enumerate(mesh.uv_sets):  # TEXCOORD_0 = uvs, TEXCOORD_1 = uvs1
         uv = np.empty((mesh.n_vertices, 2), "<f4")
-        uv[:, 0] = mesh.uvs[:, 0]
-        uv[:, 1] = 1.0 - mesh.uvs[:, 1]  # glTF's UV origin is top-left
-        attrs["TEXCOORD_0"] = model.add_accessor(uv, "VEC2", ARRAY_BUFFER)
+        uv[:, 0] = uvs[:, 0]
+        uv[:, 1] = 1.0 - uvs[:, 1]  # glTF's UV origin is top-left
+        attrs[f"TEXCOORD_{i}"] = model.add_accessor(uv, "VEC2", ARRAY_BUFFER)
     index_type = "<u2" if int(mesh.indices.max()) < RESTART_U16 else "<u4"
     indices = mesh.indices.astype(index_type).reshape(-1)
     return {
@@ -101,6 +106,10 @@ def _tangents(tangents: np.ndarray) -> np.ndarray:
 
 
 def _gather_material(model: GltfModel, pack: MaterialPack, has_uvs: bool) -> int:
+    if "gltf_material" in pack.manifest:  # a source glTF's own material (gltf/source_material.py)
+        from texprep.gltf.source_material import gather_material
+
+        return gather_material(model, pack)
     albedo, arm, normal = (pack.get(r) if has_uvs else None for r in ("albedo", "arm", "normal"))
     pbr: dict[str, Any] = {"baseColorFactor": [1.0, 1.0, 1.0, 1.0]}
     material: dict[str, Any] = {"name": pack.name, "pbrMetallicRoughness": pbr}
@@ -151,15 +160,27 @@ def _texture(model: GltfModel, tmap: TextureMap) -> int:
 
 
 def image_bytes(tmap: TextureMap) -> tuple[bytes, str]:
-    """File bytes of a PNG/JPEG map as they are; other formats (or pixels) re-encoded as PNG."""
+    """File bytes of a PNG/JPEG map as they are; other formats (or pixels) re-encoded as PNG.
+
+    The bytes are read once and, when the map records a sha256 (an ingested pack), hashed as
+    read: a file swapped or edited after ingest is refused, never embedded.
+    """
     if tmap.path is not None:
         try:
             raw = tmap.path.read_bytes()
         except OSError as exc:
-            raise InputError(f"cannot read {tmap.role} map: {exc.strerror}", tmap.path) from exc
+            raise InputError(f"cannot read {tmap.role} map: {exc.strerror or exc}", tmap.path) from exc
+        if tmap.sha256 is not None and (got := hashlib.sha256(raw).hexdigest()) != tmap.sha256:
+            raise InputError(
+                f"{tmap.role} map changed since it was ingested (sha256 {got[:12]}..., expected "
+                f"{tmap.sha256[:12]}...); re-run texprep ingest",
+                tmap.path,
+            )
         if raw.startswith(PNG_MAGIC):
             return strip_png_colour(raw, tmap), "image/png"
         if raw.startswith(JPEG_MAGIC):
+            if jpeg_frame(raw) not in WEB_JPEG:  # CMYK/YCCK, 12-bit, lossless, arithmetic
+                return _to_png(tmap, raw), "image/png"
             return strip_jpeg_icc(raw, tmap), "image/jpeg"
         return _to_png(tmap, raw), "image/png"
     if tmap.pixels is not None:
@@ -175,7 +196,7 @@ def _to_png(tmap: TextureMap, raw: bytes | None) -> bytes:
         img.load()
     except Exception as exc:  # Pillow raises many types for unreadable data
         raise InputError(
-            f"{tmap.role} map is neither PNG nor JPEG and Pillow cannot convert it ({exc})",
+            f"{tmap.role} map is not a PNG or web JPEG and Pillow cannot convert it ({exc})",
             tmap.path,
         ) from exc
     if img.mode in ("CMYK", "YCbCr", "LAB", "HSV"):
@@ -203,6 +224,22 @@ def strip_png_colour(raw: bytes, tmap: TextureMap) -> bytes:
             out.append(raw[pos:end])
         pos = end
     return b"".join(out)
+
+
+def jpeg_frame(raw: bytes) -> tuple[int, int, int] | None:
+    """(SOF marker, sample precision, components) from a JPEG's frame header; None if absent."""
+    pos = 2
+    while pos + 4 <= len(raw) and raw[pos] == 0xFF:
+        marker = raw[pos + 1]
+        if marker == 0xFF:  # fill byte before a marker
+            pos += 1
+            continue
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC) and pos + 10 <= len(raw):
+            return marker, raw[pos + 4], raw[pos + 9]
+        if marker == 0xDA:  # start of scan before any frame header
+            return None
+        pos += 2 + int.from_bytes(raw[pos + 2 : pos + 4], "big")
+    return None
 
 
 def strip_jpeg_icc(raw: bytes, tmap: TextureMap) -> bytes:

@@ -58,6 +58,11 @@ def target_size(shapes: list[tuple[int, int]]) -> tuple[int, int]:
     return w, h
 
 
+def arm_channel(src: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(height, width) uint8 ARM channel from a map's channel 0, resampled to the ARM's size."""
+    return to_uint8(resample(first_channel(src), width, height))
+
+
 def pack_arm(
     ao: np.ndarray | None, roughness: np.ndarray | None, metalness: np.ndarray | None
 ) -> np.ndarray:
@@ -78,7 +83,7 @@ def pack_arm(
         if src is None:
             out[..., i] = round(ARM_DEFAULTS[role] * 255)
         else:
-            out[..., i] = to_uint8(resample(first_channel(src), w, h))
+            out[..., i] = arm_channel(src, w, h)
 
     with ThreadPoolExecutor(max_workers=3) as pool:  # numpy/OIIO release the GIL per channel
         list(pool.map(fill, range(3), ARM_LAYOUT))

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 FORMAT = "texprep.material/1"  # bump when outputs change meaning: old manifests then re-run
+RULES = 2  # bump when the same inputs give other outputs (2: CMYK JPEGs converted, "assumed")
 
 
 def sha256_file(path: str | Path) -> str:
@@ -20,5 +21,5 @@ def sha256_file(path: str | Path) -> str:
 
 def fingerprint(sources: dict[str, str], options: dict[str, Any]) -> str:
     """sha256 over the inputs' names+hashes, the options and the output format version."""
-    blob = json.dumps({"format": FORMAT, "sources": sources, "options": options}, sort_keys=True)
+    blob = json.dumps({"format": FORMAT, "rules": RULES, "sources": sources, "options": options}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()

@@ -15,8 +15,10 @@ import numpy as np
 import OpenImageIO as oiio
 
 from texprep.errors import InputError, TexprepError
+from texprep.gltf.gather import WEB_JPEG, jpeg_frame
 
 DEFAULT_MAX_PIXELS = 16384 * 16384  # larger headers are refused as likely decompression bombs
+DEFAULT_MAX_MEMORY = 8 << 30  # peak bytes one ingest may hold (budget.py): a third of 24 GB
 
 _BITS = {"uint8": 8, "uint16": 16, "half": 16, "float": 32, "double": 32}
 
@@ -31,10 +33,16 @@ class ImageInfo:
     bit_depth: int
     is_float: bool
     format: str  # OpenImageIO format name: "png", "jpeg", "openexr", ...
+    jpeg_frame: tuple[int, int, int] | None = None  # JPEG (SOF marker, precision, components)
 
     @property
     def lossless(self) -> bool:
         return self.format not in ("jpeg", "webp")
+
+    @property
+    def web_jpeg(self) -> bool:
+        """A JPEG that glTF viewers decode as stored (OIIO turns CMYK into 3 channels: not this)."""
+        return self.format == "jpeg" and self.jpeg_frame in WEB_JPEG
 
     @property
     def pixels(self) -> int:
@@ -108,6 +116,11 @@ def check_complete(path: Path, fmt: str) -> None:
                     raise InputError("truncated PNG (chunk runs past the end of the file)", path)
 
 
+def _jpeg_frame(path: Path) -> tuple[int, int, int] | None:
+    with path.open("rb") as fh:  # APPn segments (EXIF, ICC) come first, each at most 64 kB
+        return jpeg_frame(fh.read(1 << 20))
+
+
 def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
     """Read the header only; refuse unreadable files and images over ``max_pixels``."""
     path = Path(path)
@@ -128,6 +141,7 @@ def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
         bit_depth=_BITS.get(str(spec.format), 32),
         is_float=str(spec.format) in ("half", "float", "double"),
         format=fmt,
+        jpeg_frame=_jpeg_frame(path) if fmt == "jpeg" else None,
     )
     if info.width <= 0 or info.height <= 0 or info.channels <= 0:
         raise InputError(f"image header says {info.width}x{info.height}x{info.channels}", path)
@@ -141,22 +155,29 @@ def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
     return info
 
 
-def read(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> tuple[np.ndarray, ImageInfo]:
-    """Decode to (H, W, C) in the native type: uint8, uint16 or float32."""
+def read(
+    path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS, channels: int | None = None
+) -> tuple[np.ndarray, ImageInfo]:
+    """Decode to (H, W, C) in the native type: uint8, uint16 or float32.
+
+    ``channels`` reads only the first that many (an ARM source needs channel 0 only, which
+    saves memory); ``info`` still describes the whole file.
+    """
     path = Path(path)
     info = probe(path, max_pixels)
     want = "float" if info.is_float else ("uint16" if info.bit_depth == 16 else "uint8")
+    n = info.channels if channels is None else max(1, min(channels, info.channels))
     with _captured_stderr() as noise:
         inp = oiio.ImageInput.open(str(path))
         pixels = None
         err = ""
         if inp is not None:
-            pixels = inp.read_image(0, 0, 0, info.channels, want)
+            pixels = inp.read_image(0, 0, 0, n, want)
             err = inp.geterror() if (pixels is None or inp.has_error) else ""
             inp.close()
     if pixels is None or err:
         raise InputError(f"cannot decode image: {_first_line(err, *noise)}", path)
-    arr = np.asarray(pixels).reshape(info.height, info.width, info.channels)
+    arr = np.asarray(pixels).reshape(info.height, info.width, n)
     return arr, info
 
 

@@ -17,18 +17,21 @@ def load_pack(
     res: str | None = None,
     normal_convention: str | None = None,
     max_pixels: int = imageio.DEFAULT_MAX_PIXELS,
+    max_memory: int = imageio.DEFAULT_MAX_MEMORY,
 ) -> MaterialPack:
     """Read a pack without writing anything.
 
-    An ingested folder (with material.json) loads as written. A raw folder or .zip is scanned
+    An ingested folder (with material.json) loads as written, after checking that every file
+    it names lies inside the folder and still has its recorded sha256. A raw folder or .zip is scanned
     and the chosen files become TextureMaps pointing at the sources (``path`` is None for zip
     members, whose ``source`` is "pack.zip:member"); ``normal_convention`` is the source's.
     """
     path = Path(path)
     if path.is_dir() and (manifest := read_manifest(path)) is not None:
-        return pack_from_manifest(path, manifest)
+        return pack_from_manifest(path, manifest, verify=True)  # files inside, hashes as recorded
     with open_pack(path, max_bytes=max_pixels * 16) as (kind, files):
-        plan = plan_pack(path, kind, files, res=res, normal_convention=normal_convention, max_pixels=max_pixels)
+        plan = plan_pack(path, kind, files, res=res, normal_convention=normal_convention,
+                         max_pixels=max_pixels, max_memory=max_memory)
     maps = {}
     for role, c in plan.chosen.items():
         i = c.info

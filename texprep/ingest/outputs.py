@@ -11,14 +11,16 @@ import numpy as np
 
 from texprep.errors import InputError
 from texprep.ingest import imageio
+from texprep.ingest.budget import arm_workers
 from texprep.ingest.channels import (
     ARM_DEFAULTS,
     ARM_LAYOUT,
     RESAMPLE_FILTER,
+    arm_channel,
     dx_to_gl,
     first_channel,
     normal_rgb,
-    pack_arm,
+    target_size,
     to_uint8,
     to_uint16,
 )
@@ -27,6 +29,21 @@ from texprep.ingest.naming import ROLES
 from texprep.ingest.pack import Candidate, Plan
 
 COPYABLE = {"jpeg": ".jpg", "png": ".png"}  # glTF embeds only PNG and JPEG
+
+
+def copyable(info: imageio.ImageInfo, role: str) -> bool:
+    """May this source be copied byte for byte? Only what glTF viewers read as it is.
+
+    PNG, or a web JPEG (8-bit grey/YCbCr: a CMYK/YCCK JPEG decodes to different colours in
+    every viewer); albedo must also be 8-bit RGB(A) and an ARM 8-bit RGB.
+    """
+    if not (info.format == "png" or info.web_jpeg):
+        return False
+    if role == "albedo":
+        return info.bit_depth == 8 and info.channels in ((3, 4) if info.format == "png" else (3,))
+    if role == "arm":
+        return info.bit_depth == 8 and info.channels == 3
+    return True
 
 
 def _source_entry(c: Candidate) -> dict[str, Any]:
@@ -62,27 +79,28 @@ def _srgb_encode(linear: np.ndarray) -> np.ndarray:
 
 
 def write_albedo(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
-    # JPEG and 8-bit RGB(A) PNG pass through byte for byte; anything else becomes 8-bit sRGB PNG
-    if c.info.format == "jpeg" or (c.info.format == "png" and c.info.bit_depth == 8 and c.info.channels in (3, 4)):
+    # web RGB JPEG and 8-bit RGB(A) PNG pass through byte for byte; the rest becomes 8-bit sRGB PNG
+    if copyable(c.info, "albedo"):
         return _copy(c, out, stem, "albedo", max_pixels)
-    arr, info = imageio.read(c.file.path, max_pixels)
+    arr, info = imageio.read(c.file.path, max_pixels, channels=4)  # OIIO gives CMYK JPEGs as RGB
     if info.is_float:  # colour only: alpha is linear coverage, never sRGB-encoded
         n = 1 if arr.shape[2] in (1, 2) else 3
         arr = np.concatenate([_srgb_encode(arr[..., :n]), np.clip(arr[..., n:], 0.0, 1.0)], axis=2)
     if arr.shape[2] < 3:  # grey (with or without alpha) -> RGB, alpha kept
         rgb = np.repeat(arr[..., :1], 3, axis=2)
         arr = np.concatenate([rgb, arr[..., 1:2]], axis=2) if arr.shape[2] == 2 else rgb
-    target = imageio.write(out / f"{stem}.png", to_uint8(arr[..., :4]))
-    return _finish(target, "albedo", "converted to 8-bit sRGB PNG", [c])
+    target = imageio.write(out / f"{stem}.png", to_uint8(arr))
+    why = f" (from {c.info.jpeg_frame[2]}-component JPEG)" if c.info.format == "jpeg" and c.info.jpeg_frame else ""
+    return _finish(target, "albedo", f"converted to 8-bit sRGB PNG{why}", [c])
 
 
 def write_normal(c: Candidate, out: Path, stem: str, plan: Plan, max_pixels: int) -> dict[str, Any]:
-    arr, _ = imageio.read(c.file.path, max_pixels)
+    arr, _ = imageio.read(c.file.path, max_pixels, channels=3)
     try:
         rgb = to_uint8(normal_rgb(arr))
     except ValueError as exc:
         raise InputError(str(exc), c.file.label) from None
-    op = "8-bit PNG, alpha dropped" if arr.shape[2] > 3 else "8-bit PNG"
+    op = "8-bit PNG, alpha dropped" if c.info.channels > 3 else "8-bit PNG"
     if plan.normal_convention == "dx":
         rgb, op = dx_to_gl(rgb), op + ", green inverted (DirectX to OpenGL)"
     target = imageio.write(out / f"{stem}.png", rgb)
@@ -94,21 +112,30 @@ def write_arm(plan: Plan, out: Path, stem: str, max_pixels: int) -> dict[str, An
     arm = plan.chosen.get("arm")
     layout = {"r": "ao", "g": "roughness", "b": "metalness"}
     if arm is not None:
-        if arm.info.format in COPYABLE and arm.info.bit_depth == 8 and arm.info.channels == 3:
+        if copyable(arm.info, "arm"):
             return _copy(arm, out, stem, "arm", max_pixels, layout=layout, defaults={})
-        arr, _ = imageio.read(arm.file.path, max_pixels)
-        if arr.shape[2] < 3:
-            raise InputError(f"an ARM map needs 3 channels, this one has {arr.shape[2]}", arm.file.label)
-        target = imageio.write(out / f"{stem}.png", to_uint8(arr[..., :3]))
+        if arm.info.channels < 3:
+            raise InputError(f"an ARM map needs 3 channels, this one has {arm.info.channels}", arm.file.label)
+        arr, _ = imageio.read(arm.file.path, max_pixels, channels=3)
+        target = imageio.write(out / f"{stem}.png", to_uint8(arr))
         return _finish(target, "arm", "converted to 8-bit PNG", [arm], layout=layout, defaults={})
     parts = {r: plan.chosen.get(r) for r in ARM_LAYOUT}
     used = [c for c in parts.values() if c is not None]
     if not used:
         return None
-    with ThreadPoolExecutor(max_workers=3) as pool:  # OIIO decodes without the GIL: read in parallel
-        decoded = pool.map(lambda c: imageio.read(c.file.path, max_pixels)[0] if c else None, parts.values())
-        pixels = dict(zip(parts, decoded, strict=True))
-    packed = pack_arm(pixels["ao"], pixels["roughness"], pixels["metalness"])
+    w, h = target_size([(c.info.height, c.info.width) for c in used])
+    packed = np.empty((h, w, 3), dtype=np.uint8)
+
+    def fill(i: int, role: str) -> None:  # decode channel 0 only, keep just its 8-bit result
+        c = parts[role]
+        if c is None:
+            packed[..., i] = round(ARM_DEFAULTS[role] * 255)
+        else:
+            packed[..., i] = arm_channel(imageio.read(c.file.path, max_pixels, channels=1)[0], w, h)
+
+    # OIIO decodes without the GIL: three at once when the memory budget allows (budget.py)
+    with ThreadPoolExecutor(max_workers=arm_workers(plan)) as pool:
+        list(pool.map(fill, range(3), ARM_LAYOUT))
     target = imageio.write(out / f"{stem}.png", packed)
     defaults = {r: ARM_DEFAULTS[r] for r, c in parts.items() if c is None}
     size = (packed.shape[1], packed.shape[0])  # the ARM's own size, not the largest map's
@@ -118,7 +145,7 @@ def write_arm(plan: Plan, out: Path, stem: str, max_pixels: int) -> dict[str, An
 
 
 def write_displacement(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
-    arr, info = imageio.read(c.file.path, max_pixels)
+    arr, info = imageio.read(c.file.path, max_pixels, channels=1)
     height = first_channel(arr)
     if info.is_float:  # keep 32-bit float heights as they are
         target = imageio.write(out / f"{stem}.exr", height.astype(np.float32))
@@ -129,7 +156,7 @@ def write_displacement(c: Candidate, out: Path, stem: str, max_pixels: int) -> d
 
 def write_passthrough(role: str, c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
     """Data maps and extras keep their native bit depth: copied when PNG/JPEG, else re-encoded."""
-    if c.info.format in COPYABLE:
+    if copyable(c.info, role):
         return _copy(c, out, stem, role, max_pixels)
     arr, _ = imageio.read(c.file.path, max_pixels)
     target = imageio.write(out / f"{stem}{_native_ext(arr)}", arr)

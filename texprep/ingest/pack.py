@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from texprep.errors import InputError
-from texprep.ingest import imageio
-from texprep.ingest.channels import guess_convention
+from texprep.ingest import budget, imageio
+from texprep.ingest.channels import ARM_LAYOUT, guess_convention
 from texprep.ingest.hashing import sha256_file
 from texprep.ingest.naming import ROLES, NameMatch, parse_name
 from texprep.ingest.source import PackFile
@@ -17,6 +17,7 @@ from texprep.ingest.source import PackFile
 CONVENTIONS = ("gl", "dx")
 # what an unqualified "normal" means per naming style: old ambientCG "_Normal" maps are DirectX
 STYLE_CONVENTION = {"ambientcg": "dx", "polyhaven": "gl", "generic": "gl"}
+_DECIDED = {"option": "from --normal-convention", "name": "from the file name"}  # not guesses
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,9 @@ class Plan:
     left_out: list[dict[str, str]] = field(default_factory=list)
     ignored: list[dict[str, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    assumed: list[str] = field(default_factory=list)  # guesses and defaults, said in the summary
+    max_memory: int | None = None  # the budget the writers keep to (budget.arm_workers)
+    peak_memory: int = 0  # the estimated peak of the heaviest step (budget.check)
 
     @property
     def resolution(self) -> tuple[int, int]:
@@ -152,7 +156,10 @@ def _decide_convention(plan: Plan, override: str | None, max_pixels: int) -> Non
         guess = None
         disp = plan.chosen.get("displacement")
         if disp is not None:  # the name says nothing: ask the height map which way is up
-            guess = guess_convention(imageio.read(normal.file.path, max_pixels)[0], imageio.read(disp.file.path, max_pixels)[0])
+            if normal.info.channels < 3:
+                raise InputError(f"a normal map needs 3 channels, this one has {normal.info.channels}", normal.file.label)
+            rgb = imageio.read(normal.file.path, max_pixels, channels=3)[0]
+            guess = guess_convention(rgb, imageio.read(disp.file.path, max_pixels, channels=1)[0])
         if guess is not None:
             plan.normal_convention, plan.convention_source = guess, "guessed from displacement"
         else:
@@ -168,14 +175,21 @@ def plan_pack(
     res: str | None = None,
     normal_convention: str | None = None,
     max_pixels: int = imageio.DEFAULT_MAX_PIXELS,
+    max_memory: int = imageio.DEFAULT_MAX_MEMORY,
 ) -> Plan:
-    """Recognise every file, then choose one per role by the documented rule (docs/ingest.md)."""
+    """Recognise every file, then choose one per role by the documented rule (docs/ingest.md).
+
+    Only headers are read until the memory budget is checked (budget.py); the first decode
+    (the normal convention guess) comes after.
+    """
     if normal_convention is not None and normal_convention not in CONVENTIONS:
         raise InputError(f"--normal-convention must be gl or dx, got {normal_convention!r}")
+    if isinstance(max_memory, bool) or not isinstance(max_memory, int) or max_memory <= 0:
+        raise InputError(f"--max-memory must be a positive number of bytes, got {max_memory!r}")
     want = parse_res(res)
     if not files:
         raise InputError("the pack is empty", root)
-    plan = Plan(name="", root=root, kind=kind, chosen={})
+    plan = Plan(name="", root=root, kind=kind, chosen={}, max_memory=max_memory)
     cands = _recognise(files, max_pixels, plan)
     plan.candidates = cands
     if not cands:
@@ -194,15 +208,35 @@ def plan_pack(
             plan.chosen[role] = best
     if not plan.chosen:
         raise InputError(f"no map at --res {res}", root)
+    normal = plan.chosen.get("normal")
+    guess = (normal is not None and normal_convention is None and normal.match.convention is None
+             and "displacement" in plan.chosen)
+    plan.peak_memory = budget.check(plan, max_memory, guess)  # before the first decode
     _decide_convention(plan, normal_convention, max_pixels)
+    plan.assumed = _assumptions(plan)
     if "arm" in plan.chosen:
-        separate = [r for r in ("ao", "roughness", "metalness") if r in plan.chosen]
+        separate = [r for r in ARM_LAYOUT if r in plan.chosen]
         if separate:
             plan.notes.append(
                 f"ARM passed through from {plan.chosen['arm'].file.name}; separate "
                 f"{', '.join(separate)} not repacked into it (kept as their own outputs)"
             )
     return plan
+
+
+def _assumptions(plan: Plan) -> list[str]:
+    """What the output rests on that no file said: a guessed convention, glTF default values."""
+    out, how = [], _DECIDED.get(plan.convention_source or "", plan.convention_source)
+    if plan.normal_convention == "dx":
+        out.append(f"normal: green inverted (DirectX {how})")
+    elif plan.normal_convention == "gl" and plan.convention_source not in _DECIDED:
+        out.append(f"normal: kept as OpenGL ({how})")
+    defaults = [r for r in ("albedo", "normal") if r not in plan.chosen]
+    if "arm" not in plan.chosen:  # an ARM file has all three; a packed one fills what is missing
+        defaults += [r for r in ARM_LAYOUT if r not in plan.chosen]
+    if defaults:
+        out.append(f"{', '.join(defaults)}: glTF default{'s' if len(defaults) > 1 else ''}")
+    return out
 
 
 def plan_summary(plan: Plan) -> dict[str, Any]:
@@ -215,6 +249,7 @@ def plan_summary(plan: Plan) -> dict[str, Any]:
         "left_out": plan.left_out,
         "ignored": plan.ignored,
         "notes": plan.notes,
+        "assumed": plan.assumed,
     }
 
 

@@ -22,6 +22,7 @@ from texprep.ingest.manifest import (
 )
 from texprep.ingest.pack import Plan, plan_pack
 from texprep.ingest.source import open_pack
+from texprep.ownership import check_output_dir, write_record
 from texprep.types import MaterialPack
 
 SEPARATE = ("roughness", "metalness", "ao")  # kept beside the ARM at native depth
@@ -54,28 +55,20 @@ def _manifest(plan: Plan, maps: dict[str, Any], options: dict[str, Any], fp: str
         "options": options, "source": {"path": str(plan.root), "kind": plan.kind},
         "maps": maps, "missing": missing, "defaults": defaults,
         "left_out": plan.left_out, "ignored": plan.ignored, "notes": plan.notes,
+        "assumed": plan.assumed,  # guesses and glTF defaults, also said in the summary line
     }
 
 
-def check_out_dir(out_dir: Path, src: Path) -> None:
-    """Refuse an output that is a file, sits under a file, or would swallow the pack itself.
+def check_out_dir(out_dir: Path, src: Path, *, overwrite: bool = False) -> None:
+    """Refuse an output that is a file, sits under a file, cannot be written, would swallow the
+    pack, or holds anything a previous ingest did not write (it is replaced whole).
 
-    atomic_dir replaces ``out_dir`` whole, so an output equal to the pack (or a folder that
-    contains it) would delete the sources, and an existing file would silently become a folder.
+    An output inside the pack is fine (its own files are excluded from the scan).
     """
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("output must be a folder, not a file", out_dir)
-    for parent in out_dir.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError("output's parent is a file, not a folder", parent)
-            break
     out_abs, src_abs = out_dir.resolve(), src.resolve()
     if out_abs == src_abs or out_abs in src_abs.parents:
         raise InputError(f"output folder would replace the pack {src} (its sources); pick another -o", out_dir)
-    # only a folder a previous ingest wrote (or an empty one) may be replaced whole
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST_NAME).is_file():
-        raise InputError("output folder exists and is not a texprep ingest output; pick a new or empty folder", out_dir)
+    check_output_dir(out_dir, "ingest", overwrite=overwrite, utf8=True)
 
 
 def _old_manifest(out_dir: Path) -> dict | None:
@@ -104,12 +97,16 @@ def ingest_pack(
     tile_size_m: float | None = None,
     max_pixels: int = imageio.DEFAULT_MAX_PIXELS,
     force: bool = False,
+    overwrite: bool = False,
+    max_memory: int = imageio.DEFAULT_MAX_MEMORY,
 ) -> MaterialPack:
     """Ingest a raw pack (folder, .zip, or a MaterialPack from load_pack) into ``out_dir``.
 
     Returns the written pack (maps point at the outputs). Its ``manifest`` is material.json
     plus one key not on disk: ``status`` = "written" or "unchanged" (re-run on the same
-    inputs and options with intact outputs does nothing).
+    inputs and options with intact outputs does nothing). An existing ``out_dir`` is replaced
+    only when it is texprep's ingest output with unedited files (``overwrite``: edited or another
+    command's files too); files texprep did not write are never deleted (docs/safety.md).
     """
     if isinstance(pack, MaterialPack):
         if pack.root is None:
@@ -123,17 +120,20 @@ def ingest_pack(
     src, out_dir = Path(pack), Path(out_dir)
     if not max_pixels > 0:
         raise InputError(f"--max-pixels must be a positive number of pixels, got {max_pixels}")
-    check_out_dir(out_dir, src)
+    check_out_dir(out_dir, src, overwrite=overwrite)
     options = {"res": res, "normal_convention": normal_convention, "tile_size_m": tile_size_m}
     with open_pack(src, max_bytes=max_pixels * 16, exclude=out_dir) as (kind, files):
-        plan = plan_pack(src, kind, files, res=res, normal_convention=normal_convention, max_pixels=max_pixels)
+        plan = plan_pack(src, kind, files, res=res, normal_convention=normal_convention, max_pixels=max_pixels,
+                         max_memory=max_memory)  # refuses a plan over the memory budget before decoding
         fp = fingerprint({c.file.name: c.sha256 for c in plan.candidates}, options)
         old = _old_manifest(out_dir)
         if not force and old is not None and old.get("fingerprint") == fp and _intact(out_dir, old):
             return pack_from_manifest(out_dir, {**old, "status": "unchanged"})
-        with atomic_dir(out_dir) as tmp:
+        # re-checked just before the swap: a user may have added a file meanwhile
+        with atomic_dir(out_dir, verify=lambda: check_output_dir(out_dir, "ingest", overwrite=overwrite)) as tmp:
             maps = _write_maps(plan, tmp, max_pixels)
             manifest = _manifest(plan, maps, options, fp)
             text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
             (tmp / MANIFEST_NAME).write_text(text, "utf-8")
+            write_record(tmp, "ingest")  # proves the folder ours to the next run (docs/safety.md)
     return pack_from_manifest(out_dir, {**manifest, "status": "written"})

@@ -173,3 +173,18 @@ def flipped_faces(area_uv: np.ndarray, chart_id: np.ndarray, valid: np.ndarray) 
     signed = np.bincount(chart_id, weights=np.where(valid, area_uv, 0.0))
     positive = signed[chart_id] >= 0
     return valid & ((area_uv < 0) == positive)
+
+
+def seam_vertex_count(positions: np.ndarray, uv: np.ndarray, indices: np.ndarray) -> int:
+    """Seam vertices: UV vertices beyond one per surface point, over the referenced vertices.
+
+    = #distinct (position, u, v) - #distinct positions, positions and UVs compared bit-exactly
+    (the one definition of unwrap's summary, its uv_stats and report; docs/unwrap.md).
+    """
+    used = np.unique(np.asarray(indices, np.int64))
+    if not len(used):
+        return 0
+    pb, ub = _bits(np.asarray(positions)[used]), _bits(np.asarray(uv)[used])
+    n_points = group_ids(*(np.ascontiguousarray(c) for c in pb.T))[1]
+    n_uv = group_ids(*(np.ascontiguousarray(c) for c in (*pb.T, *ub.T)))[1]
+    return int(n_uv - n_points)

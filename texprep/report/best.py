@@ -13,11 +13,11 @@ from typing import Any
 import numpy as np
 
 from texprep.errors import InputError, TexprepError
-from texprep.geometry.unwrap import METHODS, UnwrapOptions
+from texprep.geometry.unwrap import AS_IS, METHODS, UnwrapOptions
+from texprep.geometry.unwrap import canonical_method as _canonical
 from texprep.types import Mesh, UVLayout
 
-AS_IS = "as-is"  # pseudo-method: the UVs the file already has
-ALIASES = {"file": AS_IS, "asis": AS_IS}
+# the method vocabulary (METHODS, AS_IS, AUTO, aliases) is defined once, in geometry/unwrap.py
 
 # metric name -> path into the dict measure()/measure_layout() return; lower is better for all
 METRICS: Mapping[str, tuple[str, ...]] = {
@@ -42,19 +42,19 @@ COLUMNS: tuple[tuple[str, str, str | None], ...] = (
     ("charts", "charts", "low"),
     ("seam_length_normalized", "seam length (norm.)", "low"),
     ("packing_efficiency", "packing", "high"),
+    ("uv_overlap", "UV overlap", "low"),
     ("texel_density.cv", "texel density CV", "low"),
 )
 
-FLIP_PENALTY = 10.0  # recommendation score = L2 * (1 + FLIP_PENALTY * flipped fraction)
+FLIP_PENALTY = 10.0  # recommendation score = L2 * (1 + FLIP_PENALTY * (flipped + overlap fraction))
+OVERLAP_LIMIT = 0.01  # UV overlap above 1 % of the covered area is a defect (charts share texels)
+# columns ranked only among clean cells (no flips, no overlap): folding one chart is not a cut
+CLEAN_ONLY = frozenset({"charts", "seam_length_normalized", "packing_efficiency"})
 
 
 def canonical_method(name: str) -> str:
-    """A method name as the report spells it (``file`` -> ``as-is``); InputError if unknown."""
-    key = name.strip().lower()
-    key = ALIASES.get(key, key)
-    if key not in (*METHODS, AS_IS):
-        raise InputError(f"unknown method {name!r}; choose from {', '.join((*METHODS, AS_IS))}")
-    return key
+    """A method name as every command spells it (``file`` -> ``as-is``); InputError if unknown."""
+    return _canonical(name)
 
 
 def metric_path(metric: str) -> tuple[str, ...]:
@@ -92,13 +92,33 @@ def rank_key(metrics: Mapping[str, Any], path: Sequence[str], order: int) -> tup
     )
 
 
+def defects(metrics: Mapping[str, Any]) -> dict[str, str]:
+    """Column path -> warning for what makes a layout unusable for a unique texture (none: {})."""
+    out = {}
+    flips = lookup(metrics, ("flipped_faces",)) or 0.0
+    if flips > 0:
+        out["flipped_faces"] = f"{int(flips)} flipped"
+    overlap = lookup(metrics, ("uv_overlap",)) or 0.0
+    if overlap > OVERLAP_LIMIT:
+        out["uv_overlap"] = f"overlap {overlap:.0%}"
+    packing = lookup(metrics, ("packing_efficiency",))
+    if packing is not None and (packing > 1.0 + 1e-9 or "uv_overlap" in out):
+        out["packing_efficiency"] = "overlapping charts"
+    return out
+
+
 def best_per_column(results: Mapping[str, Mapping[str, Any]]) -> dict[str, list[str]]:
-    """For each ranked column, the methods (ties: all of them) with the best finite value."""
+    """For each ranked column, the methods (ties: all of them) with the best finite value.
+
+    Charts, seam length and packing are ranked only among clean cells (no flipped faces, UV
+    overlap at most OVERLAP_LIMIT, packing at most 1); a column with no clean cell has no best.
+    """
+    clean = {m for m, r in results.items() if not defects(r)}
     out: dict[str, list[str]] = {}
     for path, _label, better in COLUMNS:
         if better is None:
             continue
-        values = {m: lookup(r, path) for m, r in results.items()}
+        values = {m: lookup(r, path) for m, r in results.items() if path not in CLEAN_ONLY or m in clean}
         values = {m: v for m, v in values.items() if v is not None}
         if not values:
             out[path] = []
@@ -109,7 +129,8 @@ def best_per_column(results: Mapping[str, Mapping[str, Any]]) -> dict[str, list[
 
 
 def recommend(results: Mapping[str, Mapping[str, Any]], order: Sequence[str]) -> dict[str, Any]:
-    """The report's rule: lowest L2 * (1 + FLIP_PENALTY * flipped/faces); ties as in rank_key."""
+    """The report's rule: lowest L2 * (1 + FLIP_PENALTY * (flipped/faces + UV overlap)); ties as
+    in rank_key. Overlap counts only above OVERLAP_LIMIT (rasterisation noise is not a defect)."""
     scored = []
     for method, metrics in results.items():
         l2 = lookup(metrics, ("l2_stretch",))
@@ -118,17 +139,20 @@ def recommend(results: Mapping[str, Mapping[str, Any]], order: Sequence[str]) ->
         flips = lookup(metrics, ("flipped_faces",)) or 0.0
         faces = lookup(metrics, ("faces",)) or 0.0
         frac = flips / faces if faces > 0 else 0.0
-        score = l2 * (1.0 + FLIP_PENALTY * frac)
+        overlap = lookup(metrics, ("uv_overlap",)) or 0.0
+        overlap = overlap if overlap > OVERLAP_LIMIT else 0.0
+        score = l2 * (1.0 + FLIP_PENALTY * (frac + overlap))
         idx = order.index(method) if method in order else len(order)
-        scored.append(((score, *rank_key(metrics, ("l2_stretch",), idx)[1:]), method, l2, int(flips), frac))
+        scored.append(((score, *rank_key(metrics, ("l2_stretch",), idx)[1:]), method, l2, int(flips), frac, overlap))
     if not scored:
         return {"method": None, "score": None, "reason": "no method gave a finite L2 stretch"}
     scored.sort(key=lambda s: s[0])
-    key, method, l2, flips, frac = scored[0]
-    if flips:
-        reason = f"lowest flip-penalised L2 stretch: {l2:.4g} with {flips} flipped faces ({frac:.1%}), score {key[0]:.4g}"
+    key, method, l2, flips, frac, overlap = scored[0]
+    faults = ([f"{flips} flipped faces ({frac:.1%})"] if flips else []) + ([f"UV overlap {overlap:.0%}"] if overlap else [])
+    if faults:
+        reason = f"lowest penalised L2 stretch: {l2:.4g} with {' and '.join(faults)}, score {key[0]:.4g}"
     else:
-        reason = f"lowest L2 stretch ({l2:.4g}), no flipped faces"
+        reason = f"lowest L2 stretch ({l2:.4g}), no flipped faces, no UV overlap"
     return {"method": method, "score": float(key[0]), "reason": reason}
 
 
@@ -167,7 +191,7 @@ class Measured:
 
 def measure_method(mesh: Mesh, method: str, options: UnwrapOptions | None = None) -> Measured:
     """Project ``mesh`` with ``method`` (or take its own UVs for "as-is") and measure it."""
-    from texprep.metrics.distortion import measure, measure_layout
+    from texprep.metrics.distortion import measure
 
     method = canonical_method(method)
     check_measurable(mesh)
@@ -175,15 +199,23 @@ def measure_method(mesh: Mesh, method: str, options: UnwrapOptions | None = None
         if mesh.uvs is None:
             raise InputError("model has no UVs, so there is nothing to report as-is", mesh.name)
         _check_uv(mesh.uvs, mesh.name)
-        return Measured(method, dict(measure(mesh)), mesh.positions, mesh.indices, mesh.uvs)
+        return Measured(method, _with_overlap(measure(mesh), mesh.uvs, mesh.indices), mesh.positions, mesh.indices, mesh.uvs)
     opts = options or UnwrapOptions(method=method)
     opts = replace(opts, method=method, tangents=False, label=opts.label or mesh.name)
     from texprep.geometry.unwrap import project
 
     layout = project(mesh, opts)
     _check_uv(layout.uv, mesh.name)
-    metrics = dict(measure_layout(mesh, layout, texel_aspect=opts.texel_aspect))
+    # charts and seams weld by position, as unwrap's summary does (docs/unwrap.md)
+    positions = mesh.positions[layout.vmapping]
+    metrics = _with_overlap(measure(positions, layout.indices, layout.uv, texel_aspect=opts.texel_aspect), layout.uv, layout.indices)
     return Measured(method, metrics, mesh.positions[layout.vmapping], layout.indices, layout.uv, layout)
+
+
+def _with_overlap(metrics: Mapping[str, Any], uv: np.ndarray, indices: np.ndarray) -> dict[str, Any]:
+    from texprep.metrics.overlap import uv_overlap
+
+    return {**metrics, "uv_overlap": uv_overlap(uv, indices)}
 
 
 def _check_uv(uv: np.ndarray, name: str) -> None:

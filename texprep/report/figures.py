@@ -7,7 +7,8 @@ Every function returns PNG bytes; ``draw_all`` names them ``images/<model>__<met
 from __future__ import annotations
 
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,7 +30,7 @@ def _figure(width: float, height: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), dpi=100)
+    fig = Figure(figsize=(width, height), dpi=100, layout="constrained")  # titles and bars never collide
     FigureCanvasAgg(fig)
     return fig
 
@@ -40,20 +41,65 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def _norm(values: np.ndarray, centred: bool):
-    """1st-99th percentile colour range; logarithmic when a positive field spans over 10x."""
-    from matplotlib.colors import LogNorm, Normalize
+@dataclass(frozen=True)
+class Scale:
+    """One colour scale for one field of one model, shared by the heat maps of every method."""
 
+    vmin: float
+    vmax: float
+    log: bool = False
+
+    def norm(self):
+        from matplotlib.colors import LogNorm, Normalize
+
+        return LogNorm(self.vmin, self.vmax) if self.log else Normalize(self.vmin, self.vmax)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"min": self.vmin, "max": self.vmax, "scale": "log" if self.log else "linear"}
+
+
+def field_scale(values: np.ndarray, centred: bool) -> Scale:
+    """1st-99th percentile colour range; logarithmic when a positive field spans over 10x."""
     finite = values[np.isfinite(values)]
     if not finite.size:
-        return Normalize(0.0, 1.0)
+        return Scale(0.0, 1.0)
     if centred:
         lim = max(float(np.percentile(np.abs(finite), 99)), 1e-3)
-        return Normalize(-lim, lim)
+        return Scale(-lim, lim)
     lo, hi = (float(v) for v in np.percentile(finite, [1, 99]))
     if lo > 0 and hi > 10 * lo:
-        return LogNorm(lo, hi)  # heavy tails (poles, caps) would wash out a linear scale
-    return Normalize(lo, hi if hi > lo else lo + 1e-6)
+        return Scale(lo, hi, log=True)  # heavy tails (poles, caps) would wash out a linear scale
+    return Scale(lo, hi if hi > lo else lo + 1e-6)
+
+
+def shared_scales(fields_by_method: Iterable[dict[str, np.ndarray]]) -> dict[str, Scale]:
+    """Per field, one scale over the faces of every method of a model, so colours compare."""
+    groups = list(fields_by_method)
+    out = {}
+    for key, _label, _cmap, centred in FIELDS:
+        parts = [f[key] for f in groups if key in f]
+        out[key] = field_scale(np.concatenate(parts) if parts else np.empty(0), centred)
+    return out
+
+
+def _colorbar(fig, mappable, ax, scale: Scale, shrink: float):
+    """A colour bar with plain-number ticks (log scales: 1-2-5 steps, no crowded minor labels)."""
+    from matplotlib.ticker import LogLocator, NullFormatter, StrMethodFormatter
+
+    cb = fig.colorbar(mappable, ax=ax, shrink=shrink)
+    if scale.log:
+        cb.ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        cb.ax.yaxis.set_major_formatter(StrMethodFormatter("{x:g}"))
+        cb.ax.yaxis.set_minor_formatter(NullFormatter())
+    cb.ax.tick_params(labelsize=8)
+    return cb
+
+
+def _limits(norm) -> tuple[float, float, str]:
+    """(vmin, vmax, kind) of a norm as drawn, for tests and the report to check."""
+    from matplotlib.colors import LogNorm
+
+    return float(norm.vmin), float(norm.vmax), "log" if isinstance(norm, LogNorm) else "linear"
 
 
 def _cmap(name: str):
@@ -63,7 +109,7 @@ def _cmap(name: str):
 
 
 def face_fields(positions: np.ndarray, indices: np.ndarray, uv: np.ndarray, position_ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """The per-face arrays the heat maps show (degenerate faces NaN), from face_distortion."""
+    """The per-face arrays the heat maps show (degenerate faces NaN) and each face's chart id."""
     from texprep.metrics.distortion import face_distortion
 
     fd = face_distortion(positions, indices, uv, position_ids=position_ids)
@@ -74,32 +120,90 @@ def face_fields(positions: np.ndarray, indices: np.ndarray, uv: np.ndarray, posi
         if degenerate is not None:
             vals[np.asarray(degenerate, dtype=bool)] = np.nan
         out[key] = vals
+    out["chart_id"] = np.asarray(fd.chart_id, dtype=np.int64)
     return out
 
 
-def uv_heatmaps(uv: np.ndarray, indices: np.ndarray, fields: dict[str, np.ndarray], title: str) -> bytes:
-    """Three panels: the UV layout's triangles coloured by stretch, K and log area ratio."""
+def explode_charts(tris: np.ndarray, chart_id: np.ndarray) -> np.ndarray:
+    """Each chart moved to its own place (shelf packing of chart boxes), for display only."""
+    order = np.argsort(chart_id, kind="stable")
+    ids, starts = np.unique(chart_id[order], return_index=True)
+    lo = np.minimum.reduceat(tris[order].min(axis=1), starts)
+    hi = np.maximum.reduceat(tris[order].max(axis=1), starts)
+    size = hi - lo
+    gap = 0.04 * float(np.sqrt(np.mean(size[:, 0] * size[:, 1])) or size.max() or 1.0)
+    boxes = (size[:, 0] + gap) * (size[:, 1] + gap)
+    row_limit = max(1.2 * float(np.sqrt(boxes.sum())), float(size[:, 0].max()))  # a roughly square result
+    shift = np.zeros_like(lo)
+    x = y = row_h = 0.0
+    for c in np.argsort(-size[:, 1], kind="stable"):  # tallest first: rows stay tight
+        if x > 0 and x + size[c, 0] > row_limit:
+            x, y, row_h = 0.0, y - row_h - gap, 0.0
+        shift[c] = (x, y - size[c, 1]) - lo[c]
+        x += size[c, 0] + gap
+        row_h = max(row_h, size[c, 1])
+    where = np.searchsorted(ids, chart_id)
+    return tris + shift[where][:, None, :]
+
+
+def _display_tris(uv, indices, chart_id, overlap: float | None) -> tuple[np.ndarray, bool]:
+    """The triangles to draw and whether charts were spread apart (when the layout overlaps)."""
+    from texprep.metrics.overlap import uv_overlap
+    from texprep.report.best import OVERLAP_LIMIT
+
+    tris = uv[indices]
+    if overlap is None or overlap <= OVERLAP_LIMIT or chart_id is None or len(np.unique(chart_id)) < 2:
+        return tris, False
+    spread = explode_charts(tris, chart_id)
+    after = uv_overlap(spread.reshape(-1, 2), np.arange(3 * len(tris)).reshape(-1, 3))
+    if after is not None and after < 0.5 * overlap:  # spreading helps only if charts overlap each other
+        return spread, True
+    return tris, False
+
+
+def uv_figure(uv, indices, fields, title, scales: dict[str, Scale] | None = None, overlap: float | None = None):
+    """The UV heat-map figure and what it drew: {"scales", "exploded", "colorbars"}."""
     from matplotlib.collections import PolyCollection
 
-    fig = _figure(15, 5)
-    tris = uv[indices]
-    lo, hi = uv.min(axis=0), uv.max(axis=0)
-    pad = 0.02 * max(float((hi - lo).max()), 1e-9)
-    for i, (key, label, cmap, centred) in enumerate(FIELDS):
-        ax = fig.add_subplot(1, 3, i + 1)
-        coll = PolyCollection(tris, array=fields[key], cmap=_cmap(cmap), norm=_norm(fields[key], centred), linewidths=0, antialiased=False)
+    scales = scales or shared_scales([fields])
+    tris, exploded = _display_tris(np.asarray(uv), np.asarray(indices), fields.get("chart_id"), overlap)
+    pts = tris.reshape(-1, 2)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9)
+    tall = span[0] / span[1] > 1.6  # wide layouts (spherical, cylindrical) read better stacked
+    fig = _figure(9.0, 3 * max(1.8, 7.5 * span[1] / span[0]) + 1.2) if tall else _figure(15, 5)
+    pad = 0.02 * float(span.max())
+    colorbars, drawn = [], {}
+    for i, (key, label, cmap, _centred) in enumerate(FIELDS):
+        ax = fig.add_subplot(3, 1, i + 1) if tall else fig.add_subplot(1, 3, i + 1)
+        coll = PolyCollection(tris, array=fields[key], cmap=_cmap(cmap), norm=scales[key].norm(), linewidths=0, antialiased=False)
         ax.add_collection(coll)
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
         ax.set_aspect("equal")
         ax.set_title(label, fontsize=10)
-        ax.set_xlabel("u (tiles)", fontsize=8)
-        ax.set_ylabel("v", fontsize=8)
-        ax.tick_params(labelsize=7)
-        fig.colorbar(coll, ax=ax, shrink=0.8)
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    return _png(fig)
+        if exploded:
+            ax.set_xticks([])
+            ax.set_yticks([])
+        else:
+            ax.set_xlabel("u (tiles)", fontsize=8)
+            ax.set_ylabel("v", fontsize=8)
+            ax.tick_params(labelsize=7)
+        colorbars.append(_colorbar(fig, coll, ax, scales[key], 0.9))
+        drawn[key] = _limits(coll.norm)
+    note = ""
+    if exploded:
+        note = f"\ncharts spread apart for display: in UV space {overlap:.0%} of the covered area is covered more than once"
+    elif overlap is not None and overlap > 0.01:
+        note = f"\n{overlap:.0%} of the covered UV area is covered more than once (folds)"
+    fig.suptitle(title + note, fontsize=11)
+    return fig, {"scales": scales, "drawn": drawn, "exploded": exploded, "colorbars": colorbars}
+
+
+def uv_heatmaps(uv, indices, fields, title, scales: dict[str, Scale] | None = None, overlap: float | None = None) -> tuple[bytes, dict[str, Any]]:
+    """Three panels: the UV layout's triangles coloured by stretch, K and log area ratio."""
+    fig, info = uv_figure(uv, indices, fields, title, scales, overlap)
+    return _png(fig), {k: info[k] for k in ("scales", "drawn", "exploded")}
 
 
 def decimate(positions: np.ndarray, indices: np.ndarray, limit: int = MAX_3D_FACES):
@@ -127,10 +231,12 @@ def decimate(positions: np.ndarray, indices: np.ndarray, limit: int = MAX_3D_FAC
     return centres, inv[indices[kept]], kept
 
 
-def view3d_heatmaps(positions: np.ndarray, indices: np.ndarray, fields: dict[str, np.ndarray], title: str) -> tuple[bytes, str]:
-    """Three 3D views (Y up) coloured per face and lightly shaded; returns (png, caption note)."""
+def view3d_figure(positions, indices, fields, title, scales: dict[str, Scale] | None = None):
+    """Three 3D views (Y up) coloured per face and lightly shaded: (figure, info, caption note)."""
+    from matplotlib.cm import ScalarMappable
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+    scales = scales or shared_scales([fields])
     pos, idx, keep = decimate(positions, indices)
     # rotate Y-up (OBJ/glTF) to matplotlib's Z-up: (x, y, z) -> (x, -z, y)
     p = pos[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])
@@ -140,9 +246,10 @@ def view3d_heatmaps(positions: np.ndarray, indices: np.ndarray, fields: dict[str
     shade = 0.55 + 0.45 * np.abs(normal @ np.array([0.3, -0.6, 0.75]) / np.linalg.norm([0.3, -0.6, 0.75]))
     lo, hi = p.min(axis=0), p.max(axis=0)
     fig = _figure(15, 5.2)
-    for i, (key, label, cmap_name, centred) in enumerate(FIELDS):
+    colorbars, drawn = [], {}
+    for i, (key, label, cmap_name, _centred) in enumerate(FIELDS):
         ax = fig.add_subplot(1, 3, i + 1, projection="3d")
-        values, cmap, norm = fields[key][keep], _cmap(cmap_name), _norm(fields[key], centred)
+        values, cmap, norm = fields[key][keep], _cmap(cmap_name), scales[key].norm()
         rgba = cmap(norm(np.ma.masked_invalid(values)))
         rgba[:, :3] *= shade[:, None]
         ax.add_collection3d(Poly3DCollection(tris, facecolors=rgba, linewidths=0))
@@ -153,17 +260,26 @@ def view3d_heatmaps(positions: np.ndarray, indices: np.ndarray, fields: dict[str
         ax.view_init(elev=15, azim=-60)
         ax.set_axis_off()
         ax.set_title(label, fontsize=10)
-        from matplotlib.cm import ScalarMappable
-
-        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.6)
+        colorbars.append(_colorbar(fig, ScalarMappable(norm=norm, cmap=cmap), ax, scales[key], 0.6))
+        drawn[key] = _limits(norm)
     fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
     note = "all faces shown" if len(keep) == len(indices) else f"decimated for speed (vertex clustering) to {len(keep):,} of {len(indices):,} faces"
-    return _png(fig), note
+    return fig, {"scales": scales, "drawn": drawn, "colorbars": colorbars}, note
+
+
+def view3d_heatmaps(positions, indices, fields, title, scales: dict[str, Scale] | None = None) -> tuple[bytes, str]:
+    """The 3D figure as PNG bytes and its caption note (all faces shown, or decimated)."""
+    fig, info, note = view3d_figure(positions, indices, fields, title, scales)
+    return _png(fig), note, info["drawn"]
 
 
 def bar_chart(report: dict[str, Any]) -> bytes:
     """Grouped bars: per metric panel, models on x, one bar per method; failed cells marked x."""
+    return _png(bar_figure(report))
+
+
+def bar_figure(report: dict[str, Any]):
+    """The bar chart's figure (see bar_chart)."""
     from texprep.report.best import lookup
 
     models = report["models"]
@@ -193,42 +309,71 @@ def bar_chart(report: dict[str, Any]) -> bytes:
         ax.set_xticks(x, [row["name"] for row in models], rotation=30, ha="right", fontsize=8)
         ax.set_title(f"{label} (lower is better)", fontsize=10)
         ax.tick_params(axis="y", labelsize=8)
-    fig.axes[0].legend(fontsize=8)
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right upper", fontsize=8)  # never over a bar
     fig.suptitle("UV methods compared across models (x: that cell failed)", fontsize=11)
-    fig.tight_layout()
-    return _png(fig)
+    return fig
+
+
+def draw_model(row: dict[str, Any], run) -> tuple[dict[str, bytes], dict[str, dict[str, Any]]]:
+    """Every method of one report row on the same colour scales: (PNGs by name, per method what
+    was drawn: {"uv": limits, "view3d": limits, "exploded"}). Fills the row's "scales" and each
+    cell's "images" in place; a method whose figures fail gets {"error"} and no PNG."""
+    from texprep.report.best import error_text, lookup
+
+    fields: dict[str, dict[str, np.ndarray]] = {}
+    for cell in row["cells"]:  # every method's per-face values first: the scales need them all
+        measured = run.cells.get((row["id"], cell["method"]))
+        if measured is None:
+            continue
+        try:
+            fields[cell["method"]] = face_fields(measured.positions, measured.indices, measured.uv, measured.position_ids)
+        except Exception as exc:  # a figure that cannot be drawn must not lose the report
+            cell["images"] = {"error": error_text(exc)}
+    scales = shared_scales(fields.values())
+    if fields:
+        row["scales"] = {key: scale.as_dict() for key, scale in scales.items()}
+    out: dict[str, bytes] = {}
+    drawn: dict[str, dict[str, Any]] = {}
+    for cell in row["cells"]:
+        measured = run.cells.get((row["id"], cell["method"]))
+        if measured is None or cell["method"] not in fields:
+            continue
+        stem = f"images/{row['id']}__{cell['method']}"
+        title = f"{row['name']} / {cell['method']}"
+        f = fields[cell["method"]]
+        overlap = lookup(cell["metrics"], ("uv_overlap",))
+        try:
+            uv_png, info = uv_heatmaps(measured.uv, measured.indices, f, f"{title}: UV layout", scales, overlap)
+            png, note, limits3d = view3d_heatmaps(measured.positions, measured.indices, f, f"{title}: 3D view", scales)
+        except Exception as exc:  # a figure that cannot be drawn must not lose the report
+            cell["images"] = {"error": error_text(exc)}
+            continue
+        out[f"{stem}_uv.png"], out[f"{stem}_3d.png"] = uv_png, png  # both or neither
+        drawn[cell["method"]] = {"uv": info["drawn"], "view3d": limits3d, "exploded": info["exploded"]}
+        spread = "; UV: charts spread apart for display because they overlap in UV space" if info["exploded"] else ""
+        cell["images"] = {
+            "uv": f"{stem}_uv.png",
+            "view3d": f"{stem}_3d.png",
+            "caption": f"{title}: per-face stretch, angle distortion K and log area ratio, on the colour "
+            f"scales shared by every method of this model{spread}; 3D view: {note}",
+        }
+    return out, drawn
 
 
 def draw_all(run, progress: Callable[[int, int, str], None] | None = None) -> dict[str, bytes]:
-    """Draw every figure of ``run``; fills each cell's "images" and report["images"] in place."""
-    from texprep.report.best import error_text
-
+    """Draw every figure of ``run``; fills each cell's "images", each model's "scales" and
+    report["images"] in place."""
     say = progress or (lambda _d, _t, _w: None)
     report = run.report
     out: dict[str, bytes] = {}
     total = len(run.cells) + 1
     done = 0
     for row in report["models"]:
-        for cell in row["cells"]:
-            measured = run.cells.get((row["id"], cell["method"]))
-            if measured is None:
-                continue
-            say(done, total, f"drawing {row['name']} / {cell['method']}")
-            stem = f"images/{row['id']}__{cell['method']}"
-            title = f"{row['name']} / {cell['method']}"
-            try:
-                fields = face_fields(measured.positions, measured.indices, measured.uv, measured.position_ids)
-                out[f"{stem}_uv.png"] = uv_heatmaps(measured.uv, measured.indices, fields, f"{title}: UV layout")
-                png, note = view3d_heatmaps(measured.positions, measured.indices, fields, f"{title}: 3D view")
-                out[f"{stem}_3d.png"] = png
-                cell["images"] = {
-                    "uv": f"{stem}_uv.png",
-                    "view3d": f"{stem}_3d.png",
-                    "caption": f"{title}: per-face stretch, angle distortion K and log area ratio; 3D view: {note}",
-                }
-            except Exception as exc:  # a figure that cannot be drawn must not lose the report
-                cell["images"] = {"error": error_text(exc)}
-            done += 1
+        say(done, total, f"drawing {row['name']}")
+        images, _drawn = draw_model(row, run)
+        out.update(images)
+        done += sum((row["id"], c["method"]) in run.cells for c in row["cells"])
     say(done, total, "drawing bar chart")
     out["images/methods.png"] = bar_chart(report)
     report["images"] = {"methods": "images/methods.png"}

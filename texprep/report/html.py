@@ -7,7 +7,7 @@ from html import escape
 from typing import Any
 
 from texprep.report.best import COLUMNS
-from texprep.report.markdown import RULE, format_value, table_rows
+from texprep.report.markdown import LEGEND, RULE, format_value, table_rows
 
 CSS = """
 body{font-family:system-ui,sans-serif;margin:2em;max-width:1500px;color:#222}
@@ -15,6 +15,7 @@ table{border-collapse:collapse;margin:.5em 0 1em}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right;font-size:.9em}
 th:first-child,td:first-child{text-align:left}
 td.best{background:#cdeccd;font-weight:bold}
+td.warn{background:#f8dcb4;color:#7a3d00}
 td.error{color:#a00;text-align:left}
 tr.recommended td:first-child{font-weight:bold}
 figure{margin:.5em 0 1.5em}img{max-width:100%}
@@ -37,7 +38,7 @@ def _model_table(row: dict[str, Any]) -> str:
         if isinstance(vals, str):
             out.append(f'<tr><td>{escape(method)}</td><td class="error" colspan="{len(COLUMNS)}">error: {escape(vals)}</td></tr>')
             continue
-        tds = "".join(f'<td class="best">{t}</td>' if best else f"<td>{t}</td>" for t, best in vals)
+        tds = "".join(f'<td class="{state}">{escape(t)}</td>' if state else f"<td>{escape(t)}</td>" for t, state in vals)
         out.append(f"<tr{cls}><td>{escape(method)}</td>{tds}</tr>")
     out.append("</table>")
     return "".join(out)
@@ -75,7 +76,7 @@ def render_html(report: dict[str, Any], images: dict[str, bytes]) -> str:
         err = f" Load error: {escape(row['error'])}" if row["error"] else ""
         parts.append(f"<p><code>{escape(row['path'] or row['name'])}</code>: {format_value(row['faces'])} faces, {uvs} UVs of its own.{err}</p>")
         parts.append(_model_table(row))
-        parts.append(f"<p><b>Recommended: {escape(rec['method'] or 'none')}</b> ({escape(rec['reason'])}). Green: best in its column.</p>")
+        parts.append(f"<p><b>Recommended: {escape(rec['method'] or 'none')}</b> ({escape(rec['reason'])}). {escape(LEGEND)}</p>")
         for cell in row["cells"]:
             imgs = cell.get("images") or {}
             if imgs.get("uv"):

@@ -1,15 +1,21 @@
-"""report.md: per-model tables (best value per column in bold), recommendations, image links."""
+"""report.md: per-model tables (best per column in bold, defects flagged), recommendations, images."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from texprep.report.best import COLUMNS, FLIP_PENALTY, lookup
+from texprep.report.best import COLUMNS, FLIP_PENALTY, OVERLAP_LIMIT, defects, lookup
 
 RULE = (
-    f"Recommended = lowest L2 stretch x (1 + {FLIP_PENALTY:g} x flipped-face fraction); "
-    "ties go to fewer charts, then a shorter seam, then the method order."
+    f"Recommended = lowest L2 stretch x (1 + {FLIP_PENALTY:g} x (flipped-face fraction + UV overlap)); "
+    f"UV overlap counts above {OVERLAP_LIMIT:.0%}; ties go to fewer charts, then a shorter seam, then the method order."
 )
+WARN = "\u26a0"  # warning sign: the cell is a defect, not a value to compare
+LEGEND = (
+    f"Best in its column: bold (green in HTML). {WARN}: a defect (flipped faces, UV overlap above {OVERLAP_LIMIT:.0%}: "
+    "charts share texels, packing above 1). Charts, seam length and packing are ranked only among methods without defects."
+)
+PERCENT = {"uv_overlap"}  # columns shown as a percentage
 
 
 def format_value(value: float | None) -> str:
@@ -21,17 +27,30 @@ def format_value(value: float | None) -> str:
     return f"{value:.4g}"
 
 
-def table_rows(row: dict[str, Any]) -> list[tuple[str, list[tuple[str, bool]] | str]]:
-    """Per method: its cells as (text, is_best) pairs, or the cell's error text."""
+def format_percent(value: float | None) -> str:
+    """A fraction as a percentage: 0 exactly as 0%, small ones with a decimal (0.4%)."""
+    if value is None:
+        return "-"
+    return "0%" if value == 0 else f"{value:.1%}" if value < 0.1 else f"{value:.0%}"
+
+
+def table_rows(row: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]] | str]]:
+    """Per method: its cells as (text, state) pairs, state "best", "warn" (a defect) or "";
+    or the cell's error text."""
     out = []
     for cell in row["cells"]:
         if cell["status"] != "ok":
             out.append((cell["method"], cell["error"] or "failed"))
             continue
         vals = []
+        flagged = defects(cell["metrics"])
         for path, _label, better in COLUMNS:
-            text = format_value(lookup(cell["metrics"], path))
-            vals.append((text, better is not None and cell["method"] in row["best"].get(path, [])))
+            value = lookup(cell["metrics"], path)
+            text = format_percent(value) if path in PERCENT else format_value(value)
+            if path in flagged:
+                vals.append((f"{WARN} {text} ({flagged[path]})" if path == "packing_efficiency" else f"{WARN} {text}", "warn"))
+            else:
+                vals.append((text, "best" if better is not None and cell["method"] in row["best"].get(path, []) else ""))
         out.append((cell["method"], vals))
     return out
 
@@ -72,9 +91,9 @@ def render_markdown(report: dict[str, Any]) -> str:
             if isinstance(vals, str):
                 lines.append(f"| {method} | error: {_esc(vals)} |" + " |" * (len(COLUMNS) - 1))
             else:
-                lines.append(f"| {method} | " + " | ".join(f"**{t}**" if best else t for t, best in vals) + " |")
+                lines.append(f"| {method} | " + " | ".join(f"**{_esc(t)}**" if state == "best" else _esc(t) for t, state in vals) + " |")
         rec = row["recommendation"]
-        lines += ["", f"**Recommended: {rec['method'] or 'none'}** ({rec['reason']}). Bold: best in its column.", ""]
+        lines += ["", f"**Recommended: {rec['method'] or 'none'}** ({rec['reason']}). {LEGEND}", ""]
         for cell in row["cells"]:
             imgs = cell.get("images") or {}
             if imgs.get("uv"):

@@ -199,37 +199,43 @@ def _model_row(model_id, name, path, mesh, err, cells, ok, cols) -> dict[str, An
     }
 
 
-def check_report_dir(out: Path) -> None:
-    """Refuse a file, or a folder whose images/ some other tool wrote (images/ is replaced whole)."""
-    if out.exists() and not out.is_dir():
-        raise InputError("report output must be a folder, not a file", out)
-    if (out / "images").is_dir() and not (out / "report.json").is_file():
-        raise InputError("folder has an images/ folder that no texprep report wrote; pick another -o", out)
+def check_report_dir(out: Path, *, overwrite: bool = False, inputs: Sequence[str | Path] = ()) -> None:
+    """Refuse a file, an unwritable place, or a folder holding anything no texprep report wrote
+    (the report folder is replaced whole; see docs/safety.md)."""
+    from texprep.ownership import check_output_dir
+
+    check_output_dir(out, "report", inputs=inputs, overwrite=overwrite)
 
 
-def write_report(run: ReportRun, out_dir: str | Path, *, figures: bool = True, progress: Progress | None = None) -> dict[str, Path]:
-    """Write images/ (swapped in whole), then report.json, report.md and report.html atomically."""
-    from texprep.atomic import atomic_dir, write_text
+def write_report(
+    run: ReportRun, out_dir: str | Path, *, figures: bool = True, progress: Progress | None = None,
+    overwrite: bool = False,
+) -> dict[str, Path]:
+    """Build report.json/.md/.html and images/ in a staging folder, then swap it in whole."""
+    from texprep.atomic import atomic_dir
+    from texprep.ownership import write_record
     from texprep.report.html import render_html
     from texprep.report.markdown import render_markdown
 
     out = Path(out_dir)
-    check_report_dir(out)
+    check_report_dir(out, overwrite=overwrite)
     report = run.report
     images: dict[str, bytes] = {}
     if figures:
         from texprep.report.figures import draw_all
 
         images = draw_all(run, progress=progress)
-        with atomic_dir(out / "images") as tmp:
-            for rel, data in images.items():
-                (tmp / Path(rel).name).write_bytes(data)
-    paths = {
-        "json": write_text(out / "report.json", json.dumps(report, indent=2) + "\n"),
-        "md": write_text(out / "report.md", render_markdown(report)),
-        "html": write_text(out / "report.html", render_html(report, images)),
-    }
-    return paths
+    names = {"json": "report.json", "md": "report.md", "html": "report.html"}
+    with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as tmp:
+        if images:
+            (tmp / "images").mkdir()
+        for rel, data in images.items():
+            (tmp / "images" / Path(rel).name).write_bytes(data)
+        (tmp / names["json"]).write_text(json.dumps(report, indent=2) + "\n", "utf-8")
+        (tmp / names["md"]).write_text(render_markdown(report), "utf-8")
+        (tmp / names["html"]).write_text(render_html(report, images), "utf-8")
+        write_record(tmp, "report")  # proves the folder ours to the next run
+    return {k: out / v for k, v in names.items()}
 
 
 def run_report(
@@ -241,6 +247,7 @@ def run_report(
     tile_size: float | None = None,
     figures: bool = True,
     progress: Progress | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Build and write the report for ``models`` into ``out_dir``; returns the report dict.
 
@@ -251,10 +258,7 @@ def run_report(
     for m in models:
         if not isinstance(m, Mesh) and not Path(m).is_file():
             raise InputError("not a file" if Path(m).exists() else "model file not found", m)
-    check_report_dir(Path(out_dir))
-    parent = next((p for p in Path(out_dir).parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise InputError("report output's parent is a file, not a folder", parent)
+    check_report_dir(Path(out_dir), overwrite=overwrite, inputs=[*(m for m in models if not isinstance(m, Mesh)), *([pack] if pack else [])])
     if figures:
         from texprep.errors import require
 
@@ -263,7 +267,7 @@ def run_report(
     size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
     aspect = (pack_info or {}).get("texel_aspect") or 1.0
     run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect)
-    paths = write_report(run, out_dir, figures=figures, progress=progress)
+    paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite)
     run.report["files"] = {k: str(v) for k, v in paths.items()}
     return run.report
 

@@ -1,0 +1,38 @@
+"""Every command of README.md's "## Commands" section runs as written (issue #7)."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = "../shared/data"  # how the README spells the test data, relative to the repo root
+
+
+def readme_commands() -> list[str]:
+    """The command lines of the section's first code block, comments removed."""
+    section = (REPO / "README.md").read_text().split("## Commands", 1)[1].split("\n## ", 1)[0]
+    block = section.split("```", 2)[1]
+    lines = [ln.split("  #", 1)[0].strip() for ln in block.splitlines()[1:]]
+    return [ln for ln in lines if ln and not ln.startswith("#")]
+
+
+def test_the_section_lists_every_command():
+    cmds = readme_commands()
+    assert cmds[0] == "texprep demo"  # the rest may use its output
+    assert {shlex.split(c)[1] for c in cmds} == {"demo", "ingest", "unwrap", "report"}
+    assert all(c.startswith("texprep ") for c in cmds)
+
+
+def test_every_readme_command_runs_from_a_fresh_checkout(data_dir, tmp_path):
+    for cmd in readme_commands():
+        args = [a.replace(DATA, str(data_dir)) for a in shlex.split(cmd)[1:]]
+        res = subprocess.run([sys.executable, "-m", "texprep", *args], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, f"{cmd}\n{res.stdout}\n{res.stderr}"
+        out = args[args.index("-o") + 1] if "-o" in args else "texprep-demo"
+        assert (tmp_path / out).exists(), cmd
+    report = json.loads((tmp_path / "out" / "report" / "report.json").read_text())
+    assert report["summary"]["failed"] == 0 and report["options"]["pack"]["name"]

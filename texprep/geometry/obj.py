@@ -1,0 +1,358 @@
+"""A strict, vectorised Wavefront OBJ reader (v, vt, vn, f; groups and material names).
+
+Every index is checked: OBJ is 1-based, index 0 is invalid, index k > 0 must be <= the number
+of v (vt, vn) lines in the file, and a negative index -k counts back from the vertices defined
+before its face line (-1 is the last one), so it must satisfy k <= that count. A bad index, a
+bad number, or a face with fewer than 3 corners is an InputError naming the line.
+
+Parsing is numpy over whole blocks of same-kind lines (not a Python loop per line): the
+corners of polygons are fan-triangulated, and a corner is one output vertex per distinct
+(v, vt, vn) triple, so UV and normal seams stay split as trimesh splits them.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from texprep.errors import InputError
+
+_WS = bytes.maketrans(b"\t\r\v\f", b"    ")  # all whitespace becomes one kind of space
+_CONTINUATION = re.compile(rb"\\ *\n")
+_KINDS = {b"v": 0, b"vt": 1, b"vn": 2, b"f": 3}
+
+
+@dataclass(frozen=True)
+class ObjMesh:
+    """What read_obj found: triangles over split corners, plus the file's names."""
+
+    positions: np.ndarray  # (N, 3) float64
+    faces: np.ndarray  # (T, 3) int64, fan-triangulated
+    uvs: np.ndarray | None  # (N, 2) when every corner has a vt
+    normals: np.ndarray | None  # (N, 3) when every corner has a vn (as written, not unit)
+    face_line: np.ndarray  # (T,) 1-based line of the f statement each triangle came from
+    face_material: np.ndarray  # (T,) index into materials, -1 before any usemtl
+    face_group: np.ndarray  # (T,) index into groups, -1 before any g / o
+    materials: list[str] = field(default_factory=list)
+    groups: list[str] = field(default_factory=list)
+    mtllibs: list[str] = field(default_factory=list)
+
+
+def read_obj(path: str | Path, data: bytes | None = None) -> ObjMesh:
+    """Parse an OBJ file (or its bytes ``data``); raise InputError naming the bad line."""
+    path = Path(path)
+    if data is None:
+        data = path.read_bytes()
+    if b"\x00" in data:
+        raise InputError("not a text OBJ file (it contains binary data)", path)
+    return _Parser(path, data).run()
+
+
+class _Parser:
+    def __init__(self, path: Path, data: bytes) -> None:
+        self.path = path
+        if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte order mark would hide the first line
+            data = data[3:]
+        if any(c in data for c in (b"\t", b"\r", b"\v", b"\f")):
+            data = data.translate(_WS)
+        joins = np.zeros(0, np.int64)
+        if b"\\" in data:  # a trailing backslash continues the statement on the next line
+            starts = [m.start() for m in _CONTINUATION.finditer(data)]
+            if starts:
+                nl_before = np.array([data.count(b"\n", 0, s) for s in starts], np.int64)
+                joins = nl_before - np.arange(len(starts))  # joined line, in new numbering
+                data = _CONTINUATION.sub(b" ", data)
+        if b"#" in data:  # comments run to the end of the line
+            data = re.sub(rb"#[^\n]*", b"", data)
+        if not data.endswith(b"\n"):
+            data += b"\n"
+        if b"\n " in data or data.startswith(b" "):
+            data = re.sub(rb"(?m)^ +", b"", data)
+        self.data = data
+        self.joins = joins
+        buf = np.frombuffer(data, np.uint8)
+        ends = np.flatnonzero(buf == 10)
+        self.starts = np.concatenate([[0], ends[:-1] + 1])
+        self.ends = ends
+        pad = np.concatenate([buf, np.zeros(3, np.uint8)])
+        c0, c1, c2 = pad[self.starts], pad[self.starts + 1], pad[self.starts + 2]
+        sep1 = (c1 == 32) | (c1 == 10)
+        sep2 = (c2 == 32) | (c2 == 10)
+        kind = np.full(len(self.starts), -1, np.int8)
+        kind[(c0 == 118) & sep1] = 0  # v
+        kind[(c0 == 118) & (c1 == 116) & sep2] = 1  # vt
+        kind[(c0 == 118) & (c1 == 110) & sep2] = 2  # vn
+        kind[(c0 == 102) & sep1] = 3  # f
+        self.kind = kind
+        self.c0 = c0
+
+    def line_no(self, line: np.ndarray | int) -> np.ndarray | int:
+        """1-based line number in the original file of (joined) line index ``line``."""
+        return np.asarray(line) + 1 + np.searchsorted(self.joins, line, side="left")
+
+    def fail(self, line: int, message: str) -> InputError:
+        return InputError(f"line {int(self.line_no(line))}: {message}", self.path)
+
+    def block(self, k: int) -> tuple[np.ndarray, bytes]:
+        """(line indices, text) of every line of kind ``k``, its keyword blanked out."""
+        lines = np.flatnonzero(self.kind == k)
+        if not len(lines):
+            return lines, b""
+        word = (b"v", b"vt", b"vn", b"f")[k]
+        # consecutive lines of one kind are one slice of the file: few slices, no per-line loop
+        brk = np.flatnonzero(np.diff(lines) != 1) + 1
+        run_a = np.concatenate([[0], brk])
+        run_b = np.concatenate([brk, [len(lines)]]) - 1
+        blank = b" " * len(word)
+        pieces = []
+        for a, b in zip(lines[run_a], lines[run_b], strict=True):
+            s = self.data[self.starts[a] + len(word) : self.ends[b] + 1]
+            pieces.append(s.replace(b"\n" + word, b"\n" + blank))
+        return lines, b"".join(pieces)
+
+    def run(self) -> ObjMesh:
+        pos_lines, pos = self.floats(0, 3, 3)
+        _, vt = self.floats(1, 1, 2)
+        _, vn = self.floats(2, 3, 3)
+        if not len(pos):
+            raise InputError("no vertices ('v' lines): not an OBJ mesh", self.path)
+        return self.faces(pos, vt, vn)
+
+    def floats(self, k: int, least: int, keep: int) -> tuple[np.ndarray, np.ndarray]:
+        """The first ``keep`` numbers of each line of kind ``k`` (missing ones are 0)."""
+        lines, text = self.block(k)
+        if not len(lines):
+            return lines, np.zeros((0, keep))
+        counts = self.token_counts(text, len(lines))
+        short = np.flatnonzero(counts < least)
+        if len(short):
+            word = ("v", "vt", "vn")[k]
+            raise self.fail(lines[short[0]], f"'{word}' needs at least {least} numbers")
+        try:
+            flat = np.fromstring(text, sep=" ")
+        except ValueError:
+            flat = np.zeros(0)
+        if len(flat) != counts.sum():
+            self.bad_token(lines, float)
+        if (counts == keep).all():
+            return lines, flat.reshape(-1, keep)
+        out = np.zeros((len(lines), keep))
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        for j in range(keep):
+            has = counts > j
+            out[has, j] = flat[first[has] + j]
+        return lines, out
+
+    def token_counts(self, text: bytes, n_lines: int) -> np.ndarray:
+        """Whitespace-separated tokens on each line of ``text`` (lines end in a newline)."""
+        a = np.frombuffer(text, np.uint8)
+        starts = _token_starts(a)
+        nl = np.flatnonzero(a == 10)
+        return np.diff(np.searchsorted(starts, nl, side="right"), prepend=0)[:n_lines]
+
+    def bad_token(self, lines: np.ndarray, conv: type) -> None:
+        """Find and report the first token ``conv`` cannot read (the slow path, errors only)."""
+        kind = "index" if conv is int else "number"
+        for line in lines:
+            for tok in self.data[self.starts[line] : self.ends[line]].split()[1:]:
+                parts = tok.split(b"/") if conv is int else [tok]
+                # legal corners: v, v/vt, v/vt/vn, v//vn
+                empty_ok = len(parts) == 3 and parts[1] == b""
+                for j, part in enumerate(parts):
+                    try:
+                        if not (part == b"" and j == 1 and empty_ok):
+                            conv(part)
+                    except ValueError:
+                        shown = tok.decode("utf-8", "replace")
+                        raise self.fail(line, f"bad {kind} '{shown}'") from None
+        raise InputError(f"malformed {kind}s", self.path)  # pragma: no cover - found above
+
+    def faces(self, pos: np.ndarray, vt: np.ndarray, vn: np.ndarray) -> ObjMesh:
+        lines, text = self.block(3)
+        if not len(lines):
+            raise InputError(f"no faces ('f' lines) among {len(pos)} vertices", self.path)
+        a = np.frombuffer(text, np.uint8)
+        tok = _token_starts(a)  # corner starts
+        nl = np.flatnonzero(a == 10)
+        k = np.diff(np.searchsorted(tok, nl), prepend=0)  # corners on each f line
+        corner_line = np.repeat(np.arange(len(lines)), k)  # which f line each corner is on
+        few = np.flatnonzero(k < 3)
+        if len(few):
+            raise self.fail(lines[few[0]], f"a face needs at least 3 corners, this one has {k[few[0]]}")
+        if b"/" in text:
+            # slashes per corner: segment sums from each corner's start to the next one's
+            sl = np.flatnonzero(a == 47)
+            n_slash = _per_token(sl, tok)
+            if b"//" in text:
+                dbl = _per_token(sl[:-1][np.diff(sl) == 1], tok) > 0  # '//': vn without vt
+            else:
+                dbl = np.zeros(len(tok), bool)
+        else:
+            n_slash, dbl = np.zeros(len(tok), np.int32), np.zeros(len(tok), bool)
+        if (n_slash > 2).any():
+            c = int(np.flatnonzero(n_slash > 2)[0])
+            raise self.fail(lines[corner_line[c]], "a corner has more than 3 fields (v/vt/vn)")
+        has_vt = (n_slash >= 1) & ~dbl
+        has_vn = n_slash == 2
+        per = 1 + has_vt + has_vn
+        try:
+            ints = np.fromstring(text.replace(b"/", b" "), sep=" ", dtype=np.int64)
+        except ValueError:
+            ints = np.zeros(0, np.int64)
+        if len(ints) != per.sum():
+            self.bad_token(lines, int)
+        first = np.concatenate([[0], np.cumsum(per)[:-1]])
+        v_idx = self.resolve(ints[first], 0, corner_line, lines, len(pos), "v")
+        # every vt / vn index is checked; they are used only if every corner has one
+        vt_idx = vn_idx = None
+        if has_vt.any():
+            sel = np.flatnonzero(has_vt)
+            got = self.resolve(ints[first[sel] + 1], 1, corner_line[sel], lines, len(vt), "vt")
+            vt_idx = got if len(sel) == len(tok) else None
+        if has_vn.any():
+            sel = np.flatnonzero(has_vn)
+            got = self.resolve(ints[first[sel] + per[sel] - 1], 2, corner_line[sel], lines, len(vn), "vn")
+            vn_idx = got if len(sel) == len(tok) else None
+        # fan triangulation: corners (0, i, i+1) of each polygon
+        n_tri = k - 2
+        face_of = np.repeat(np.arange(len(k)), n_tri)
+        corner0 = np.concatenate([[0], np.cumsum(k)[:-1]])
+        step = np.arange(len(face_of)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+        c0 = corner0[face_of]
+        tri_corners = np.stack([c0, c0 + step, c0 + step + 1], axis=1)
+        if vt_idx is None and vn_idx is None:
+            # unreferenced v lines are dropped (as trimesh does), the rest keep their order
+            used = np.zeros(len(pos), bool)
+            used[v_idx] = True
+            positions, uvs, normals = pos[used], None, None
+            tris = (np.cumsum(used) - 1)[v_idx[tri_corners]]
+        else:
+            corner_vertex, inverse = _distinct_corners(v_idx, vt_idx, vn_idx, len(pos))
+            positions = pos[corner_vertex[:, 0]]
+            uvs = vt[corner_vertex[:, 1]] if vt_idx is not None else None
+            normals = vn[corner_vertex[:, 2]] if vn_idx is not None else None
+            tris = inverse[tri_corners]
+        tri_line = lines[face_of]
+        mats, face_mat, groups, face_group, libs = self.names(tri_line)
+        return ObjMesh(
+            positions=positions,
+            faces=tris,
+            uvs=uvs,
+            normals=normals,
+            face_line=self.line_no(tri_line),
+            face_material=face_mat,
+            face_group=face_group,
+            materials=mats,
+            groups=groups,
+            mtllibs=libs,
+        )
+
+    def resolve(
+        self,
+        idx: np.ndarray,
+        k: int,
+        corner_line: np.ndarray,
+        lines: np.ndarray,
+        total: int,
+        word: str,
+    ) -> np.ndarray:
+        """1-based / negative OBJ indices -> 0-based, checked (InputError naming the line)."""
+        before = None
+        if (idx < 0).any():  # relative: -1 is the last one defined above the face's line
+            before = np.cumsum(self.kind == k)[lines][corner_line]
+            out = np.where(idx < 0, before + idx, idx - 1)
+        else:
+            out = idx - 1
+        bad = (idx == 0) | (out < 0) | (out >= total)
+        if bad.any():
+            c = int(np.flatnonzero(bad)[0])
+            i, line = int(idx[c]), lines[corner_line[c]]
+            if i == 0:
+                msg = f"{word} index 0 is invalid (OBJ indices start at 1)"
+            elif i < 0:
+                msg = (f"relative {word} index {i} reaches before the first one "
+                       f"({int(before[c])} defined above this line)")  # type: ignore[index]
+            else:
+                msg = f"{word} index {i} is past the last one (the file has {total})"
+            raise self.fail(line, msg)
+        return out
+
+    def names(self, tri_line: np.ndarray):
+        """Material and group per triangle from usemtl / g / o lines, and the mtllib names."""
+        # only lines starting like usemtl, g, o, mtllib: blank and comment lines are skipped
+        other = np.flatnonzero((self.kind < 0) & np.isin(self.c0, list(b"ugom")))
+        mats: list[str] = []
+        groups: list[str] = []
+        libs: list[str] = []
+        mat_at, mat_id, grp_at, grp_id = [], [], [], []
+        for line in other:
+            words = self.data[self.starts[line] : self.ends[line]].split(maxsplit=1)
+            if not words or words[0] not in (b"usemtl", b"g", b"o", b"mtllib"):
+                continue
+            name = words[1].strip().decode("utf-8", "replace") if len(words) > 1 else ""
+            if words[0] == b"mtllib":
+                libs.extend(name.split())
+                continue
+            table, at, ids = (
+                (mats, mat_at, mat_id) if words[0] == b"usemtl" else (groups, grp_at, grp_id)
+            )
+            if name not in table:
+                table.append(name)
+            at.append(line)
+            ids.append(table.index(name))
+        return mats, _state(tri_line, mat_at, mat_id), groups, _state(tri_line, grp_at, grp_id), libs
+
+
+def _per_token(marks: np.ndarray, tok: np.ndarray) -> np.ndarray:
+    """How many of the sorted offsets ``marks`` fall in each token [tok[i], tok[i + 1])."""
+    return np.diff(np.searchsorted(marks, tok), append=len(marks))
+
+
+def _token_starts(a: np.ndarray) -> np.ndarray:
+    """Offsets where a token starts in ``a`` (bytes <= 32 separate tokens)."""
+    solid = a > 32
+    starts = np.flatnonzero(solid[1:] & ~solid[:-1]) + 1
+    return np.concatenate([[0], starts]) if len(a) and solid[0] else starts
+
+
+def _state(tri_line: np.ndarray, at: list[int], ids: list[int]) -> np.ndarray:
+    """For each triangle, the id set by the last statement above its line (-1 if none)."""
+    if not at:
+        return np.full(len(tri_line), -1, np.int64)
+    j = np.searchsorted(np.asarray(at), tri_line, side="right") - 1
+    return np.where(j >= 0, np.asarray(ids, np.int64)[np.maximum(j, 0)], -1)
+
+
+def _distinct_corners(
+    v: np.ndarray, vt: np.ndarray | None, vn: np.ndarray | None, n_pos: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct (v, vt, vn) rows sorted by v, inverse); no sort when each v has one vt/vn."""
+    cols = [np.zeros_like(v) if a is None else a for a in (vt, vn)]
+    used = np.zeros(n_pos, bool)
+    used[v] = True
+    seen = []
+    for a in cols:
+        first = np.zeros(n_pos, np.int64)
+        first[v] = a  # the last write wins; if any corner disagrees, v has two values
+        if not (first[v] == a).all():
+            return _unique_rows(np.stack([v, *cols], axis=1))
+        seen.append(first)
+    # no seams: one output vertex per used v, in v order
+    idx = np.flatnonzero(used)
+    remap = np.cumsum(used) - 1
+    return np.column_stack([idx, seen[0][idx], seen[1][idx]]), remap[v]
+
+
+def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct rows, inverse) of a non-negative int64 (C, 3) array, fast for big meshes."""
+    span = key.max(axis=0) + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
+        flat = (key[:, 0] * span[1] + key[:, 1]) * span[2] + key[:, 2]
+        uniq, inverse = np.unique(flat, return_inverse=True)
+        rows = np.stack([uniq // (span[1] * span[2]), uniq // span[2] % span[1], uniq % span[2]], 1)
+        return rows, inverse.reshape(-1)
+    rows, inverse = np.unique(key, axis=0, return_inverse=True)
+    return rows, inverse.reshape(-1)

@@ -1,0 +1,9 @@
+"""Every registered stage: importing this package registers them (see texprep.registry).
+
+One module per kind of step; each stage is a module-level ``fn(asset, options, ctx)`` with a
+frozen options dataclass that checks its values (naming the parameter) before any I/O.
+"""
+
+from texprep.stages import export, load, material, metrics, tangents, uv  # noqa: F401  (registers)
+
+__all__ = ["export", "load", "material", "metrics", "tangents", "uv"]

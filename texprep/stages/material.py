@@ -1,0 +1,133 @@
+"""Stage ``material.ingest``: attach a texture pack, ingested once into the run's shared cache.
+
+A raw pack (folder or .zip) is ingested into ``cache/packs/<name>-<fingerprint>``: built in a
+temporary folder beside it and renamed in, so when parallel cells ingest the same pack the
+first rename wins and the others load its result. An already ingested folder (material.json)
+loads as it is.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from texprep.context import RunContext
+from texprep.errors import InputError
+from texprep.registry import register
+from texprep.stages.checks import as_path, exactly_one, need_mesh, one_of, positive
+from texprep.types import Asset, MaterialPack
+
+SAMPLES = ("tiles",)  # texprep.samples.packs.write_sample_pack
+SAMPLE_SIZES = (16, 32, 64, 128, 256, 512, 1024)
+
+
+@dataclass(frozen=True)
+class IngestOptions:
+    """``pack``: a folder or .zip (raw or ingested); ``sample``: the procedural sample pack."""
+
+    pack: Path | None = None
+    sample: str | None = None
+    sample_size: int = 256  # pixels per side of the sample pack's maps
+    res: str | None = None  # which resolution to take from a pack that has several: 1k, 2048
+    normal_convention: str | None = None  # the source normal map's: "gl" or "dx" (None: detect)
+    tile_size_m: float | None = None  # metres one tile covers (None: the pack's own, if any)
+
+    def __post_init__(self) -> None:
+        from texprep.ingest.pack import parse_res
+
+        as_path(self, "pack")
+        exactly_one(pack=self.pack, sample=self.sample)
+        if self.sample is not None:
+            one_of("sample", self.sample, SAMPLES)
+        one_of("sample_size", self.sample_size, SAMPLE_SIZES)
+        if self.normal_convention is not None:
+            one_of("normal_convention", self.normal_convention, ("gl", "dx"))
+        positive("tile_size_m", self.tile_size_m, "number of metres")
+        try:
+            parse_res(self.res)
+        except InputError:
+            raise InputError(f"res must look like 1k, 2048 or 1024x512, got {self.res!r}") from None
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._") or "pack"
+
+
+def content_fingerprint(src: Path, options: IngestOptions) -> str:
+    """sha256 over the pack's files (names + bytes), the ingest options and texprep's formats."""
+    from texprep import __version__
+    from texprep.ingest.hashing import FORMAT, sha256_file
+
+    if src.is_dir():
+        files = {
+            p.relative_to(src).as_posix(): sha256_file(p)
+            for p in sorted(src.rglob("*"))
+            if p.is_file() and not any(part.startswith(".") for part in p.relative_to(src).parts)
+        }
+    elif src.is_file() and zipfile.is_zipfile(src):
+        files = {src.name: sha256_file(src)}
+    elif src.exists():
+        raise InputError("texture pack must be a folder or a .zip file", src)
+    else:
+        raise InputError("texture pack not found", src)
+    opts = {k: v for k, v in asdict(options).items() if k in ("res", "normal_convention", "tile_size_m")}
+    blob = json.dumps({"format": FORMAT, "texprep": __version__, "files": files, "options": opts}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def cached_ingest(src: Path, name: str, options: IngestOptions, cache: Path) -> MaterialPack:
+    """The pack ingested into ``cache/packs/<name>-<fp>``; the first of racing writers wins."""
+    from texprep.ingest import MANIFEST_NAME, ingest_pack, load_pack
+
+    dest = cache / "packs" / f"{_safe(name)}-{content_fingerprint(src, options)[:16]}"
+    if (dest / MANIFEST_NAME).is_file():
+        return load_pack(dest)
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
+    except OSError as exc:
+        raise InputError(f"cannot create the pack cache: {exc.strerror}", dest.parent) from None
+    try:
+        ingest_pack(src, tmp / "pack", res=options.res, normal_convention=options.normal_convention,
+                    tile_size_m=options.tile_size_m)
+        try:
+            os.rename(tmp / "pack", dest)  # atomic; fails if another cell's copy is already there
+        except OSError:
+            if not (dest / MANIFEST_NAME).is_file():
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return load_pack(dest)
+
+
+def resolve(options: IngestOptions, ctx: RunContext) -> MaterialPack:
+    """The MaterialPack ``options`` name (ingesting into the cache when needed)."""
+    from texprep.ingest import MANIFEST_NAME, load_pack
+
+    cache = ctx.cache_root()
+    if options.sample is not None:
+        from texprep.samples.packs import write_sample_pack
+
+        cache.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=".sample-", dir=cache) as tmp:
+            raw = write_sample_pack(Path(tmp) / "raw", size=options.sample_size, normal="dx")
+            return cached_ingest(raw, f"sample_{options.sample}", options, cache)
+    src = options.pack
+    if src.is_dir() and (src / MANIFEST_NAME).is_file():
+        return load_pack(src)
+    return cached_ingest(src, src.stem if src.is_file() else src.name, options, cache)
+
+
+@register("material.ingest", IngestOptions)
+def ingest(asset: Asset | None, options: IngestOptions, ctx: RunContext) -> Asset:
+    """Attach a texture pack as the material (raw packs are ingested into the run's cache)."""
+    need_mesh(asset, "material.ingest")
+    pack = resolve(options, ctx)
+    return asset.replace(material=pack, meta={"pack": pack.name})

@@ -1,0 +1,75 @@
+"""Stage ``metrics``: distortion of UV set 0 (texprep.metrics.distortion), kept in the meta.
+
+Measured on the current mesh with seams welded by its ``source_vertex`` map, which is what
+``measure_layout`` does with the layout (so a later stage that moves vertices is measured as
+it is); the file's own UVs ("as-is") weld by position, as the report measures them. ``file`` (a file-name template) also writes the numbers as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from texprep.context import RunContext, template_fields
+from texprep.errors import InputError
+from texprep.registry import register
+from texprep.stages.checks import need_mesh
+from texprep.types import Asset
+
+
+@dataclass(frozen=True)
+class MetricsOptions:
+    """``file``: e.g. "{model}_{method}.metrics.json" (None: the metrics stay in the record)."""
+
+    file: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.file is not None:
+            template_fields(self.file)
+            if not self.file.endswith(".json"):
+                raise InputError(f"file must end in .json, got {self.file!r}")
+
+
+def _outputs(options: MetricsOptions, ctx: RunContext) -> tuple[Path, ...]:
+    return () if options.file is None else (ctx.output_path(options.file),)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None  # JSON has no inf / nan
+    return value
+
+
+@register("metrics", MetricsOptions, outputs=_outputs)
+def metrics(asset: Asset | None, options: MetricsOptions, ctx: RunContext) -> Asset:
+    """Measure UV distortion (stretch, angle, area, ...) of UV set 0."""
+    from texprep.metrics.distortion import measure
+
+    need_mesh(asset, "metrics")
+    mesh = asset.mesh
+    if mesh.uvs is None:
+        raise InputError("metrics: the model has no UVs; put a uv stage before it", asset.meta.get("model"))
+    # a projection's seams weld by its vertex map (as measure_layout does); the file's own UVs
+    # weld by position (as the report measures "as-is")
+    ids = None if asset.meta.get("method") == "as-is" else mesh.source_vertex
+    result = _plain(dict(measure(mesh, texel_aspect=float(asset.meta.get("texel_aspect", 1.0)), position_ids=ids)))
+    meta: dict[str, Any] = {"metrics": result}
+    if options.file is not None:
+        from texprep.atomic import write_text
+
+        path = ctx.output_path(options.file)
+        doc = {"model": asset.meta.get("model"), "method": asset.meta.get("method"),
+               "values": dict(ctx.values), "metrics": result}
+        write_text(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
+        meta["outputs"] = (*asset.meta.get("outputs", ()), str(path))
+    return asset.replace(meta=meta)
