@@ -39,13 +39,16 @@ def _reset_peak() -> float:
 
 def _child(npz: str, task: str, queue) -> None:
     import texprep.geometry.unwrap as uw
+    from texprep.context import RunContext
     from texprep.types import Mesh
 
     d = np.load(npz)
     mesh = Mesh(d["positions"], d["indices"], normals=d["normals"], name=Path(npz).stem)
     prepared = None
     if task in ("tangents", "glb"):
-        prepared = uw.unwrap(mesh, "spherical", tangents=(task == "glb"))
+        from texprep.unwrap_job import unwrap
+
+        prepared = unwrap(mesh, "spherical", tangents=(task == "glb"))
         split = prepared.mesh
     base = _reset_peak()
     t0 = time.perf_counter()
@@ -63,9 +66,9 @@ def _child(npz: str, task: str, queue) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             write_glb(prepared, Path(tmp) / "out.glb")
     elif task == "xatlas-isolated":
-        uw.project(mesh, uw.UnwrapOptions(method="xatlas", isolate=True))
+        uw.project(mesh, uw.UnwrapOptions(method="xatlas"), ctx=RunContext(isolate=True))
     else:
-        uw.project(mesh, uw.UnwrapOptions(method=task, isolate=False))
+        uw.project(mesh, uw.UnwrapOptions(method=task), ctx=RunContext(isolate=False))
     dt = time.perf_counter() - t0
     peak = _status_mb("VmHWM") - base  # what the step added on top of the loaded inputs
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0  # isolated xatlas

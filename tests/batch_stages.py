@@ -19,9 +19,21 @@ from texprep.errors import InputError
 from texprep.types import Asset
 
 
+def _explode():
+    raise RuntimeError("cannot unpickle this here")
+
+
+class Poison:
+    """Pickles fine, but unpickling it raises: a pool worker that gets it dies before the cell."""
+
+    def __reduce__(self):
+        return (_explode, ())
+
+
 @dataclass(frozen=True)
 class FailOptions:
     kind: str = "value"  # value | input | segfault
+    payload: object = None  # e.g. a Poison
 
 
 @registry.register("test.fail", FailOptions)

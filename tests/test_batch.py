@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from batch_stages import grid_plan, make_cell, output_bytes, stable
+from batch_stages import FailOptions, Poison, grid_plan, make_cell, output_bytes, stable
 
 from texprep import registry
 from texprep.batch import EXIT_CELLS_FAILED, RecipePlan, run_batch, run_cell
@@ -87,6 +89,16 @@ def test_a_worker_that_segfaults_fails_only_its_own_cell(data_dir, tmp_path):
     assert failed["id"] == crash.id
     assert "SIGSEGV" in failed["error"] and "\n" not in failed["error"]
     assert [c["id"] for c in summary["cells"]] == [c.id for c in plan.cells]
+
+
+def test_a_cell_that_kills_workers_before_it_starts_fails_alone(data_dir, tmp_path):
+    plan = grid_plan(tmp_path / "out", _models(data_dir), ("box", "spherical"))
+    poison = registry.Stage("test.fail", FailOptions(payload=Poison()))
+    bad = make_cell(plan.ctx, _models(data_dir)[1], "cylindrical", None, extra=(poison,))
+    plan = replace(plan, cells=(plan.cells[0], bad, *plan.cells[1:]))
+    summary = run_batch(plan, workers=2)
+    assert [c["status"] for c in summary["cells"]] == ["ok", "failed", "ok", "ok", "ok"]
+    assert "cannot unpickle this here" in summary["cells"][1]["error"]
 
 
 def test_a_declared_output_the_stages_did_not_write_fails_the_cell(data_dir, tmp_path):
@@ -173,3 +185,52 @@ def test_a_failed_cell_runs_again_on_resume(data_dir, tmp_path):
     assert [c["status"] for c in run_batch(plan, workers=1)["cells"]] == ["ok", "failed"]
     shutil.copy(data_dir / "models" / "suzanne.obj", model)  # the missing input appears
     assert [c["status"] for c in run_batch(plan, workers=1)["cells"]] == ["skipped", "ok"]
+
+
+def test_a_run_json_that_texprep_did_not_write_is_refused_and_kept(data_dir, tmp_path):
+    plan = grid_plan(tmp_path / "out", _models(data_dir)[:1], ("box",))
+    (tmp_path / "out").mkdir()
+    mine = tmp_path / "out" / "run.json"
+    mine.write_text('{"my": "notes"}')
+    with pytest.raises(InputError, match="is not a texprep run record") as info:
+        run_batch(plan, workers=1)
+    assert str(mine) in str(info.value)
+    assert mine.read_text() == '{"my": "notes"}' and not Path(plan.cells[0].outputs[0]).exists()
+    forced = replace(plan, ctx=replace(plan.ctx, overwrite=True))
+    assert run_batch(forced, workers=1)["summary"]["ok"] == 1
+    assert json.loads(mine.read_text())["format"] == "texprep-run/1"
+
+
+def test_a_script_without_a_main_guard_runs_once_with_a_pool(data_dir, tmp_path):
+    script = tmp_path / "batch_script.py"
+    script.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from pathlib import Path\n"
+        "from batch_stages import grid_plan\n"
+        "from texprep.batch import run_batch\n"
+        "print('script body ran', flush=True)\n"
+        f"plan = grid_plan(Path({str(tmp_path / 'out')!r}), [Path({str(_models(data_dir)[0])!r})], ('box', 'spherical'))\n"
+        "s = run_batch(plan, workers=2)\n"
+        "print(s['summary']['ok'], [c['error'] for c in s['cells']])\n"
+    )
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split("\n")[:2] == ["script body ran", "2 [None, None]"], res.stdout
+
+
+def test_a_second_run_into_the_same_folder_is_refused_while_the_first_runs(data_dir, tmp_path):
+    import fcntl
+    import os
+
+    plan = grid_plan(tmp_path / "out", _models(data_dir)[:1], ("box",))
+    (tmp_path / "out").mkdir()
+    fd = os.open(tmp_path / "out", os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # what a running batch holds
+    try:
+        with pytest.raises(InputError, match="another texprep run is writing to this output folder"):
+            run_batch(plan, workers=1)
+        assert list((tmp_path / "out").iterdir()) == []
+    finally:
+        os.close(fd)
+    assert run_batch(plan, workers=1)["summary"]["ok"] == 1

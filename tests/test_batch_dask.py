@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import json
 import socket
+import subprocess
+import sys
 import time
+from pathlib import Path
 
+import distributed  # the texprep[dask] extra, also in the test extra: imported, not skipped
 import pytest
 from batch_stages import grid_plan, output_bytes, stable
 
 from texprep.batch import run_batch
 from texprep.errors import InputError
 from texprep.samples.packs import write_sample_pack
-
-distributed = pytest.importorskip("distributed")  # the texprep[dask] extra
 
 MODELS = ("sphere.ply", "suzanne.obj", "gazebo.obj")
 METHODS = ("box", "cylindrical")
@@ -69,4 +71,20 @@ def test_a_scheduler_that_does_not_answer_fails_in_seconds_and_writes_nothing(da
         run_batch(plan, executor="dask", scheduler=f"tcp://127.0.0.1:{port}")
     assert time.monotonic() - t0 < 15
     assert info.value.exit_code == 2 and "\n" not in str(info.value)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_cli_with_a_dead_scheduler_says_one_line_and_exits_2(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    recipe = Path(__file__).resolve().parents[1] / "pipelines" / "demo.toml"
+    res = subprocess.run(
+        [sys.executable, "-m", "texprep", "run", str(recipe), "-o", str(tmp_path / "out"),
+         "--executor", "dask", "--scheduler", f"tcp://127.0.0.1:{port}"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert res.returncode == 2, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and f"127.0.0.1:{port} did not answer" in lines[0], res.stderr
     assert not (tmp_path / "out").exists()

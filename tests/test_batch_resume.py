@@ -20,8 +20,8 @@ TESTS = Path(__file__).resolve().parent
 PAUSE = 0.4  # seconds per cell on top of its real work, so a kill lands halfway
 
 
-def _start(out: Path, data: Path, pack: Path) -> subprocess.Popen:
-    code = f"import batch_stages; batch_stages.drive({str(out)!r}, {str(data)!r}, {str(pack)!r}, {PAUSE}, 2)"
+def _start(out: Path, data: Path, pack: Path, workers: int = 2) -> subprocess.Popen:
+    code = f"import batch_stages; batch_stages.drive({str(out)!r}, {str(data)!r}, {str(pack)!r}, {PAUSE}, {workers})"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
     return subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
@@ -121,10 +121,11 @@ def test_sigkill_halfway_then_rerun_runs_only_unfinished_cells_and_gives_the_sam
     assert leftovers == [], leftovers  # no staging files or folders left behind
 
 
-def test_sigint_stops_workers_and_leaves_a_consistent_run_json(data_dir, clean, tmp_path):
+@pytest.mark.parametrize("workers", [2, 1])
+def test_sigint_stops_workers_and_leaves_a_consistent_run_json(data_dir, clean, tmp_path, workers):
     pack, _, expected = clean
     out = tmp_path / "out"
-    proc = _start(out, data_dir, pack)
+    proc = _start(out, data_dir, pack, workers)
     _wait_for_ok(out / "run.json", proc, 1, 12)
     workers = _descendants(proc.pid)
     t0 = time.monotonic()
@@ -143,3 +144,28 @@ def test_sigint_stops_workers_and_leaves_a_consistent_run_json(data_dir, clean, 
         if cell["status"] == "ok":
             (o,) = cell["outputs"]
             assert (out / o["path"]).read_bytes() == expected[o["path"]]
+
+
+def test_file_hashes_are_kept_between_runs_but_not_for_files_changed_just_before(tmp_path):
+    from texprep.batch import hashing
+
+    old, new, cache = tmp_path / "old.bin", tmp_path / "new.bin", tmp_path / "cache" / "hashes.json"
+    old.write_bytes(b"a" * 100)
+    new.write_bytes(b"b" * 100)
+    past = time.time() - 60
+    os.utime(old, (past, past))
+    h_old, h_new = hashing.file_sha256(old), hashing.file_sha256(new)
+    hashing.save_cache(cache)
+    hashing.clear_cache()
+    # same size and modification time, other bytes: a cached hash is trusted, a racy one is not
+    st_old, st_new = old.stat(), new.stat()
+    old.write_bytes(b"c" * 100)
+    new.write_bytes(b"d" * 100)
+    os.utime(old, ns=(st_old.st_atime_ns, st_old.st_mtime_ns))
+    os.utime(new, ns=(st_new.st_atime_ns, st_new.st_mtime_ns))
+    hashing.load_cache(cache)
+    try:
+        assert hashing.file_sha256(old) == h_old  # read from hashes.json: the file was not read
+        assert hashing.file_sha256(new) != h_new  # written within 2 s of the save: hashed again
+    finally:
+        hashing.clear_cache()

@@ -430,7 +430,7 @@ def test_with_real_mikktspace_tangents(tmp_path, pack):
     from texprep.geometry.tangents import compute_tangents
 
     mesh = compute_tangents(sphere_mesh(2).replace(tangents=None))  # may split vertices
-    assert mesh.tangents is not None
+    assert mesh.tangents.shape == (mesh.n_vertices, 4) and set(np.unique(mesh.tangents[:, 3])) <= {-1.0, 1.0}
     out = write_glb(Asset(mesh, pack), tmp_path / "mikk.glb")
     report = assert_valid(out)
     assert report["issues"]["numWarnings"] == 0

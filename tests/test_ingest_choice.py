@@ -30,13 +30,13 @@ def test_lossless_beats_jpeg_and_gl_beats_dx(tmp_path):
 def test_two_resolutions_need_res(tmp_path):
     p = write_sample_pack(tmp_path / "p", size=256)
     write_sample_pack(tmp_path / "p", size=128)
-    with pytest.raises(InputError, match="several resolutions.*--res"):
+    with pytest.raises(InputError, match="several resolutions.*pick one with res$"):
         load_pack(p)
     small = ingest_pack(load_pack(p, res="128"), tmp_path / "o")  # the plan keeps its --res
     assert small.resolution == (128, 128)
     assert all(m.width == 128 for m in small.maps.values())
     assert any("is not --res 128" in d["reason"] for d in small.manifest["left_out"])
-    with pytest.raises(InputError, match="no map at --res"):
+    with pytest.raises(InputError, match="no map at res"):
         load_pack(p, res="4k")
 
 

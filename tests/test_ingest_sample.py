@@ -51,22 +51,24 @@ def test_zip_pack_matches_folder(tmp_path):
 def test_ingest_stage_checks_options_up_front_and_attaches_the_pack(tmp_path):
     import pytest
 
+    from texprep import registry
+    from texprep.context import RunContext
     from texprep.errors import InputError
-    from texprep.geometry.unwrap import unwrap_stage
-    from texprep.ingest import ingest_stage
-    from texprep.pipeline import run
-    from texprep.samples.models import capsule
     from texprep.samples.packs import write_sample_pack
-    from texprep.types import Asset
 
     raw = write_sample_pack(tmp_path / "raw", size=64)
-    with pytest.raises(InputError, match="normal convention"):
-        ingest_stage(raw, tmp_path / "out", normal_convention="yx")
-    with pytest.raises(InputError, match="not found"):
-        ingest_stage(tmp_path / "missing", tmp_path / "out")
+    with pytest.raises(InputError, match="normal_convention must be one of"):
+        registry.make("material.ingest", pack=raw, normal_convention="yx")
+    stage = registry.make("material.ingest", pack=tmp_path / "missing")
     assert not (tmp_path / "out").exists()  # nothing ran yet
-    stages = [ingest_stage(raw, tmp_path / "out", tile_size_m=0.5), unwrap_stage("box", tile_size=0.5)]
-    asset = run(stages, Asset(mesh=capsule()))
+    with pytest.raises(InputError, match="not found"):
+        registry.run([registry.make("load", sample="capsule"), stage], None, RunContext(out_dir=tmp_path / "out"))
+    stages = [registry.make("load", sample="capsule"), registry.make("material.ingest", pack=raw, tile_size_m=0.5),
+              registry.make("uv.box"), registry.make("tangents")]
+    asset = registry.run(stages, None, RunContext(out_dir=tmp_path / "out"))
     assert asset.material is not None and {"albedo", "normal", "arm"} <= set(asset.material.maps)
     assert asset.material.tile_size_m == 0.5 and asset.mesh.tangents is not None
-    assert (tmp_path / "out" / "material.json").is_file()
+    assert asset.meta["options"]["tile_size"] is None  # taken from the pack: 0.5 m per tile
+    half = registry.run([registry.make("load", sample="capsule"), registry.make("uv.box", tile_size=0.5)]).mesh
+    assert np.allclose(asset.mesh.uvs[asset.mesh.indices], half.uvs[half.indices])
+    assert list((tmp_path / "out" / ".texprep-cache" / "packs").glob("*/material.json"))

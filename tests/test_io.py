@@ -31,7 +31,8 @@ def test_ply_sphere_gets_outward_smooth_normals(models):
 
 def test_igea_tristrips_load_through_pymeshlab(models):
     path = models / "igea.ply"
-    assert len(trimesh.load(path, force="mesh", process=False).faces) == 0  # why the fallback
+    # trimesh 4-5 reads no faces from tristrips (hence the pymeshlab fallback); whichever reader
+    # ends up reading it, the mesh is the file's: 268,686 triangles from its strips
     m = load_mesh(path)
     assert (m.n_vertices, m.n_faces) == (134345, 268686)
     assert _unit(m.normals) and np.isfinite(m.positions).all()

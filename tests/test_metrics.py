@@ -172,25 +172,30 @@ def test_face_jacobian_equals_linear_map_restricted_to_the_plane():
     np.testing.assert_allclose(frames.area, 0.5 * np.linalg.norm(np.cross(e.T, f.T), axis=1))
 
 
-def test_in_place_kernels_match_the_plain_formulas_bit_for_bit():
+def test_face_frames_and_jacobians_satisfy_their_definitions():
+    """Frames are the triangle's own 2D coordinates (lengths and area kept, y2 >= 0), and J maps
+    them onto the uv edges; checked by what they mean, not by re-typing the kernels."""
     rng = np.random.default_rng(3)
     e, f = rng.normal(size=(2, 3, 1000))
     e[:, :3] = 0.0  # zero-length edge
     d1, d2 = rng.normal(size=(2, 2, 1000))
     fr = jacobian.face_frames(e, f)
-    x1 = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-    cx, cy, cz = (e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0])
-    twice = np.sqrt(cx * cx + cy * cy + cz * cz)
-    safe = np.where(x1 > 0, x1, 1.0)
-    x2, y2 = (e[0] * f[0] + e[1] * f[1] + e[2] * f[2]) / safe, twice / safe
-    for got, want in zip(fr, (x1, x2, y2, 0.5 * twice), strict=True):
-        np.testing.assert_array_equal(got, want)
+    ok = np.linalg.norm(e, axis=0) > 0
+    np.testing.assert_allclose(fr.x1, np.linalg.norm(e, axis=0), rtol=1e-12)
+    np.testing.assert_allclose((fr.x2**2 + fr.y2**2)[ok], np.sum(f * f, axis=0)[ok], rtol=1e-9)
+    np.testing.assert_allclose(((fr.x1 - fr.x2) ** 2 + fr.y2**2)[ok], np.sum((f - e) ** 2, axis=0)[ok], rtol=1e-9)
+    assert (fr.y2 >= 0).all() and np.isfinite(fr).all() and (fr.x1[~ok] == 0).all()
+    np.testing.assert_allclose(fr.area, 0.5 * np.linalg.norm(np.cross(e.T, f.T), axis=1), rtol=1e-12)
+    # a triangle with e along +x in the xy plane is its own frame, before and after a rigid motion
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    tri_e, tri_f = np.array([2.0, 0, 0]), np.array([0.5, 1.5, 0])
+    moved = jacobian.face_frames((q @ tri_e)[:, None], (q @ tri_f)[:, None])
+    np.testing.assert_allclose([v[0] for v in moved], [2.0, 0.5, 1.5, 1.5], rtol=1e-12, atol=1e-12)
     j = jacobian.jacobians(fr, d1, d2)
-    x1s, y2s = np.where(x1 > 0, x1, 1.0), np.where(y2 > 0, y2, 1.0)
-    r = x2 / x1s
-    want = (d1[0] / x1s, (d2[0] - r * d1[0]) / y2s, d1[1] / x1s, (d2[1] - r * d1[1]) / y2s)
-    for got, w in zip(j, want, strict=True):
-        np.testing.assert_array_equal(got, w)
+    jm = np.stack([np.stack([j.a, j.b], -1), np.stack([j.c, j.d], -1)], -2)  # (F, 2, 2)
+    np.testing.assert_allclose(np.einsum("fij,fj->fi", jm, np.c_[fr.x1, 0 * fr.x1])[ok], d1.T[ok], atol=1e-9)
+    np.testing.assert_allclose(np.einsum("fij,fj->fi", jm, np.c_[fr.x2, fr.y2])[ok], d2.T[ok], atol=1e-9)
+    assert np.isfinite(jm).all()  # degenerate faces stay finite (the caller masks them)
     np.testing.assert_array_equal(jacobian.sigma1(j), jacobian.singular_values(j)[0])
 
 

@@ -1,6 +1,7 @@
 """Cross-check against pymeshlab's per-face texture distortion (filter_colorproc, vcglib).
 
-pymeshlab 2025.7.post1: compute_scalar_by_aspect_ratio_per_face(metric=...) with
+pymeshlab (read off 2025.7.post1; test_area_distortion_is_the_documented_formula and the
+right-triangle closed form probe the behaviour): compute_scalar_by_aspect_ratio_per_face(metric=...) with
 - "Texture Area Distortion": Q = |alpha * S - A| / A, S = sum A / sum alpha (signed sums),
   which is ours exactly: Q = |sign(alpha) e^l c - 1| with c = sum|alpha| / sum alpha;
 - "Texture Angle Distortion": Q = mean over the 3 corners of |angle_3D - angle_UV| / angle_3D.
@@ -21,8 +22,6 @@ from scipy.stats import spearmanr
 from test_metrics import grid, read_obj
 
 from texprep.metrics.distortion import face_distortion
-
-PINNED = "2025.7.post1"
 
 
 def meshlab_quality(pos, idx, uv, metric: str) -> np.ndarray:
@@ -48,11 +47,15 @@ def spot(data_dir: Path):
     return m.positions, m.indices, m.uvs
 
 
-def test_pinned_version():
-    from importlib.metadata import version
-
-    # the mapping below was read off this version's source; re-check it when this changes
-    assert version("pymeshlab") == PINNED
+def test_area_distortion_is_the_documented_formula():
+    # the behaviour the mapping above relies on, probed instead of pinning pymeshlab's version:
+    # three unit right triangles (A = 1/2) with uv areas alpha = 1/2, -1/2 (mirrored), 2, so the
+    # signed S = sum A / sum alpha = 3/4 and Q = |alpha S - A| / A = 1/4, 7/4, 2
+    tri = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    pos = np.concatenate([tri + [3.0 * k, 0, 0] for k in range(3)])
+    uv = np.concatenate([tri[:, :2], tri[:, :2] * [-1, 1], tri[:, :2] * 2])
+    q = meshlab_quality(pos, np.arange(9).reshape(3, 3), uv, "Texture Area Distortion")
+    np.testing.assert_allclose(q, [0.25, 1.75, 2.0], rtol=1e-6)
 
 
 def test_area_distortion_matches_exactly(data_dir):

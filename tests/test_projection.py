@@ -54,7 +54,7 @@ def check_layout(mesh: Mesh, lay) -> None:
     out = apply_layout(mesh, lay)
     assert np.array_equal(out.positions[out.indices], mesh.positions[mesh.indices])
     used = len(np.unique(mesh.indices))
-    assert lay.stats["n_split_vertices"] == len(lay.uv) - used >= 0
+    assert lay.stats["n_split_vertices"] == len(lay.uv) - used  # counts: test_seam_and_pole_counts_follow_from_the_construction
     assert len(np.unique(lay.indices)) == len(lay.uv)  # no orphan output vertex
 
 
@@ -168,9 +168,13 @@ def test_box_charts_are_not_mirrored(real):
         for k in range(6):  # charts are separate
             inside = lay.indices[lay.chart_ids == k]
             assert not np.intersect1d(inside, lay.indices[lay.chart_ids != k]).size
-    assert real["sphere.ply"] is not None and set(
-        P.box(real["sphere.ply"]).stats["charts_used"]
-    ) == set(range(6))
+    # a sphere is symmetric under the box's six directions: each chart holds about a sixth of it
+    sphere = real["sphere.ply"]
+    lay = P.box(sphere)
+    assert set(lay.stats["charts_used"]) == set(range(6))
+    tri = sphere.positions[sphere.indices]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    np.testing.assert_allclose(np.bincount(lay.chart_ids, area, 6) / area.sum(), 1 / 6, rtol=0.05)
 
 
 def test_box_world_units():
@@ -259,3 +263,36 @@ def test_sample_models_are_deterministic_and_closed():
     assert np.argmax(np.ptp(bust.positions, axis=0)) == 1  # elongated along Y
     lay = P.cylindrical(bust)
     assert np.allclose(lay.stats["axis"], [0, 1, 0]) and lay.stats["pole_vertices"] > 0
+
+
+def _welded_lat_long(rows: int, cols: int, offset: float) -> Mesh:
+    """A welded lat-long sphere: one vertex per pole, rows - 1 rings of cols, no seam split."""
+    t = np.linspace(0, np.pi, rows + 1)[1:-1]
+    p = 2 * np.pi * (np.arange(cols) + offset) / cols
+    tt, pp = np.meshgrid(t, p, indexing="ij")
+    ring = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1).reshape(-1, 3)
+    pos = np.r_[[[0.0, 0, 1]], ring, [[0.0, 0, -1]]]
+    g = 1 + np.arange((rows - 1) * cols).reshape(rows - 1, cols)
+    tris = []
+    for j in range(cols):
+        k = (j + 1) % cols
+        tris += [[0, g[0, j], g[0, k]], [len(pos) - 1, g[-1, k], g[-1, j]]]
+        for i in range(rows - 2):
+            tris += [[g[i, j], g[i + 1, j], g[i + 1, k]], [g[i, j], g[i + 1, k], g[i, k]]]
+    return Mesh(pos, np.array(tris))
+
+
+@pytest.mark.parametrize("method", ["spherical", "cylindrical"])
+@pytest.mark.parametrize(("rows", "cols", "offset"), [(6, 8, 0.5), (5, 12, 0.25), (6, 8, 0.0)])
+def test_seam_and_pole_counts_follow_from_the_construction(method, rows, cols, offset):
+    # one meridian of ring vertices is duplicated (rows - 1), the faces of one column straddle
+    # it (2 (rows - 2) + 2), and each pole becomes one vertex per pole face (cols each)
+    mesh = _welded_lat_long(rows, cols, offset)
+    lay = METHODS[method](mesh, axis="z", center=(0, 0, 0))
+    assert lay.stats["seam_vertices"] == rows - 1
+    assert lay.stats["seam_faces"] == 2 * (rows - 2) + 2
+    assert lay.stats["pole_vertices"] == 2 * cols
+    assert lay.stats["n_split_vertices"] == (rows - 1) + 2 * (cols - 1)
+    assert len(lay.uv) == mesh.n_vertices + (rows - 1) + 2 * (cols - 1)
+    turn = 2 * np.pi * lay.stats["radius"] * lay.stats["tiles_per_unit"]
+    assert u_extent(lay).max() <= turn / cols * (1 + 1e-9)  # no face wraps round the seam

@@ -16,11 +16,12 @@ from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.tangents import compute_tangents_with_map
-from texprep.geometry.unwrap import UnwrapOptions, project, unwrap
+from texprep.geometry.unwrap import UnwrapOptions, project
 from texprep.gltf import write_glb
 from texprep.metrics.distortion import measure_layout
 from texprep.samples.models import MODELS
 from texprep.samples.packs import write_sample_pack
+from texprep.types import Asset
 
 REQUIRED = ("load", "material.ingest", "uv.spherical", "uv.cylindrical", "uv.box", "uv.xatlas",
             "uv.as-is", "uv.auto", "tangents", "metrics", "export.glb")
@@ -95,16 +96,22 @@ def test_stages_pickle_by_name_and_run_the_same():
 
 
 @pytest.mark.parametrize("method", ["box", "spherical", "cylindrical"])
-def test_stage_list_writes_the_same_bytes_as_unwrap(tmp_path, method):
+def test_stage_list_writes_the_same_bytes_as_the_plain_functions(tmp_path, method):
+    from texprep.geometry.layout import apply_layout
+
     ctx = RunContext(out_dir=tmp_path, values={"model": "bust", "method": method})
     stages = [registry.make("load", sample="bust"), registry.make(f"uv.{method}"),
               registry.make("tangents"), registry.make("export.glb")]
     asset = registry.run(stages, None, ctx)
-    ref = unwrap(MODELS["bust"](), options=UnwrapOptions(method=method))
+    # the same work by the plain functions one level down, no stage involved
+    mesh = MODELS["bust"]()
+    layout = project(mesh, UnwrapOptions(method=method))
+    split, tmap = compute_tangents_with_map(apply_layout(mesh, layout))
+    ref = Asset(mesh=split)
     ours = tmp_path / f"bust_{method}.glb"
     assert asset.meta["outputs"] == (str(ours),)
-    assert ours.read_bytes() == write_glb(ref, tmp_path / "ref.glb").read_bytes()
-    assert np.array_equal(asset.mesh.source_vertex, ref.meta["source_vertex"])
+    assert ours.read_bytes() == write_glb(ref, tmp_path / "ref.glb", command="export.glb").read_bytes()
+    assert np.array_equal(asset.mesh.source_vertex, layout.vmapping[tmap])
     assert np.array_equal(asset.meta["source_vertex"], asset.mesh.source_vertex)  # kept for old readers
 
 

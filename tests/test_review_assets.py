@@ -80,7 +80,7 @@ def test_broken_manifest_is_not_proof_of_ownership(tmp_path):
 
 @pytest.mark.parametrize("bad", [float("inf"), float("nan"), -1.0])
 def test_tile_size_must_be_finite_positive(tmp_path, bad):
-    with pytest.raises(InputError, match="tile-size-m"):
+    with pytest.raises(InputError, match="tile_size_m must be positive"):
         ingest_pack(_pack(tmp_path / "pack"), tmp_path / "out", tile_size_m=bad)
     assert not (tmp_path / "out").exists()
 

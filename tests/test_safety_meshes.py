@@ -491,3 +491,35 @@ def test_off_variants_and_polygons(tmp_path):
     _bad(p, "OFF header promises 3 vertices and 2 faces")
     p.write_bytes(os.urandom(2000) + b"\x00")
     _bad(p, "not a text OFF file")
+
+
+def test_strips_fans_points_and_refused_extensions(tmp_path):
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32).tobytes()
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": 48}],
+        "bufferViews": [{"buffer": 0, "byteLength": 48}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "mode": 5},
+                                   {"attributes": {"POSITION": 0}, "mode": 6},
+                                   {"attributes": {"POSITION": 0}, "mode": 0}]}],
+    }
+    p = tmp_path / "modes.glb"
+    p.write_bytes(_glb(doc, pos))
+    m = load_mesh(p)
+    tri = m.positions[m.indices][:, :, :2].tolist()
+    # strip 0 1 2 3 -> (0 1 2), (2 1 3) with the winding kept; fan -> (0 1 2), (0 2 3); points skipped
+    assert tri == [[[0, 0], [1, 0], [0, 1]], [[0, 1], [1, 0], [1, 1]],
+                   [[0, 0], [1, 0], [0, 1]], [[0, 0], [0, 1], [1, 1]]]
+    doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
+    p.write_bytes(_glb(doc, pos))
+    _bad(p, "compressed geometry (KHR_draco_mesh_compression) is not supported")
+    doc.pop("extensionsRequired")
+    doc["asset"]["version"] = "1.0"
+    p.write_bytes(_glb(doc, pos))
+    _bad(p, "glTF version 1.0 is not supported")
+    p.write_bytes(b"{not json")
+    _bad(p, "not a GLB file")
+    g = tmp_path / "bad.gltf"
+    g.write_bytes(b"{not json")
+    _bad(g, "not a glTF file (bad JSON")

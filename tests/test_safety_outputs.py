@@ -60,7 +60,7 @@ def test_unwrap_of_a_glb_without_o_keeps_the_input(helmet):
     assert sha(helmet) == before  # the textured original is untouched
     out = helmet.with_name("DamagedHelmet.texprep.glb")
     record, intact = glb_record(out)
-    assert intact and record["command"] == "unwrap"
+    assert intact and record["command"] == "export.glb"  # the stage that wrote it, whichever road
 
 
 def test_output_equal_to_the_input_is_refused_even_with_overwrite(helmet, tmp_path):

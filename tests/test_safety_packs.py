@@ -109,7 +109,7 @@ def test_symlink_in_ingested_folder_leaving_it_is_refused(ingested, tmp_path):
     albedo.unlink()
     albedo.symlink_to(secret)
     _edit(ingested, lambda d: d["maps"]["albedo"].update(sha256=_sha(secret)))
-    with pytest.raises(InputError, match="symlink to .*secret.png, outside the pack folder"):
+    with pytest.raises(InputError, match="through a symlink to .*secret.png, outside the pack folder"):
         load_pack(ingested)
 
 
@@ -157,6 +157,19 @@ def test_hash_is_checked_on_the_bytes_embedded(ingested):
     model = gather(Asset(mesh=mesh, material=pack))
     pngs = [np.asarray(Image.open(io.BytesIO(b.data))) for b in model.blobs if isinstance(b.data, bytes)]
     assert any(p.shape == (256, 256, 3) and (p == imageio.read(albedo)[0]).all() for p in pngs)
+
+
+def test_source_swapped_after_planning_is_not_copied(tmp_path):
+    from texprep.ingest.outputs import write_albedo
+
+    pack = write_sample_pack(tmp_path / "pack", albedo_format="png")
+    with open_pack(pack, 1 << 40) as (kind, files):
+        plan = plan_pack(pack, kind, files)
+    albedo = plan.chosen["albedo"]
+    imageio.write(albedo.file.path, np.zeros((256, 256, 3), np.uint8))  # another image, same name
+    (tmp_path / "out").mkdir()
+    with pytest.raises(InputError, match="changed while it was being ingested"):
+        write_albedo(albedo, tmp_path / "out", "x_albedo", imageio.DEFAULT_MAX_PIXELS)
 
 
 # --- hostile manifests: one line, exit 2, never a KeyError/TypeError traceback ---
@@ -333,7 +346,7 @@ def test_one_huge_map_over_the_default_budget_is_refused(tmp_path):
     pack = tmp_path / "pack"
     pack.mkdir()
     header_png(pack / "huge_diff_16k.png", 16384, 16384)  # 16-bit RGBA albedo: converted to 8 bits
-    with pytest.raises(InputError, match="albedo would hold about .* over --max-memory 8.0 GiB") as err:
+    with pytest.raises(InputError, match="albedo would hold about .* over max_memory 8.0 GiB") as err:
         load_pack(pack)
     assert "huge_diff_16k.png" in str(err.value)
 
@@ -387,9 +400,8 @@ def test_budget_estimate_bounds_the_real_peak(tmp_path):
                              capture_output=True, text=True, timeout=TIMEOUT)
         assert res.returncode == 0, res.stderr
         measured = json.loads(res.stdout)["measured"]
-        print(name, measured / 2**20, estimate / 2**20)
         assert measured <= estimate, (name, measured, estimate)
-        assert estimate < 6 * measured, (name, measured, estimate)  # a bound, not a refusal of everything
+        assert estimate < 4 * measured, (name, measured, estimate)  # a bound, not a refusal of everything
 
 
 def test_max_memory_option_is_parsed_and_checked(tmp_path):
@@ -548,3 +560,11 @@ def test_unwrap_with_cmyk_albedo_pack_writes_a_valid_glb_with_an_rgb_png(tmp_pat
     doc = json.loads(raw[20 : 20 + length])
     base = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["index"]
     assert doc["images"][doc["textures"][base]["source"]]["mimeType"] == "image/png"
+
+
+def test_map_too_large_for_a_glb_is_refused_unread(tmp_path):
+    big = tmp_path / "big.png"
+    with big.open("wb") as fh:  # sparse: 3 GiB on paper, nothing on disk, never read
+        fh.truncate(3 << 30)
+    with pytest.raises(InputError, match="a GLB holds at most 4 GiB"):
+        image_bytes(TextureMap("albedo", big, 8, 8, 3, 8, "srgb"))

@@ -177,6 +177,20 @@ def test_welding_by_value_unindexed_input_gives_the_same_corners():
     assert angle_deg(face_only, indexed[:40]).max() > 1.0
 
 
+def uv_derivatives(m: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per face dP/du, dP/dv of the (bottom-left) uv map by solving [e1 e2] = [dP/du dP/dv] D,
+    and where the face has uv area; an expectation that owes nothing to MikkTSpace's code."""
+    p, t = m.positions[m.indices], m.uvs[m.indices]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    has_area = np.abs(det) > 1e-9
+    inv = (1.0 / np.where(has_area, det, 1.0))[:, None]
+    dpdu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
+    dpdv = (e2 * d1[:, :1] - e1 * d2[:, :1]) * inv
+    return dpdu, dpdv, has_area
+
+
 @pytest.mark.parametrize("make", [uv_sphere, mirrored_plane, degenerate_uv_sphere])
 def test_compute_tangents_invariants(make):
     m = make()
@@ -187,16 +201,20 @@ def test_compute_tangents_invariants(make):
     np.testing.assert_array_equal(out.positions, m.positions[vmap])
     np.testing.assert_array_equal(out.uvs, m.uvs[vmap])
     np.testing.assert_array_equal(vmap[out.indices], m.indices)  # same faces, same corners
-    # tangents are orthogonal to normals wherever uvs have area (the rest get MikkTSpace's default)
-    ref = corner_tangents(m.positions, m.normals, _gltf_uv(m), m.indices)
-    real = np.abs(ref[..., 3]) > 0
-    real &= ~np.all(ref[..., :3] == [1.0, 0.0, 0.0], axis=-1)
-    dots = np.einsum("fci,fci->fc", out.tangents[out.indices][..., :3], out.normals[out.indices])
-    assert np.abs(dots[real]).max() < 1e-5
-    # per corner, the per-vertex result is the reference with glTF's sign
-    per_corner = out.tangents[out.indices]
-    assert angle_deg(per_corner[real], ref[real]).max() < 1e-3
-    assert np.all(per_corner[real][:, 3] == -ref[real][:, 3])
+    dpdu, dpdv, has_area = uv_derivatives(out)
+    corner_t, n = out.tangents[out.indices][has_area], out.normals[out.indices][has_area]
+    tan, w = corner_t[..., :3], corner_t[..., 3]
+    # orthogonal to the normal wherever the uvs have area
+    assert np.abs(np.einsum("fci,fci->fc", tan, n)).max() < 1e-5
+    # the tangent points along +u: the face's dP/du, measured from the uv map, projected on the plane
+    du = dpdu[has_area][:, None, :]
+    du = du - np.einsum("fci,fci->fc", np.broadcast_to(du, n.shape), n)[..., None] * n
+    cos = np.einsum("fci,fci->fc", tan, du / np.linalg.norm(du, axis=-1, keepdims=True))
+    assert cos.min() > 0.5 and np.percentile(cos, 99) > 0.99
+    # glTF handedness: bitangent = cross(N, T) * w points along +v, so w = sign det[dP/du, dP/dv, N]
+    dv = np.broadcast_to(dpdv[has_area][:, None, :], n.shape)
+    want = np.sign(np.einsum("fci,fci->fc", np.cross(n, np.broadcast_to(du, n.shape)), dv))
+    np.testing.assert_array_equal(w, want)
 
 
 def test_mirrored_uvs_split_the_seam_vertices_and_nothing_else():
@@ -210,6 +228,9 @@ def test_mirrored_uvs_split_the_seam_vertices_and_nothing_else():
     left = out.positions[:, 0] < -1e-9
     right = out.positions[:, 0] > 1e-9
     assert np.all(w[left] == -w[right][0]) and len(np.unique(w[right])) == 1
+    # right half: u = x, v = y, N ~ +z, so T ~ +x and B = cross(N, T) * w = +y needs w = +1
+    assert np.all(w[right] == 1.0) and np.all(w[left] == -1.0)
+    assert np.all(at[right, 0] > 0.9) and np.all(at[left, 0] < -0.9)  # +u is +x right, -x left
 
 
 def test_seam_split_sphere_keeps_its_vertices():

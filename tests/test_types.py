@@ -1,11 +1,13 @@
 """Core data model: read-only arrays, shape checks, stages returning new Assets."""
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
+from texprep import registry
 from texprep.errors import InputError
-from texprep.geometry.unwrap import unwrap_stage
-from texprep.pipeline import Stage, run
+from texprep.geometry.unwrap import UnwrapOptions
 from texprep.types import Asset, Mesh, UVLayout
 
 TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
@@ -45,33 +47,49 @@ def test_asset_replace_merges_meta_and_keeps_original():
     assert dict(a.meta) == {"a": 1} and dict(b.meta) == {"a": 1, "b": 2}
 
 
-def test_pipeline_runs_stages_in_order_and_checks_result():
+@dataclass(frozen=True)
+class CountOptions:
+    step: int = 1
+
+
+@registry.register("test.count", CountOptions)
+def _count(asset, options, ctx):
+    return asset.replace(meta={"n": asset.meta.get("n", 0) + options.step})
+
+
+@registry.register("test.bad", CountOptions)
+def _bad(asset, options, ctx):
+    return None
+
+
+def test_the_runner_runs_stages_in_order_and_checks_result():
     seen = []
-    s1 = Stage("one", {}, lambda a: a.replace(meta={"n": 1}))
-    s2 = Stage("two", {}, lambda a: a.replace(meta={"n": a.meta["n"] + 1}))
-    out = run([s1, s2], Asset(mesh=Mesh(TRI, [[0, 1, 2]])), on_stage=lambda s: seen.append(s.name))
-    assert out.meta["n"] == 2 and seen == ["one", "two"]
-    with pytest.raises(TypeError, match="bad returned"):
-        Stage("bad", {}, lambda a: None)(out)
+    stages = [registry.make("test.count"), registry.make("test.count", step=10)]
+    asset = Asset(mesh=Mesh(TRI, [[0, 1, 2]]))
+    out = registry.run(stages, asset, on_stage=lambda s: seen.append(s.options.step))
+    assert out.meta["n"] == 11 and seen == [1, 10] and "n" not in asset.meta  # a new Asset each time
+    with pytest.raises(TypeError, match="test.bad returned NoneType"):
+        registry.make("test.bad")(out)
 
 
 @pytest.mark.parametrize(
     "kwargs, message",
     [
         ({"method": "planar"}, "unknown UV method"),
-        ({"tile_size": 0}, "tile size"),
+        ({"tile_size": 0}, "tile_size must be a positive number"),
         ({"repeat": -2}, "repeat"),
         ({"axis": "w"}, "axis"),
         ({"caps": True, "method": "box"}, "caps"),
-        ({"uv_space": "atlas"}, "xatlas"),
+        ({"uv_space": "atlas"}, "uv_space 'atlas' needs the xatlas method"),
         ({"method": "box", "repeat": 3}, "repeat applies"),
         ({"method": "xatlas", "axis": "z"}, "axis applies"),
         ({"method": "box", "center": (0, 0, 0)}, "center applies"),
     ],
 )
 def test_unwrap_options_are_checked_before_any_work(kwargs, message):
-    with pytest.raises(InputError, match=message):
-        unwrap_stage(**kwargs)
+    with pytest.raises(InputError, match=message) as err:
+        UnwrapOptions(**kwargs)
+    assert "--" not in err.value.message  # library errors name parameters, not CLI flags
 
 
 def test_frozen_arrays_are_shared_not_copied_but_writable_bases_are_not():

@@ -260,7 +260,7 @@ def test_extreme_flips_or_stretch_warn_in_the_summary_line(data_dir, tmp_path):
     seen = set()
     for name, method in (("sphere.ply", "spherical"), ("punctured-torus.obj", "spherical"),
                          ("igea.ply", "spherical"), ("max-planck.obj", "box")):
-        s = unwrap_file(data_dir / "models" / name, tmp_path / f"{name}.glb", UnwrapOptions(method=method, tangents=False))
+        s = unwrap_file(data_dir / "models" / name, tmp_path / f"{name}.glb", UnwrapOptions(method=method), tangents=False)
         m = s["metrics"]
         extreme = m["l2_stretch"] > WARN_L2 or m["flipped_faces"] > WARN_FLIPPED * m["faces"]
         assert ("warning:" in s["line"]) == extreme, name

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -62,7 +64,7 @@ def check_invariants(mesh: Mesh, layout: UVLayout) -> None:
     # every output face is its source face: same corners, same order
     np.testing.assert_array_equal(layout.vmapping[layout.indices], mesh.indices)
     assert len(layout.chart_ids) == mesh.n_faces and layout.chart_ids.min() >= 0
-    assert layout.stats["seam_vertices"] == len(layout.uv) - len(np.unique(layout.vmapping)) >= 0
+    assert layout.stats["seam_vertices"] == len(layout.uv) - len(np.unique(layout.vmapping))  # a count from a construction: the box test
     stats = layout.stats
     assert layout.n_charts == stats["n_charts"] + stats["ignored_faces"]
     assert 0 < stats["utilization"] <= 1
@@ -115,7 +117,16 @@ def test_real_meshes_keep_invariants_and_uniform_scale(unwrapped, key):
     areas = signed_uv_areas(layout.uv, layout.indices)
     per_chart = np.bincount(layout.chart_ids, areas, minlength=layout.n_charts)
     assert (per_chart >= 0).all()
-    assert layout.stats["mirrored_charts"] >= 0
+
+
+def test_mirrored_charts_counts_the_charts_xatlas_laid_out_clockwise(unwrapped):
+    # atlas space is xatlas's own packing, unflipped: its clockwise charts are the ones tiles flipped
+    mesh, tiles = unwrapped("suzanne")
+    atlas = xatlas(mesh, uv_space="atlas")
+    np.testing.assert_array_equal(atlas.chart_ids, tiles.chart_ids)
+    per_chart = np.bincount(atlas.chart_ids, signed_uv_areas(atlas.uv, atlas.indices), minlength=atlas.n_charts)
+    clockwise = int((per_chart < 0).sum())
+    assert clockwise > 0 and tiles.stats["mirrored_charts"] == clockwise
 
 
 def test_chart_area_option_reaches_xatlas(unwrapped):
@@ -146,6 +157,8 @@ def test_non_square_atlas_keeps_u_and_v_scale_equal():
     mesh = from_trimesh(trimesh.creation.box(extents=(8.0, 1.0, 0.25)), "box")
     layout = xatlas(mesh, tile_size=0.5)
     check_invariants(mesh, layout)
+    # six flat sides, six charts: each of the 8 corners is in 3 charts, so 24 vertices, 16 of them new
+    assert layout.stats["n_charts"] == 6 and len(layout.uv) == 24 and layout.stats["seam_vertices"] == 16
     w, h = layout.stats["atlas_width"], layout.stats["atlas_height"]
     assert max(w, h) / min(w, h) > 1.5
     # flat charts are isometries: every edge, whatever its direction, is 1 / tile_size per unit
@@ -226,9 +239,20 @@ def test_icosphere6_native_crash_is_one_line_naming_method_and_model():
         xatlas(mesh, label="unwrap ico")
 
 
-def test_timeout_is_a_native_crash(data_dir):
-    mesh = load(data_dir / "models/max-planck.obj")  # ~3.5 s in xatlas
-    with pytest.raises(NativeCrash, match=r"^xatlas on 'max-planck.obj': timed out after 0.3 s$"):
+def test_timeout_is_a_native_crash(monkeypatch):
+    # the child is stopped before it gets its call, so it can never answer, however fast xatlas is
+    import texprep.isolate as isolate
+
+    real = isolate.subprocess.Popen
+
+    def frozen(*args, **kwargs):
+        proc = real(*args, **kwargs)
+        os.kill(proc.pid, signal.SIGSTOP)
+        return proc
+
+    monkeypatch.setattr(isolate.subprocess, "Popen", frozen)
+    mesh = from_trimesh(trimesh.creation.box(), "box.obj")
+    with pytest.raises(NativeCrash, match=r"^xatlas on 'box.obj': timed out after 0.3 s$"):
         xatlas(mesh, timeout=0.3)
 
 

@@ -13,10 +13,11 @@ _LAZY = {
     "load_pack": "texprep.ingest",
     "ingest_pack": "texprep.ingest",
     "load_mesh": "texprep.geometry.io",
-    "unwrap": "texprep.geometry.unwrap",
+    "unwrap": "texprep.unwrap_job",  # the stage list uv.METHOD -> tangents
     "compute_tangents": "texprep.geometry.tangents",
     "measure": "texprep.metrics.distortion",
-    "best_projection": "texprep.report.best",
+    "best_projection": "texprep.select",
+    "run_report": "texprep.report",
     "write_glb": "texprep.gltf",
 }
 

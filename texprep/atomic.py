@@ -64,11 +64,18 @@ def _unicode_error(target: Path) -> InputError:
     return InputError("a file name is not valid UTF-8 (the image writer needs UTF-8 names); rename it", target)
 
 
+_WRITE_FAULTS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS}
+
+
 def _translate(exc: BaseException, target: Path, staging: Path | None) -> BaseException:
     """The error to raise for a failure inside a write of ``target`` (staging paths hidden)."""
     if isinstance(exc, OSError):
         name = exc.filename if isinstance(exc.filename, str) else None
-        if name and staging is not None and not name.startswith(str(staging)) and os.path.abspath(name) != os.path.abspath(target):
+        dest = exc.filename2 if isinstance(exc.filename2, str) else None
+        # copyfile names the source first even when the write failed: a staged destination
+        # or a write-only fault (full disk, quota, file size limit) is about the output
+        ours = (dest is not None and staging is not None and dest.startswith(str(staging))) or exc.errno in _WRITE_FAULTS
+        if name and not ours and staging is not None and not name.startswith(str(staging)) and os.path.abspath(name) != os.path.abspath(target):
             return os_error(exc, name, "cannot access")  # e.g. a source file, not the output
         return os_error(exc, target)
     if isinstance(exc, UnicodeEncodeError):

@@ -87,8 +87,22 @@ def _boot(argv: list[str]) -> None:
         _serve(result_fd)
         return
     guard = os.getpid()
-    worker = os.fork()
-    if worker == 0:
+    worker = [0]  # set after the fork; the handler is installed first so no signal is missed
+
+    def stop(signum: int, _frame: object) -> None:
+        if worker[0]:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(worker[0], signal.SIGKILL)
+        shutil.rmtree(tmp, ignore_errors=True)
+        os._exit(128 + signum)
+
+    stops = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+    for sig in stops:
+        signal.signal(sig, stop)
+    pid = os.fork()
+    if pid == 0:
+        for sig in stops:
+            signal.signal(sig, signal.SIG_DFL)
         _die_with_parent(guard, signal.SIGKILL)  # native code cannot block a SIGKILL
         code = 0
         try:
@@ -100,18 +114,10 @@ def _boot(argv: list[str]) -> None:
                 sys.stdout.flush()
                 sys.stderr.flush()
             os._exit(code)
+    worker[0] = pid
     os.close(result_fd)  # only the worker writes the result: its death is the parent's EOF
     os.close(0)
-
-    def stop(signum: int, _frame: object) -> None:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(worker, signal.SIGKILL)
-        shutil.rmtree(tmp, ignore_errors=True)
-        os._exit(128 + signum)
-
-    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
-        signal.signal(sig, stop)
-    _, status = os.waitpid(worker, 0)
+    _, status = os.waitpid(pid, 0)
     shutil.rmtree(tmp, ignore_errors=True)
     if os.WIFSIGNALED(status):  # die the same way, so the parent names the signal
         sig = os.WTERMSIG(status)

@@ -1,4 +1,9 @@
-"""`texprep unwrap` as a library call: model file (+ pack) -> .glb, with a summary dict."""
+"""`texprep unwrap` as a library call: model file (+ pack) -> .glb, with a summary dict.
+
+Both are stage lists run by the one runner (texprep.registry.run): ``unwrap`` is
+``uv.METHOD -> tangents`` on a mesh, ``unwrap_file`` is ``load -> [material] -> uv.METHOD ->
+tangents -> export.glb``, the same list a recipe cell with those stages runs (same bytes).
+"""
 
 from __future__ import annotations
 
@@ -8,10 +13,32 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from texprep import registry
+from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.unwrap import AS_IS, UnwrapOptions, unwrap
-from texprep.geometry.validate import check_unwrappable
-from texprep.types import Asset, MaterialPack
+from texprep.geometry.unwrap import AS_IS, UnwrapOptions
+from texprep.select import uv_stage  # noqa: F401  (also part of this module's API)
+from texprep.types import Asset, MaterialPack, Mesh
+
+
+def unwrap(
+    mesh: Mesh | Asset,
+    method: str = "spherical",
+    *,
+    options: UnwrapOptions | None = None,
+    tangents: bool = True,
+    ctx: RunContext | None = None,
+    **kw: Any,
+) -> Asset:
+    """Project, split at the seams and (by default) add MikkTSpace tangents; returns a new Asset.
+
+    The stage list ``uv.METHOD`` (+ ``tangents``) through registry.run; ``ctx`` holds the run
+    settings (xatlas isolation, timeout, label).
+    """
+    asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
+    opts = options or UnwrapOptions(method=method, **kw)
+    stages = [uv_stage(opts), *([registry.make("tangents")] if tangents else [])]
+    return registry.run(stages, asset, ctx)
 
 
 def resolve_pack(pack: str | Path, workdir: Path) -> MaterialPack:
@@ -22,6 +49,34 @@ def resolve_pack(pack: str | Path, workdir: Path) -> MaterialPack:
     if (pack / "material.json").is_file():
         return load_pack(pack)
     return ingest_pack(pack, workdir / "pack")
+
+
+def unwrap_stages(
+    model: str | Path,
+    out: str | Path,
+    options: UnwrapOptions,
+    *,
+    pack: str | Path | None = None,
+    tile_size_given: bool = True,
+    tangents: bool = True,
+) -> list[registry.Stage]:
+    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, tangents, export.glb."""
+    model = Path(model)
+    stages = [registry.make("load", path=model)]
+    if pack is not None:
+        stages.append(registry.make("material.ingest", pack=Path(pack)))
+    elif model.suffix.lower() in (".gltf", ".glb"):  # keep the file's own material where its UVs allow
+        stages.append(registry.make("material.source", own_uvs=options.method == AS_IS))
+    stages.append(uv_stage(options, tile_size_given=tile_size_given))
+    if tangents:
+        stages.append(registry.make("tangents"))
+    stages.append(registry.make("export.glb", name=literal(Path(out).name)))
+    return stages
+
+
+def literal(name: str) -> str:
+    """A file name as a file-name template that formats to itself (braces doubled)."""
+    return name.replace("{", "{{").replace("}", "}}")
 
 
 def default_output(model: str | Path) -> Path:
@@ -46,78 +101,64 @@ def unwrap_file(
     *,
     pack: str | Path | None = None,
     tile_size_given: bool = True,
+    tangents: bool = True,
     report: bool = False,
     progress: Callable[[str], None] | None = None,
     overwrite: bool = False,
+    ctx: RunContext | None = None,
 ) -> dict[str, Any]:
-    """Load ``model``, unwrap it with ``options``, write ``out`` (.glb); return a summary.
+    """Run ``unwrap_stages`` (load, unwrap with ``options``, write ``out``); return a summary.
 
-    An existing ``out`` is replaced only if it is texprep's unedited unwrap output or
+    ``ctx`` holds the run settings (isolation, timeout); its output folder and template are set
+    from ``out``. An existing ``out`` is replaced only if it is texprep's unedited output or
     ``overwrite`` is set, and never if it is ``model`` or ``pack`` (docs/safety.md).
     """
-    from texprep.geometry.io import load_mesh
-    from texprep.gltf import write_glb
     from texprep.ownership import check_output_file
 
     model, out = Path(model), Path(out)
     if out.suffix.lower() != ".glb":
         raise InputError("output must be a .glb file", out)
     # before the work: never over an input, a user's file or an unwritable place (docs/safety.md)
-    check_output_file(out, "unwrap", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
-    say = progress or (lambda _msg: None)
-    say("loading")
-    mesh = load_mesh(model)
-    check_unwrappable(mesh, model)  # one rule for every method: exit 2, "nothing to unwrap"
-    if options.method == AS_IS and mesh.uvs is None:
-        raise InputError("model has no UVs, so there is nothing to keep as-is; pick a projection", model)
-    notes: list[str] = []
-    with tempfile.TemporaryDirectory(prefix="texprep-") as tmp:
-        material = None
-        if pack is None:  # keep the file's own material where its UVs allow (docs/unwrap.md)
-            from texprep.gltf.source_material import read_source_material
-
-            source = read_source_material(model, Path(tmp), own_uvs=options.method == AS_IS)
-            if source is not None:
-                material = source.pack
-                notes += [source.note] if source.note else []
-        if pack is not None:
-            say("reading pack")
-            material = resolve_pack(pack, Path(tmp))
-            if not tile_size_given and material.tile_size_m:
-                options = replace(options, tile_size=float(material.tile_size_m))
-            width, height = material.resolution
-            if width and height and width != height:  # a non-square tile: keep its texels square
-                options = replace(options, texel_aspect=width / height)
-        say(f"unwrapping ({options.method})")
-        options = replace(options, label=options.label or model.name)
-        asset = unwrap(Asset(mesh=mesh, material=material), options=options)
-        say("writing glb")
-        write_glb(asset, out, command="unwrap")
+    check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
+    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents)
+    base = ctx or RunContext()
+    with tempfile.TemporaryDirectory(prefix="texprep-") as tmp:  # pack ingest and source maps
+        run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
+                          overwrite=overwrite, label=base.label or model.name,
+                          progress=progress or base.progress)
+        asset = registry.run(stages, None, run_ctx)
+    material = asset.material
+    notes = list(asset.meta.get("notes", ()))
+    aspect = float(asset.meta.get("texel_aspect", 1.0))
+    tile = options.tile_size
+    if not tile_size_given:
+        tile = float(material.tile_size_m) if material is not None and material.tile_size_m else 1.0
     stats = dict(asset.meta["uv_stats"])
-    metrics, seams, warning = _measure_written(mesh, asset, options)
+    metrics, seams, warning = _measure_written(asset, options, aspect)
     summary = {
         "model": str(model),
         "output": str(out),
         "method": asset.meta["method"],
         "requested_method": options.method,
-        "triangles": mesh.n_faces,
-        "source_vertices": mesh.n_vertices,
+        "triangles": asset.mesh.n_faces,
+        "source_vertices": asset.meta["source_vertices"],
         "vertices": asset.mesh.n_vertices,
         "seam_vertices": seams,
         "charts": metrics["charts"] if metrics else None,
-        "tile_size": options.tile_size,
-        "texel_aspect": options.texel_aspect,
+        "tile_size": tile,
+        "texel_aspect": aspect,
         "bytes": out.stat().st_size,
         "uv_stats": stats,
         "material": material.name if material is not None else None,
         "metrics": metrics,
+        "stages": [s.name for s in stages],
         "warnings": [w for w in (warning, *notes) if w],
     }
     method_text = asset.meta["method"]
     if options.method == "auto":
         method_text = f"auto -> {method_text} (lowest L2 stretch)"
     summary["line"] = (
-        f"{model.name} ({_tris(mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
+        f"{model.name} ({_tris(asset.mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
         f"{method_text}, {summary['seam_vertices']} seam vertices"
         + (f"; {warning}" if warning else "")
         + "".join(f"\n{n}" for n in notes)
@@ -130,7 +171,7 @@ WARN_L2 = 3.0  # L2 stretch: texels on average about 3x off the ideal scale some
 WARN_FLIPPED = 0.01  # fraction of faces whose UVs are mirrored against their chart
 
 
-def _measure_written(mesh, asset: Asset, options: UnwrapOptions) -> tuple[dict | None, int, str | None]:
+def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float) -> tuple[dict | None, int, str | None]:
     """Metrics, seam vertices and a quality warning of the mesh exactly as the .glb stores it."""
     from texprep.geometry.layout import as_written
     from texprep.metrics.charts import seam_vertex_count
@@ -140,14 +181,15 @@ def _measure_written(mesh, asset: Asset, options: UnwrapOptions) -> tuple[dict |
     pos, uv = as_written(out.positions, out.uvs)
     seams = seam_vertex_count(pos, uv, out.indices)
     try:
-        metrics = measure(pos, out.indices, uv, texel_aspect=options.texel_aspect)
+        metrics = measure(pos, out.indices, uv, texel_aspect=aspect)
     except InputError as exc:  # e.g. every face lost its UV area: say so, the glb is written
         return None, seams, f"warning: the UVs could not be measured ({exc.message})"
     # as-is UVs are the ones the file's textures were painted on: no projection to advise
-    return metrics, seams, None if options.method == AS_IS else _quality_warning(mesh, metrics, options)
+    bare = Mesh(out.positions, out.indices, name=out.name)  # box welds by position: seams do not matter
+    return metrics, seams, None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
 
 
-def _quality_warning(mesh, metrics: dict, options: UnwrapOptions) -> str | None:
+def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:
     """One clause naming what is extreme and a better method (box is measured: it is cheap)."""
     flipped, l2 = metrics["flipped_faces"] / max(metrics["faces"], 1), metrics["l2_stretch"]
     bad = ([f"L2 stretch {l2:.3g}"] if l2 > WARN_L2 else []) + (
@@ -160,9 +202,8 @@ def _quality_warning(mesh, metrics: dict, options: UnwrapOptions) -> str | None:
         from texprep.metrics.distortion import measure
 
         try:
-            lay = project(mesh, replace(options, method="box", repeat=None, axis="auto", center=None, caps=False,
-                                        xatlas=None, uv_space="tiles", tangents=False))
-            box = measure(mesh.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=options.texel_aspect)
+            lay = project(mesh, replace(options.for_method("box"), texel_aspect=aspect))
+            box = measure(mesh.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
             if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:
                 hint = f"try --method box (L2 {box['l2_stretch']:.3g}, {box['flipped_faces']} flipped) or xatlas"
         except InputError:

@@ -115,7 +115,8 @@ def _pool_round(
         max_workers=min(workers, len(cells)), mp_context=mp,
         initializer=init_pool_worker, initargs=(started, os.getpid()),
     )
-    lost: list[int] = []
+    lost: set[int] = set()
+    began: set[int] = set()
     by_index = dict(cells)
     try:
         futures: dict[Future, int] = {}
@@ -125,29 +126,30 @@ def _pool_round(
         todo = set(futures)
         while todo:
             done, todo = wait(todo, return_when=FIRST_COMPLETED)
+            while not started.empty():  # drained as cells finish, so the pipe never fills
+                began.add(started.get())
             for fut in sorted(done, key=futures.__getitem__):
                 index = futures[fut]
                 try:
                     record = fut.result()
                 except BrokenProcessPool:
-                    lost.append(index)
+                    lost.add(index)
                     continue
                 except Exception as exc:  # the call or its result did not pickle, and so on
                     record = failed_record(by_index[index], ctx, one_line(exc))
                 on_done(index, record)
+        pool.shutdown(wait=True)
+        while not started.empty():
+            began.add(started.get())
     except BaseException:
         _kill(pool)
         raise
-    pool.shutdown(wait=True)
-    if not lost:
-        return [], []
-    began = set()
-    while not started.empty():
-        began.add(started.get())
-    suspects = [(i, by_index[i]) for i in sorted(lost) if i in began]
-    untouched = [(i, by_index[i]) for i in sorted(lost) if i not in began]
-    if not suspects and len(untouched) == len(cells):
-        raise TexprepError("the pool's worker processes died before they ran any cell (see docs/batch.md)")
+    finally:
+        started.close()
+    suspects = [(i, c) for i, c in cells if i in lost and i in began]
+    untouched = [(i, c) for i, c in cells if i in lost and i not in began]  # keeps the order
+    if not suspects and len(untouched) == len(cells):  # no worker got to a cell: try one alone
+        suspects, untouched = untouched[:1], untouched[1:]
     return suspects, untouched
 
 

@@ -78,19 +78,28 @@ def outputs_intact(record: Mapping[str, Any], out_dir: Path | None) -> bool:
     return True
 
 
-def read_previous(path: Path) -> dict[str, dict[str, Any]]:
-    """The finished cell records of an earlier run.json, by cell id ({} if none or unreadable)."""
+def read_previous(path: Path, *, overwrite: bool = False) -> dict[str, dict[str, Any]]:
+    """The finished cell records of an earlier run.json, by cell id ({} if there is none).
+
+    A file there that texprep did not write (not JSON, another format) is refused, unless
+    ``overwrite``: it may be the user's, and the run would replace it.
+    """
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return {}
+    except IsADirectoryError:
+        raise InputError("the run record must be a file, but a folder is there", path) from None
     except (OSError, ValueError):
-        return {}  # no run yet, or a file we did not write: nothing is reused, nothing lost
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        return {}
-    cells = doc.get("cells")
-    if not isinstance(cells, list):
-        return {}
+        doc = None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT or not isinstance(doc.get("cells"), list):
+        if overwrite:
+            return {}
+        raise InputError(
+            f"is not a texprep run record ({FORMAT}); move it away or pick another output folder", path
+        )
     return {
-        c["id"]: c for c in cells
+        c["id"]: c for c in doc["cells"]
         if isinstance(c, dict) and isinstance(c.get("id"), str) and c.get("status") in FINISHED
     }
 

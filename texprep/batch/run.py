@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from texprep.batch.cell import Cell, RecipePlan
-from texprep.batch.hashing import input_hashes
+from texprep.batch.hashing import input_hashes, load_cache, remember, save_cache
 from texprep.batch.records import (
     RUN_JSON,
     RunJson,
@@ -32,6 +32,7 @@ from texprep.context import RunContext
 from texprep.errors import InputError, TexprepError
 
 EXECUTORS = ("local", "dask")
+HASHES = "hashes.json"  # file hashes by (path, size, mtime_ns), kept in the cache folder
 EXIT_CELLS_FAILED = 4  # the run finished but some cells failed (see docs/batch.md)
 SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._=+-]*")
 Progress = Callable[[int, int, dict[str, Any]], None]  # (cells done, cells in all, record)
@@ -88,6 +89,30 @@ def _pending(cell: Cell, out_dir: Path) -> dict[str, Any]:
     return {**base_record(cell, out_dir), "status": "pending"}
 
 
+def _lock(out_dir: Path) -> int | None:
+    """Hold an flock on the output folder itself: two runs must not share one run.json."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on Windows
+        return None
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out_dir, os.O_RDONLY)
+    except OSError as exc:
+        raise InputError(f"cannot use the output folder: {exc.strerror or exc}", out_dir) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise InputError("another texprep run is writing to this output folder; wait for it or pick another", out_dir) from None
+    return fd
+
+
+def _cache_root(ctx: RunContext, out_dir: Path) -> Path:
+    root = getattr(ctx, "cache_root", None)
+    return root() if callable(root) else (ctx.cache_dir or out_dir / ".texprep-cache")
+
+
 def _now() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
@@ -130,7 +155,11 @@ def run_batch(
     total = len(plan.cells)
     records: list[dict[str, Any] | None] = [None] * total
     store = RunJson(out_dir / RUN_JSON)
-    previous = read_previous(store.path) if resume else {}
+    previous = read_previous(store.path, overwrite=ctx.overwrite)  # refuses a file not ours
+    hash_cache = _cache_root(ctx, out_dir) / HASHES
+    load_cache(hash_cache)
+    if not resume:
+        previous = {}
 
     def doc() -> dict[str, Any]:
         cells = [r if r is not None else _pending(c, out_dir) for r, c in zip(records, plan.cells, strict=True)]
@@ -139,6 +168,12 @@ def run_batch(
 
     def finish(index: int, record: dict[str, Any], *, write: bool = True) -> None:
         records[index] = record
+        if write and record["status"] == "ok":  # the worker hashed them: no need to again
+            for out in record["outputs"]:
+                remember(out_dir / out["path"], out["sha256"])
+            for info in record["inputs"].values():
+                if info.get("kind") == "file":
+                    remember(info["path"], info["sha256"])
         if write:
             store.write(doc())
         if progress is not None:
@@ -156,7 +191,9 @@ def run_batch(
         from texprep.batch.dask_executor import DaskSession
 
         session = DaskSession(scheduler, workers)
+    lock = None
     try:
+        lock = _lock(out_dir)
         store.write(doc(), force=True)  # skips recorded before any work; fails early if unwritable
         if session is not None:
             session.run(todo, ctx, finish)
@@ -167,6 +204,7 @@ def run_batch(
     except KeyboardInterrupt:
         run_info["state"] = "interrupted"
         store.write(doc(), force=True)
+        save_cache(hash_cache)
         tally = counts(records, total)
         raise BatchInterrupted(
             f"interrupted: workers stopped; {total - tally['pending']} of {total} cells finished "
@@ -175,8 +213,11 @@ def run_batch(
     finally:
         if session is not None:
             session.close()
+        if lock is not None:
+            os.close(lock)
     run_info["state"] = "finished"
     final = doc()
     final["exit_code"] = EXIT_CELLS_FAILED if final["summary"]["failed"] else 0
     store.write(final, force=True)
+    save_cache(hash_cache)
     return final

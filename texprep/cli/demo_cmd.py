@@ -25,7 +25,7 @@ def demo(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a demo folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
 ) -> None:
-    """Ingest a procedural pack, unwrap procedural models with every method, write .glb, measure."""
+    """Ingest a procedural pack, unwrap procedural models with every method, write .glb and a distortion report."""
     from texprep.demo import run_demo
 
     with console.status("demo", spinner="dots") as status:
@@ -49,6 +49,10 @@ def demo(
     console.print(table)
     n_glb = sum(1 for r in summary["results"] if "glb" in r)
     console.print(f"wrote {n_glb} .glb files to {Path(summary['out_dir']) / 'glb'}", markup=False)
+    if summary.get("report"):
+        console.print(f"distortion report: {summary['report']['html']}", markup=False)
+    for note in summary.get("notes", ()):
+        console.print(note, markup=False)
     failed = [r for r in summary["results"] if "error" in r]
     if failed:
         raise typer.Exit(1)

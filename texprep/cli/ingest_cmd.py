@@ -7,6 +7,11 @@ from pathlib import Path
 import typer
 
 from texprep.cli.app import app, console, emit_json, handle_errors
+from texprep.cli.flags import flag_errors
+
+# library parameter -> flag (library errors name parameters; the CLI speaks flags)
+FLAGS = {"res": "--res", "normal_convention": "--normal-convention", "tile_size_m": "--tile-size-m",
+         "max_pixels": "--max-pixels", "max_memory": "--max-memory"}
 
 _HELP = """Ingest a PBR texture pack (a folder or a .zip) into canonical, glTF-ready maps.
 
@@ -39,11 +44,12 @@ def ingest(
     from texprep.ingest.budget import parse_size
     from texprep.ingest.imageio import DEFAULT_MAX_MEMORY
 
-    result = ingest_pack(
-        pack, out, res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
-        max_pixels=DEFAULT_MAX_PIXELS if max_pixels is None else max_pixels, force=force, overwrite=overwrite,
-        max_memory=parse_size(max_memory, DEFAULT_MAX_MEMORY),
-    )
+    with flag_errors(FLAGS):
+        result = ingest_pack(
+            pack, out, res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
+            max_pixels=DEFAULT_MAX_PIXELS if max_pixels is None else max_pixels, force=force, overwrite=overwrite,
+            max_memory=parse_size(max_memory, DEFAULT_MAX_MEMORY),
+        )
     manifest = dict(result.manifest)
     status = manifest.pop("status", "written")
     if as_json:

@@ -7,6 +7,9 @@ from pathlib import Path
 import typer
 
 from texprep.cli.app import app, console, emit_json, err_console, handle_errors
+from texprep.cli.flags import flag_errors
+
+FLAGS = {"methods": "--methods", "tile_size": "--tile-size"}  # library parameter -> flag
 
 EXAMPLES = """
 Examples:
@@ -36,11 +39,13 @@ def report(
     """Unwrap each MODEL with each method, measure the distortion, write a JSON/Markdown/HTML report."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from texprep.context import RunContext
     from texprep.report import run_report
 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     # off when stderr is not a terminal: a finished transient bar still leaves a blank line there
-    with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
+    with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar, \
+            flag_errors(FLAGS):
         task = bar.add_task("starting", total=None)
 
         def progress(done: int, total: int, what: str) -> None:
@@ -48,7 +53,7 @@ def report(
 
         result = run_report(
             models, output, methods, pack=pack, tile_size=tile_size, figures=not no_figures, progress=progress,
-            overwrite=overwrite,
+            overwrite=overwrite, ctx=RunContext(),  # the run settings: xatlas isolated, default timeout
         )
     if as_json:
         emit_json(result)

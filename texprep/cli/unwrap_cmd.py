@@ -1,4 +1,4 @@
-"""`texprep unwrap`: parse options, call texprep.unwrap_job.unwrap_file, print one line."""
+"""`texprep unwrap`: parse options, run texprep.unwrap_job's stage list, print one line."""
 
 from __future__ import annotations
 
@@ -7,7 +7,15 @@ from pathlib import Path
 import typer
 
 from texprep.cli.app import app, console, emit_json, handle_errors
+from texprep.cli.flags import flag_errors
 from texprep.errors import InputError
+
+# library parameter -> this command's flag (library errors name parameters; docs/stages.md)
+FLAGS = {"tile_size": "--tile-size", "repeat": "--repeat", "axis": "--axis", "center": "--center",
+         "caps": "--caps", "uv_space": "--uv-space", "xatlas options": "xatlas options (--resolution, "
+         "--padding, --texels-per-unit, --max-chart-area, --xatlas-opt)",
+         "the xatlas method": "--method xatlas", "the cylindrical method": "--method cylindrical",
+         "the spherical and cylindrical methods": "--method spherical or cylindrical"}
 
 EXAMPLES = """
 Examples:
@@ -73,37 +81,19 @@ def unwrap(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb."""
-    from texprep.geometry.unwrap import UnwrapOptions
+    from texprep.context import RunContext
     from texprep.unwrap_job import unwrap_file
 
-    xopts = None
-    given = resolution != 0 or padding != 0 or texels_per_unit != 0.0 or max_chart_area != 0.0 or xatlas_opt
-    # auto runs xatlas too; for any other method UnwrapOptions rejects the given xatlas options
-    if method in ("xatlas", "auto") or given:
-        from texprep.geometry.xatlas_unwrap import XatlasOptions
-
-        xopts = XatlasOptions.from_kwargs(
-            resolution=resolution, padding=padding, texels_per_unit=texels_per_unit, max_chart_area=max_chart_area,
-            **dict(_key_value(kv) for kv in xatlas_opt),
-        )
-    opts = UnwrapOptions(
-        method=method,
-        tile_size=1.0 if tile_size is None else tile_size,
-        repeat=repeat,
-        axis=axis,
-        center=_center(center),
-        caps=caps,
-        xatlas=xopts,
-        uv_space=uv_space,
-        tangents=not no_tangents,
-    )
+    with flag_errors(FLAGS):
+        opts = _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
+                        max_chart_area, xatlas_opt, uv_space)
     from texprep.unwrap_job import default_output
 
     out = output or default_output(model)
-    with console.status("unwrapping", spinner="dots") as status:
+    with console.status("unwrapping", spinner="dots") as status, flag_errors(FLAGS):
         summary = unwrap_file(
-            model, out, opts, pack=pack, tile_size_given=tile_size is not None,
-            report=report, progress=lambda msg: status.update(msg), overwrite=overwrite,
+            model, out, opts, pack=pack, tile_size_given=tile_size is not None, tangents=not no_tangents,
+            report=report, progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
         )
     if as_json:
         emit_json(summary)
@@ -116,3 +106,30 @@ def unwrap(
             f"flips {m['flipped_faces']}  charts {m['charts']}  seam length {m['seam_length']:.3f}",
             markup=False, highlight=False,
         )
+
+
+def _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
+             max_chart_area, xatlas_opt, uv_space):
+    """The UnwrapOptions the flags ask for (errors name parameters; the caller maps them to flags)."""
+    from texprep.geometry.unwrap import UnwrapOptions
+
+    xopts = None
+    given = resolution != 0 or padding != 0 or texels_per_unit != 0.0 or max_chart_area != 0.0 or xatlas_opt
+    # auto runs xatlas too; for any other method UnwrapOptions rejects the given xatlas options
+    if method in ("xatlas", "auto") or given:
+        from texprep.geometry.xatlas_unwrap import XatlasOptions
+
+        xopts = XatlasOptions.from_kwargs(
+            resolution=resolution, padding=padding, texels_per_unit=texels_per_unit, max_chart_area=max_chart_area,
+            **dict(_key_value(kv) for kv in xatlas_opt),
+        )
+    return UnwrapOptions(
+        method=method,
+        tile_size=1.0 if tile_size is None else tile_size,
+        repeat=repeat,
+        axis=axis,
+        center=_center(center),
+        caps=caps,
+        xatlas=xopts,
+        uv_space=uv_space,
+    )

@@ -258,6 +258,8 @@ def _read_other(p: Path, ext: str) -> list[_Part]:
         parts = _read_trimesh(p)
     except InputError as exc:  # readable, but unusable (e.g. face indices out of range)
         parts, error = [], exc
+    except OSError:  # cannot read the file at all: pymeshlab could not either
+        raise
     except Exception as exc:  # trimesh raises many types for broken files
         parts, error = [], exc
     # an InputError means trimesh read the file and its content is unusable: pymeshlab would

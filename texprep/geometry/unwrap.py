@@ -1,24 +1,28 @@
-"""Unwrap: one entry point over every UV method, then seam split + MikkTSpace tangents.
+"""Project: one entry point over every UV projection; returns the bare UVLayout.
 
-``project`` returns the bare UVLayout; ``unwrap`` returns a new Asset whose mesh is split at the
-seams, carries UVs and tangents, and remembers which source vertex each new vertex copies.
+Splitting the mesh along the layout is texprep.geometry.layout.apply_layout; tangents are their
+own stage (texprep.stages.tangents); choosing a method by measuring them ("auto") is selection,
+above geometry (texprep.select). The whole unwrap runs as a stage list (texprep.unwrap_job.unwrap).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from texprep.errors import InputError
 from texprep.geometry.validate import check_unwrappable  # one rule for every method
-from texprep.types import Asset, Mesh, UVLayout
+from texprep.types import Mesh, UVLayout
+
+if TYPE_CHECKING:
+    from texprep.context import RunContext
 
 # the one method vocabulary of unwrap, report and auto (docs/unwrap.md, "Methods")
 METHODS = ("spherical", "cylindrical", "box", "xatlas")  # projections: they make new UVs
 AS_IS = "as-is"  # keep the UVs the file already has
-AUTO = "auto"  # pick the projection with the lowest L2 stretch (texprep.report.best)
+AUTO = "auto"  # pick the projection with the lowest L2 stretch (texprep.select, stage uv.auto)
 METHOD_CHOICES = (*METHODS, AS_IS, AUTO)
 ALIASES = {"file": AS_IS, "asis": AS_IS, "as_is": AS_IS}
 AXES = ("auto", "x", "y", "z")
@@ -35,7 +39,11 @@ def canonical_method(name: str) -> str:
 
 @dataclass(frozen=True)
 class UnwrapOptions:
-    """Every option of every method, checked before any work is done."""
+    """What a projection computes, checked before any work; messages name the parameter.
+
+    Run settings (isolation of xatlas, its timeout, the job's label) are not options: they
+    come from a texprep.context.RunContext. Tangents are a stage of their own.
+    """
 
     method: str = "spherical"
     tile_size: float = 1.0
@@ -45,59 +53,68 @@ class UnwrapOptions:
     caps: bool = False
     xatlas: Any = None  # texprep.geometry.xatlas_unwrap.XatlasOptions
     uv_space: str = "tiles"
-    isolate: bool = True
-    timeout: float | None = None
-    tangents: bool = True
     texel_aspect: float = 1.0  # texture width / height: v is scaled by it so texels stay square
-    label: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", canonical_method(self.method))
         if not (np.isfinite(self.tile_size) and self.tile_size > 0):
-            raise InputError(f"tile size must be a positive number, got {self.tile_size}")
+            raise InputError(f"tile_size must be a positive number, got {self.tile_size}")
         if self.repeat is not None and not (np.isfinite(self.repeat) and self.repeat > 0):
             raise InputError(f"repeat must be a positive number, got {self.repeat}")
         if not (np.isfinite(self.texel_aspect) and self.texel_aspect > 0):
-            raise InputError(f"texel aspect must be a positive number, got {self.texel_aspect}")
+            raise InputError(f"texel_aspect must be a positive number, got {self.texel_aspect}")
         if self.axis not in AXES:
             raise InputError(f"axis must be one of {', '.join(AXES)}, got {self.axis!r}")
         if self.center is not None and (len(self.center) != 3 or not np.all(np.isfinite(self.center))):
             raise InputError(f"center must be three finite numbers, got {self.center}")
         if self.uv_space not in ("tiles", "atlas"):
-            raise InputError(f"uv space must be 'tiles' or 'atlas', got {self.uv_space!r}")
+            raise InputError(f"uv_space must be 'tiles' or 'atlas', got {self.uv_space!r}")
         if self.uv_space == "atlas" and self.method not in ("xatlas", AUTO):
-            raise InputError("uv space 'atlas' needs --method xatlas")
+            raise InputError(f"uv_space 'atlas' needs the xatlas method, not {self.method}")
         around = ("spherical", "cylindrical", AUTO)  # the methods with an axis and a centre
         for name, value, unset in (("repeat", self.repeat, None), ("axis", self.axis, "auto"), ("center", self.center, None)):
             if value != unset and self.method not in around:
-                raise InputError(f"{name} applies to --method spherical or cylindrical, not {self.method}")
+                raise InputError(f"{name} applies to the spherical and cylindrical methods only, not {self.method}")
         if self.caps and self.method not in ("cylindrical", AUTO):
-            raise InputError("caps apply to --method cylindrical only")
+            raise InputError(f"caps apply to the cylindrical method only, not {self.method}")
         if self.xatlas is not None and self.method not in ("xatlas", AUTO):
-            raise InputError("xatlas options given for a method other than xatlas")
+            raise InputError(f"xatlas options apply to the xatlas method only, not {self.method}")
+
+    def for_method(self, method: str) -> UnwrapOptions:
+        """These options for one candidate ``method`` of auto: options it does not take dropped."""
+        from dataclasses import replace
+
+        around = method in ("spherical", "cylindrical")
+        return replace(self, method=method, caps=self.caps and method == "cylindrical",
+                       xatlas=self.xatlas if method == "xatlas" else None,
+                       uv_space=self.uv_space if method == "xatlas" else "tiles",
+                       repeat=self.repeat if around else None, axis=self.axis if around else "auto",
+                       center=self.center if around else None)
 
     def as_dict(self) -> dict[str, Any]:
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("label", "xatlas")}
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "xatlas"}
         if self.xatlas is not None:
             out["xatlas"] = {f.name: getattr(self.xatlas, f.name) for f in fields(self.xatlas)}
         return out
 
 
-def project(mesh: Mesh, options: UnwrapOptions | None = None, **kw: Any) -> UVLayout:
+def project(mesh: Mesh, options: UnwrapOptions | None = None, *, ctx: RunContext | None = None,
+            **kw: Any) -> UVLayout:
     """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions).
 
-    An analytic projection sees the mesh welded by position (the file's UV seams are gone);
-    ``stats["seam_vertices"]`` follows the one definition of seam_vertex_count.
+    ``ctx`` gives the run settings of xatlas (isolation, timeout, label). An analytic projection
+    sees the mesh welded by position (the file's UV seams are gone); ``stats["seam_vertices"]``
+    follows the one definition of seam_vertex_count. "auto" is selection: texprep.select.
     """
     opts = options or UnwrapOptions(**kw)
     check_unwrappable(mesh)
     if opts.method == AS_IS:
         layout = _as_is(mesh)
     elif opts.method == AUTO:
-        layout = _auto(mesh, opts)
+        raise InputError("method auto measures every projection: use the uv.auto stage or texprep.select.auto_layout")
     else:
         if opts.method == "xatlas":  # xatlas welds colocal vertices itself, may read normals/UVs
-            layout = _project(mesh, opts)
+            layout = _project(mesh, opts, ctx)
         else:
             welded, ids = weld_for_projection(mesh)
             layout = _project(welded, opts)
@@ -173,7 +190,7 @@ def _square_texels(layout: UVLayout, aspect: float) -> UVLayout:
     return UVLayout(uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
 
 
-def _project(mesh: Mesh, opts: UnwrapOptions) -> UVLayout:
+def _project(mesh: Mesh, opts: UnwrapOptions, ctx: RunContext | None = None) -> UVLayout:
     from texprep.geometry import projection
 
     common = {"tile_size": opts.tile_size, "repeat": opts.repeat}
@@ -183,73 +200,16 @@ def _project(mesh: Mesh, opts: UnwrapOptions) -> UVLayout:
         return projection.cylindrical(mesh, center=opts.center, axis=opts.axis, caps=opts.caps, **common)
     if opts.method == "box":
         return projection.box(mesh, tile_size=opts.tile_size)
+    from texprep.context import RunContext
     from texprep.geometry.xatlas_unwrap import xatlas_layout
 
+    ctx = ctx or RunContext()
     return xatlas_layout(
         mesh,
         options=opts.xatlas,
         tile_size=opts.tile_size,
         uv_space=opts.uv_space,
-        isolate=opts.isolate,
-        timeout=opts.timeout,
-        label=opts.label or mesh.name,
+        isolate=ctx.isolate,
+        timeout=ctx.timeout,
+        label=ctx.label or mesh.name,
     )
-
-
-def _auto(mesh: Mesh, opts: UnwrapOptions) -> UVLayout:
-    """The layout of the method with the lowest L2 stretch; its stats say what was compared."""
-    from dataclasses import replace
-
-    from texprep.report.best import best_projection
-
-    def for_method(m: str) -> UnwrapOptions:
-        around = m in ("spherical", "cylindrical")
-        return replace(opts, method=m, caps=opts.caps and m == "cylindrical",
-                       xatlas=opts.xatlas if m == "xatlas" else None,
-                       uv_space=opts.uv_space if m == "xatlas" else "tiles",
-                       repeat=opts.repeat if around else None, axis=opts.axis if around else "auto",
-                       center=opts.center if around else None)
-
-    per_method = {m: for_method(m) for m in METHODS}
-    best = best_projection(mesh, METHODS, "L2", tile_size=opts.tile_size, options=per_method)
-    layout = best.layout
-    stats = {**layout.stats, "auto": {"chosen": best.method, "metric": "l2_stretch",
-             "values": {m: r["l2_stretch"] for m, r in best.results.items()}, "errors": dict(best.errors)}}
-    return UVLayout(layout.uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
-
-
-def unwrap(mesh: Mesh | Asset, method: str = "spherical", *, options: UnwrapOptions | None = None, **kw: Any) -> Asset:
-    """Project, split at the seams and (by default) add MikkTSpace tangents; returns a new Asset."""
-    asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
-    opts = options or UnwrapOptions(method=method, **kw)
-    source = asset.mesh
-    layout = project(source, opts)
-    from texprep.geometry.layout import apply_layout
-
-    out = apply_layout(source, layout)
-    source_vertex = layout.vmapping
-    if opts.tangents:
-        from texprep.geometry.tangents import compute_tangents_with_map
-
-        out, tmap = compute_tangents_with_map(out)
-        source_vertex = source_vertex[tmap]
-    source_vertex = np.asarray(source_vertex).copy()
-    source_vertex.setflags(write=False)
-    meta = {
-        "method": layout.method,
-        "requested_method": opts.method,
-        "options": opts.as_dict(),
-        "uv_stats": dict(layout.stats),
-        "source_vertices": source.n_vertices,
-        "source_vertex": source_vertex,
-        "seam_vertices": int(layout.stats["seam_vertices"]),  # one definition: seam_vertex_count
-    }
-    return asset.replace(mesh=out, uv_layout=layout, meta=meta)
-
-
-def unwrap_stage(method: str = "spherical", **kw: Any):
-    """Pipeline stage factory: options are checked now, the unwrap runs when the stage is called."""
-    from texprep.pipeline import Stage
-
-    opts = UnwrapOptions(method=method, **kw)
-    return Stage(f"uv.{opts.method}", opts.as_dict(), lambda asset: unwrap(asset, options=opts))

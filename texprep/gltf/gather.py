@@ -26,6 +26,7 @@ from texprep.types import Asset, MaterialPack, Mesh, TextureMap
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"
+MAX_IMAGE_BYTES = 2**31  # GLB lengths are uint32: one image over 2 GiB cannot share a file
 RESTART_U16 = 65535  # primitive restart value for uint16 indices: never a real index
 # colour-space chunks: glTF says clients MUST ignore them, the validator warns on them
 PNG_COLOUR_CHUNKS = {b"iCCP", b"gAMA", b"cHRM", b"sRGB", b"cICP"}
@@ -167,6 +168,8 @@ def image_bytes(tmap: TextureMap) -> tuple[bytes, str]:
     """
     if tmap.path is not None:
         try:
+            if (size := tmap.path.stat().st_size) > MAX_IMAGE_BYTES:
+                raise InputError(f"{tmap.role} map is {size} bytes; a GLB holds at most 4 GiB in all", tmap.path)
             raw = tmap.path.read_bytes()
         except OSError as exc:
             raise InputError(f"cannot read {tmap.role} map: {exc.strerror or exc}", tmap.path) from exc

@@ -7,7 +7,6 @@ from texprep.ingest.imageio import DEFAULT_MAX_PIXELS
 from texprep.ingest.loader import load_pack
 from texprep.ingest.manifest import MANIFEST_NAME
 from texprep.ingest.naming import MAP_TOKENS, parse_name
-from texprep.ingest.stage import ingest_stage
 from texprep.ingest.writer import ingest_pack
 
 __all__ = [
@@ -16,7 +15,6 @@ __all__ = [
     "MAP_TOKENS",
     "dx_to_gl",
     "ingest_pack",
-    "ingest_stage",
     "load_pack",
     "pack_arm",
     "parse_name",

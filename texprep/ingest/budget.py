@@ -20,7 +20,7 @@ from texprep.errors import InputError
 from texprep.ingest.channels import ARM_LAYOUT
 from texprep.ingest.imageio import ImageInfo
 
-OVERHEAD = 192 << 20  # measured ~110 MiB in a fresh process besides the pixels (test_safety_packs)
+OVERHEAD = 32 << 20  # plugins and thread pools loaded on first use: ~3 MiB measured, plus slack
 
 
 @dataclass(frozen=True)
@@ -156,9 +156,9 @@ def check(plan: Any, max_memory: int, guess: bool) -> int:
         c = worst.files[0]
         i = c.info
         raise InputError(
-            f"{worst.name} would hold about {_gib(worst.nbytes)} at once, over --max-memory "
+            f"{worst.name} would hold about {_gib(worst.nbytes)} at once, over max_memory "
             f"{_gib(max_memory)}; largest file {i.width}x{i.height}x{i.channels} {i.bit_depth}-bit "
-            f"(downsize it, or raise --max-memory on a machine with more RAM)",
+            f"(downsize it, or raise max_memory on a machine with more RAM)",
             c.file.label,
         )
     return worst.nbytes
@@ -172,8 +172,8 @@ def parse_size(text: str | int | None, default: int) -> int:
         return default
     m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([kmgt]?)(?:i?b)?\s*", str(text), re.IGNORECASE)
     if m is None:
-        raise InputError(f"--max-memory must look like 8G, 512M or a number of bytes, got {text!r}")
+        raise InputError(f"max_memory must look like 8G, 512M or a number of bytes, got {text!r}")
     value = float(m[1]) * 1024 ** " kmgt".index(m[2].lower() or " ")
     if not 0 < value < 2**60:
-        raise InputError(f"--max-memory must be positive, got {text!r}")
+        raise InputError(f"max_memory must be positive, got {text!r}")
     return int(value)

@@ -148,7 +148,7 @@ def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
     if info.pixels > max_pixels:
         raise InputError(
             f"image is {info.width}x{info.height} = {info.pixels} pixels, over the limit of "
-            f"{max_pixels} (raise --max-pixels if this is intended)",
+            f"{max_pixels} (raise max_pixels if this is intended)",
             path,
         )
     check_complete(path, info.format)

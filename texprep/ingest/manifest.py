@@ -57,19 +57,19 @@ def contained_file(root: Path, name: Any, where: Path | str) -> Path:
     anything that is not a regular file, so a manifest cannot point at files elsewhere on disk.
     """
     if not isinstance(name, str) or not name or "\\" in name or "\0" in name:
-        raise InputError(f"map file must be a relative file name, got {name!r}", where)
+        raise InputError(f"map file must be a relative file name, got {_short(name)}", where)
     pure = PurePosixPath(name)
     if pure.is_absolute() or ".." in pure.parts or (len(name) > 1 and name[1] == ":"):
-        raise InputError(f"map file {name!r} is outside the pack folder (absolute or '..')", where)
+        raise InputError(f"map file {_short(name)} is outside the pack folder (absolute or '..')", where)
     path = root / pure
     try:
         real, base = path.resolve(strict=True), root.resolve(strict=True)
     except (OSError, RuntimeError):  # missing, dangling symlink or a symlink loop
-        raise InputError(f"map file {name!r} does not exist", where) from None
+        raise InputError(f"map file {_short(name)} does not exist", where) from None
     if real != base and base not in real.parents:
-        raise InputError(f"map file {name!r} is a symlink to {real}, outside the pack folder; refused", where)
+        raise InputError(f"map file {_short(name)} resolves through a symlink to {real}, outside the pack folder; refused", where)
     if not real.is_file():
-        raise InputError(f"map file {name!r} is not a regular file", where)
+        raise InputError(f"map file {_short(name)} is not a regular file", where)
     return path
 
 

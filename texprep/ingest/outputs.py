@@ -65,7 +65,10 @@ def _copy(c: Candidate, out: Path, stem: str, role: str, max_pixels: int, **extr
     imageio.read(c.file.path, max_pixels)  # decode once so a corrupt file is refused, not copied
     target = out / f"{stem}{COPYABLE[c.info.format]}"
     shutil.copyfile(c.file.path, target)
-    return _finish(target, role, "copied unchanged", [c], **extra)
+    entry = _finish(target, role, "copied unchanged", [c], **extra)
+    if entry["sha256"] != c.sha256:  # swapped or edited since it was hashed: never copy unseen bytes
+        raise InputError("file changed while it was being ingested (sha256 differs); run again", c.file.label)
+    return entry
 
 
 def _native_ext(arr: np.ndarray) -> str:

@@ -74,7 +74,7 @@ def parse_res(res: str | None) -> tuple[int, int | None] | None:
         return int(m[1]), None
     if m := re.fullmatch(r"(\d+)x(\d+)", text):
         return int(m[1]), int(m[2])
-    raise InputError(f"--res must look like 1k, 2048 or 1024x512, got {res!r}")
+    raise InputError(f"res must look like 1k, 2048 or 1024x512, got {res!r}")
 
 
 def _res_ok(info: imageio.ImageInfo, want: tuple[int, int | None]) -> bool:
@@ -131,7 +131,7 @@ def _choose(role: str, cands: list[Candidate], want, res: str | None, plan: Plan
     sizes = sorted({(c.info.width, c.info.height) for c in cands})
     if len(sizes) > 1:
         listing = ", ".join(c.describe() for c in cands)
-        raise InputError(f"{role}: files at several resolutions: {listing}; pick one with --res", cands[0].file.label)
+        raise InputError(f"{role}: files at several resolutions: {listing}; pick one with res", cands[0].file.label)
     cands = sorted(cands, key=lambda c: c.rank, reverse=True)
     if len(cands) > 1 and cands[0].rank == cands[1].rank:
         raise InputError(
@@ -183,9 +183,9 @@ def plan_pack(
     (the normal convention guess) comes after.
     """
     if normal_convention is not None and normal_convention not in CONVENTIONS:
-        raise InputError(f"--normal-convention must be gl or dx, got {normal_convention!r}")
+        raise InputError(f"normal_convention must be gl or dx, got {normal_convention!r}")
     if isinstance(max_memory, bool) or not isinstance(max_memory, int) or max_memory <= 0:
-        raise InputError(f"--max-memory must be a positive number of bytes, got {max_memory!r}")
+        raise InputError(f"max_memory must be a positive number of bytes, got {max_memory!r}")
     want = parse_res(res)
     if not files:
         raise InputError("the pack is empty", root)
@@ -207,7 +207,7 @@ def plan_pack(
         if role in by_role and (best := _choose(role, by_role[role], want, res, plan)):
             plan.chosen[role] = best
     if not plan.chosen:
-        raise InputError(f"no map at --res {res}", root)
+        raise InputError(f"no map at res {res}", root)
     normal = plan.chosen.get("normal")
     guess = (normal is not None and normal_convention is None and normal.match.convention is None
              and "displacement" in plan.chosen)

@@ -116,10 +116,10 @@ def ingest_pack(
         normal_convention = normal_convention or opts.get("normal_convention")
         pack = pack.root
     if tile_size_m is not None and not (math.isfinite(tile_size_m) and tile_size_m > 0):
-        raise InputError(f"--tile-size-m must be positive, got {tile_size_m}")
+        raise InputError(f"tile_size_m must be positive, got {tile_size_m}")
     src, out_dir = Path(pack), Path(out_dir)
     if not max_pixels > 0:
-        raise InputError(f"--max-pixels must be a positive number of pixels, got {max_pixels}")
+        raise InputError(f"max_pixels must be a positive number of pixels, got {max_pixels}")
     check_out_dir(out_dir, src, overwrite=overwrite)
     options = {"res": res, "normal_convention": normal_convention, "tile_size_m": tile_size_m}
     with open_pack(src, max_bytes=max_pixels * 16, exclude=out_dir) as (kind, files):

@@ -54,7 +54,7 @@ def render_html(report: dict[str, Any], images: dict[str, bytes]) -> str:
         f"<style>{CSS}</style></head><body>",
         "<h1>texprep distortion report</h1>",
         f"<p>schema {report['schema_version']}, texprep {escape(report['generator']['version'])}, "
-        f"{escape(report['created'])}; tile size {opts['tile_size']:g}{pack}. "
+        f"tile size {opts['tile_size']:g}{pack}. "
         f"{report['summary']['ok']} of {report['summary']['cells']} model &times; method cells measured, "
         f"{report['summary']['failed']} failed.</p>",
         "<h2>Recommendations</h2><table><tr><th>model</th><th>faces</th><th>recommended</th><th>why</th></tr>",

@@ -63,7 +63,7 @@ def render_markdown(report: dict[str, Any]) -> str:
     lines = [
         "# texprep distortion report",
         "",
-        f"schema {report['schema_version']}, texprep {report['generator']['version']}, {report['created']}; "
+        f"schema {report['schema_version']}, texprep {report['generator']['version']}; "
         f"tile size {report['options']['tile_size']:g}"
         + (f", pack {report['options']['pack']['name']}" if report["options"].get("pack") else ""),
         "",

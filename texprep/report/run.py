@@ -2,6 +2,9 @@
 
 ``build_report`` returns the report dict (schema.json) plus the UV geometry of each cell for
 the figures; ``write_report`` writes report.json/.md/.html and images/; ``run_report`` does both.
+Each cell is ``texprep.select.measure_method``, the same cell best_projection and uv.auto measure.
+Wall-clock times and the build time go to timings.json, apart from the results, so the same
+inputs give byte-identical report files.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.unwrap import METHODS, UnwrapOptions
 from texprep.report.best import (
@@ -40,6 +44,7 @@ class ReportRun:
 
     report: dict[str, Any]
     cells: dict[tuple[str, str], Measured] = field(default_factory=dict)
+    timings: dict[str, Any] = field(default_factory=dict)  # timings.json: kept out of the results
 
 
 def parse_methods(methods: str | Sequence[str] | None) -> tuple[str, ...] | None:
@@ -49,7 +54,7 @@ def parse_methods(methods: str | Sequence[str] | None) -> tuple[str, ...] | None
     items = methods.split(",") if isinstance(methods, str) else list(methods)
     names = tuple(dict.fromkeys(canonical_method(m) for m in items if m.strip()))
     if not names:
-        raise InputError("--methods is empty; give a comma list such as spherical,xatlas")
+        raise InputError("methods is empty; give a comma list such as spherical,xatlas")
     return names
 
 
@@ -97,18 +102,21 @@ def build_report(
     progress: Progress | None = None,
     keep_geometry: bool = True,
     texel_aspect: float = 1.0,
+    ctx: RunContext | None = None,
 ) -> ReportRun:
     """Measure every model with every method; a failing cell becomes that cell's error.
 
     ``methods`` None means all of METHODS plus "as-is" for models that have UVs. Raises
-    InputError if no cell at all could be measured.
+    InputError if no cell at all could be measured. ``ctx``: run settings (xatlas isolation,
+    timeout) of every cell.
     """
     wanted = parse_methods(methods)
     if not (np.isfinite(tile_size) and tile_size > 0):
-        raise InputError(f"tile size must be a positive number, got {tile_size}")
+        raise InputError(f"tile_size must be a positive number, got {tile_size}")
     if not models:
         raise InputError("no models given")
     say = progress or (lambda _d, _t, _w: None)
+    started, t0 = datetime.now(UTC).isoformat(timespec="seconds"), time.perf_counter()
     taken: set[str] = set()
     loaded = []
     for model in models:
@@ -126,11 +134,14 @@ def build_report(
     run = ReportRun(report={})
     total = sum(len(cols) for *_, cols in loaded)
     done, rows = 0, []
+    seconds: dict[str, dict[str, float]] = {}
     for model_id, name, path, mesh, err, cols in loaded:
         cells, ok = [], {}
         for method in cols:
             say(done, total, f"{name} / {method}")
-            cell, measured = _cell(mesh, method, err, tile_size, texel_aspect)
+            t_cell = time.perf_counter()
+            cell, measured = _cell(mesh, method, err, tile_size, texel_aspect, ctx)
+            seconds.setdefault(model_id, {})[method] = round(time.perf_counter() - t_cell, 3)
             cells.append(cell)
             if measured is not None:
                 ok[method] = cell["metrics"]
@@ -150,7 +161,6 @@ def build_report(
     run.report = {
         "schema_version": SCHEMA_VERSION,
         "generator": {"name": "texprep", "version": __version__},
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "options": {"methods": list(wanted) if wanted else None, "tile_size": float(tile_size), "texel_aspect": float(texel_aspect), "pack": pack},
         "methods": all_methods,
         "models": rows,
@@ -163,24 +173,25 @@ def build_report(
         },
         "images": {},
     }
+    run.timings = {"created": started, "total_s": round(time.perf_counter() - t0, 3), "cells": seconds}
     return run
 
 
-def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: float, texel_aspect: float = 1.0):
-    t0 = time.perf_counter()
-    cell: dict[str, Any] = {"method": method, "status": "error", "seconds": 0.0, "metrics": None, "error": None, "images": {}}
+def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: float, texel_aspect: float = 1.0,
+          ctx: RunContext | None = None):
+    """One model x method cell: select.measure_method (the stages uv.METHOD -> metrics)."""
+    cell: dict[str, Any] = {"method": method, "status": "error", "metrics": None, "error": None, "images": {}}
     measured = None
     if mesh is None:
         cell["error"] = f"model could not be loaded: {load_error}"
         return cell, None
     try:
         base = UnwrapOptions(method="spherical" if method == AS_IS else method, tile_size=tile_size, texel_aspect=texel_aspect)
-        measured = measure_method(mesh, method, base)
+        measured = measure_method(mesh, method, base, ctx)
         cell.update(status="ok", metrics=jsonable(measured.metrics))
     except Exception as exc:  # an xatlas crash or a degenerate model fails this cell only
         cell["error"] = error_text(exc)
         cell["error_type"] = type(exc).__name__
-    cell["seconds"] = round(time.perf_counter() - t0, 3)
     return cell, measured
 
 
@@ -225,7 +236,7 @@ def write_report(
         from texprep.report.figures import draw_all
 
         images = draw_all(run, progress=progress)
-    names = {"json": "report.json", "md": "report.md", "html": "report.html"}
+    names = {"json": "report.json", "md": "report.md", "html": "report.html", "timings": "timings.json"}
     with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as tmp:
         if images:
             (tmp / "images").mkdir()
@@ -234,6 +245,7 @@ def write_report(
         (tmp / names["json"]).write_text(json.dumps(report, indent=2) + "\n", "utf-8")
         (tmp / names["md"]).write_text(render_markdown(report), "utf-8")
         (tmp / names["html"]).write_text(render_html(report, images), "utf-8")
+        (tmp / names["timings"]).write_text(json.dumps(run.timings, indent=2) + "\n", "utf-8")
         write_record(tmp, "report")  # proves the folder ours to the next run
     return {k: out / v for k, v in names.items()}
 
@@ -248,6 +260,7 @@ def run_report(
     figures: bool = True,
     progress: Progress | None = None,
     overwrite: bool = False,
+    ctx: RunContext | None = None,
 ) -> dict[str, Any]:
     """Build and write the report for ``models`` into ``out_dir``; returns the report dict.
 
@@ -266,9 +279,11 @@ def run_report(
     pack_info = _pack_info(pack) if pack is not None else None
     size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
     aspect = (pack_info or {}).get("texel_aspect") or 1.0
-    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect)
+    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect,
+                       ctx=ctx)
     paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite)
     run.report["files"] = {k: str(v) for k, v in paths.items()}
+    run.report["timings"] = run.timings
     return run.report
 
 

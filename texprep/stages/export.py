@@ -39,5 +39,5 @@ def export_glb(asset: Asset | None, options: ExportOptions, ctx: RunContext) -> 
 
     need_mesh(asset, "export.glb")
     (path,) = _outputs(options, ctx)
-    write_glb(asset, path)
+    write_glb(asset, path, command="export.glb")  # the stamp names the stage, whichever road ran it
     return asset.replace(meta={"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path)})

@@ -131,3 +131,32 @@ def ingest(asset: Asset | None, options: IngestOptions, ctx: RunContext) -> Asse
     need_mesh(asset, "material.ingest")
     pack = resolve(options, ctx)
     return asset.replace(material=pack, meta={"pack": pack.name})
+
+
+@dataclass(frozen=True)
+class SourceMaterialOptions:
+    """``own_uvs``: the model keeps its own UVs (uv.as-is), so a textured material can stay."""
+
+    own_uvs: bool = False
+
+
+@register("material.source", SourceMaterialOptions)
+def source_material(asset: Asset | None, options: SourceMaterialOptions, ctx: RunContext) -> Asset:
+    """Keep a glTF model's own material where its UVs allow (docs/unwrap.md, "Materials")."""
+    from texprep.gltf.source_material import read_source_material
+
+    need_mesh(asset, "material.source")
+    model = asset.meta.get("model")
+    if model is None or Path(model).suffix.lower() not in (".gltf", ".glb"):
+        return asset  # only glTF files carry a material texprep can keep
+    cache = ctx.cache_root()
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix="source-", dir=cache))  # the maps live until the run ends
+    except OSError as exc:
+        raise InputError(f"cannot create the work folder: {exc.strerror}", cache) from None
+    source = read_source_material(model, work, own_uvs=options.own_uvs)
+    if source is None:
+        return asset
+    notes = (*asset.meta.get("notes", ()), *([source.note] if source.note else []))
+    return asset.replace(material=source.pack, meta={"notes": notes})

@@ -107,11 +107,21 @@ class AutoOptions:
     tile_size: float | None = None
     texel_aspect: float | None = None
     uv_set: int = 0
+    # each candidate takes those of these it understands (UnwrapOptions.for_method)
+    repeat: float | None = None
+    center: tuple[float, float, float] | None = None
+    axis: str = "auto"
+    caps: bool = False
+    xatlas: XatlasOptions | None = None
+    uv_space: str = "tiles"
 
     def __post_init__(self) -> None:
-        from texprep.report.best import METRICS, canonical_method
+        from texprep.geometry.unwrap import canonical_method
+        from texprep.select import METRICS
 
         _check_common(self)
+        _check_around(self)
+        one_of("uv_space", self.uv_space, ("tiles", "atlas"))
         if not self.methods:
             raise InputError("methods must name at least one UV method")
         for m in self.methods:
@@ -140,8 +150,8 @@ def _texel_aspect(opts: Any, asset: Asset) -> float:
     return 1.0
 
 
-def unwrap_options(method: str, opts: Any, asset: Asset, ctx: RunContext):
-    """The UnwrapOptions of ``method`` from a stage's options, the material and the context."""
+def unwrap_options(method: str, opts: Any, asset: Asset):
+    """The UnwrapOptions of ``method`` from a stage's options and the material."""
     from texprep.geometry.unwrap import UnwrapOptions
 
     kw: dict[str, Any] = {}
@@ -152,8 +162,14 @@ def unwrap_options(method: str, opts: Any, asset: Asset, ctx: RunContext):
     if method not in ("as-is",):
         kw["tile_size"] = _tile_size(opts, asset)
         kw["texel_aspect"] = _texel_aspect(opts, asset)
-    return UnwrapOptions(method=method, tangents=False, isolate=ctx.isolate, timeout=ctx.timeout,
-                         label=ctx.label or asset.meta.get("label") or asset.mesh.name, **kw)
+    return UnwrapOptions(method=method, **kw)
+
+
+def run_ctx(asset: Asset, ctx: RunContext) -> RunContext:
+    """The context with a label naming the model (xatlas's NativeCrash names it)."""
+    from dataclasses import replace
+
+    return replace(ctx, label=ctx.label or asset.meta.get("label") or asset.mesh.name)
 
 
 def apply(asset: Asset, layout: UVLayout, uv_set: int, requested: str, options: Any,
@@ -195,12 +211,21 @@ def _split_both(mesh: Mesh, layout: UVLayout, uv_set: int, before: np.ndarray) -
     )
 
 
+def _model(asset: Asset | None, stage: str) -> Asset:
+    """The asset of a uv stage, checked by the one rule every method applies (errors name the file)."""
+    from texprep.geometry.validate import check_unwrappable
+
+    need_mesh(asset, stage)
+    check_unwrappable(asset.mesh, asset.meta.get("model") or asset.mesh.name)
+    return asset
+
+
 def _project(method: str, asset: Asset | None, opts: Any, ctx: RunContext) -> Asset:
     from texprep.geometry.unwrap import project
 
-    need_mesh(asset, f"uv.{method}")
-    uo = unwrap_options(method, opts, asset, ctx)
-    layout = project(asset.mesh, uo)
+    _model(asset, f"uv.{method}")
+    uo = unwrap_options(method, opts, asset)
+    layout = project(asset.mesh, uo, ctx=run_ctx(asset, ctx))
     return apply(asset, layout, getattr(opts, "uv_set", 0), method, opts, uo.texel_aspect)
 
 
@@ -233,25 +258,26 @@ def as_is(asset: Asset | None, options: AsIsOptions, ctx: RunContext) -> Asset:
     """Keep the model file's own UVs (InputError if it has none)."""
     from texprep.geometry.unwrap import UnwrapOptions, project
 
-    need_mesh(asset, "uv.as-is")
-    layout = project(asset.mesh, UnwrapOptions(method="as-is", tangents=False))
+    _model(asset, "uv.as-is")
+    if asset.mesh.uvs is None:
+        raise InputError("model has no UVs, so there is nothing to keep as-is; pick a projection",
+                         asset.meta.get("model") or asset.mesh.name)
+    layout = project(asset.mesh, UnwrapOptions(method="as-is"))
     return apply(asset, layout, 0, "as-is", options)
 
 
 @register("uv.auto", AutoOptions)
 def auto(asset: Asset | None, options: AutoOptions, ctx: RunContext) -> Asset:
     """Measure each of ``methods`` and keep the one with the lowest ``metric``."""
-    from texprep.report.best import canonical_method
+    from texprep.geometry.unwrap import canonical_method
     from texprep.select import auto_layout
 
-    need_mesh(asset, "uv.auto")
+    _model(asset, "uv.auto")
     methods = tuple(dict.fromkeys(canonical_method(m) for m in options.methods))
-    base = unwrap_options("box", options, asset, ctx)
+    base = unwrap_options("auto", options, asset)
 
     def options_for(method: str):
-        from dataclasses import replace
+        return base.for_method(method if method != "as-is" else "box")
 
-        return replace(base, method=method if method != "as-is" else "box")
-
-    layout = auto_layout(asset.mesh, methods, options.metric, options_for)
+    layout = auto_layout(asset.mesh, methods, options.metric, options_for, run_ctx(asset, ctx))
     return apply(asset, layout, options.uv_set, "auto", options, base.texel_aspect)
