@@ -68,6 +68,24 @@ def main_hidden() -> Iterator[None]:
         sys.modules["__main__"] = main
 
 
+# one worker per core: BLAS/OpenMP threads inside each worker only spin against the others
+# (measured: pool 1.54x -> 1.73x the loop on 2 cores; the loop itself gains nothing from them)
+SINGLE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def single_threaded_workers() -> Iterator[None]:
+    """Workers (and a forkserver) started inside inherit one BLAS thread, unless the user set one."""
+    added = [k for k in SINGLE_THREAD_ENV if k not in os.environ]
+    for key in added:
+        os.environ[key] = "1"
+    try:
+        yield
+    finally:
+        for key in added:
+            os.environ.pop(key, None)
+
+
 def default_workers() -> int:
     return os.cpu_count() or 1
 
@@ -120,7 +138,7 @@ def _pool_round(
     by_index = dict(cells)
     try:
         futures: dict[Future, int] = {}
-        with main_hidden():  # workers start inside submit()
+        with main_hidden(), single_threaded_workers():  # workers start inside submit()
             for index, cell in cells:
                 futures[pool.submit(pool_task, index, shippable(cell), ctx)] = index
         todo = set(futures)
