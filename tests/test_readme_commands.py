@@ -23,16 +23,20 @@ def readme_commands() -> list[str]:
 def test_the_section_lists_every_command():
     cmds = readme_commands()
     assert cmds[0] == "texprep demo"  # the rest may use its output
-    assert {shlex.split(c)[1] for c in cmds} == {"demo", "ingest", "unwrap", "report"}
+    assert {shlex.split(c)[1] for c in cmds} == {"demo", "ingest", "unwrap", "report", "run"}
     assert all(c.startswith("texprep ") for c in cmds)
 
 
 def test_every_readme_command_runs_from_a_fresh_checkout(data_dir, tmp_path):
     for cmd in readme_commands():
-        args = [a.replace(DATA, str(data_dir)) for a in shlex.split(cmd)[1:]]
+        # a recipe is named relative to the repository root, like the test data
+        args = [str(REPO / a) if a.startswith("pipelines/") else a.replace(DATA, str(data_dir)) for a in shlex.split(cmd)[1:]]
         res = subprocess.run([sys.executable, "-m", "texprep", *args], cwd=tmp_path, capture_output=True, text=True, timeout=600)
         assert res.returncode == 0, f"{cmd}\n{res.stdout}\n{res.stderr}"
         out = args[args.index("-o") + 1] if "-o" in args else "texprep-demo"
         assert (tmp_path / out).exists(), cmd
     report = json.loads((tmp_path / "out" / "report" / "report.json").read_text())
     assert report["summary"]["failed"] == 0 and report["options"]["pack"]["name"]
+    runs = {name: json.loads((tmp_path / "out" / name / "run.json").read_text()) for name in ("packs", "models")}
+    assert all(c["status"] == "ok" for r in runs.values() for c in r["cells"])
+    assert len(runs["packs"]["cells"]) == len([p for p in (data_dir / "textures").iterdir() if p.is_dir()])
