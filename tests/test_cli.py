@@ -27,7 +27,7 @@ def test_every_command_has_help_with_an_example(cmd):
 
 
 def _run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "texprep", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "texprep", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 def test_missing_model_is_one_line_exit_2_no_traceback(tmp_path):

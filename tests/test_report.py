@@ -158,7 +158,7 @@ def test_nothing_measurable_exits_2_with_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "r"
     res = subprocess.run(
         [sys.executable, "-m", "texprep", "report", str(flat), "--methods", "spherical,box", "--no-figures", "-o", str(out)],
-        capture_output=True, text=True,
+        capture_output=True, text=True, timeout=300,
     )
     assert res.returncode == 2, res.stderr
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]

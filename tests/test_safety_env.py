@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import signal
+import select
 import subprocess
 import sys
 import textwrap
@@ -196,7 +197,8 @@ def test_a_live_runs_staging_is_left_alone(old_output):
     child = subprocess.Popen([sys.executable, "-c", CHILD, str(old_output), "live"],
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     try:
-        assert child.stdout.readline().strip() == b"ready"
+        ready, _, _ = select.select([child.stdout], [], [], 60)  # never block forever on a stuck child
+        assert ready and child.stdout.readline().strip() == b"ready"
         recover(old_output)  # another run starting on the same output
         staged = leftovers(old_output.parent)
         assert len(staged) == 1
