@@ -7,8 +7,8 @@ SIGKILL of a child process at a chosen point of the swap (docs/safety.md).
 from __future__ import annotations
 
 import os
-import signal
 import select
+import signal
 import subprocess
 import sys
 import textwrap

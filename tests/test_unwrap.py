@@ -1,6 +1,5 @@
 """`texprep unwrap` end to end on real models: valid glb, tangents equal to the reference."""
 
-import json
 import subprocess
 import sys
 
