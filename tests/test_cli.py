@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from texprep.cli import app
 
-COMMANDS = ["demo", "ingest", "unwrap", "report"]
+COMMANDS = ["demo", "ingest", "unwrap", "report", "bake", "render", "run"]
 runner = CliRunner()
 
 

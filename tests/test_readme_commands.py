@@ -23,7 +23,7 @@ def readme_commands() -> list[str]:
 def test_the_section_lists_every_command():
     cmds = readme_commands()
     assert cmds[0] == "texprep demo"  # the rest may use its output
-    assert {shlex.split(c)[1] for c in cmds} == {"demo", "ingest", "unwrap", "report", "run"}
+    assert {shlex.split(c)[1] for c in cmds} == {"demo", "ingest", "unwrap", "report", "bake", "render", "run"}
     assert all(c.startswith("texprep ") for c in cmds)
 
 

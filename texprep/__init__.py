@@ -14,6 +14,7 @@ _LAZY = {
     "ingest_pack": "texprep.ingest",
     "load_mesh": "texprep.geometry.io",
     "unwrap": "texprep.unwrap_job",  # the stage list uv.METHOD -> tangents
+    "bake": "texprep.bake_job",  # uv.METHOD -> subdivide -> displace -> tangents -> weld
     "compute_tangents": "texprep.geometry.tangents",
     "measure": "texprep.metrics.distortion",
     "best_projection": "texprep.select",

@@ -61,7 +61,9 @@ def run_demo(
     say = progress or (lambda _m: None)
     with atomic_dir(out, verify=lambda: check_output_dir(out, "demo", overwrite=overwrite)) as tmp:
         pack, results = _run(tmp, out, methods, models, say)
+        baked = _bake(tmp, out, say) if DEMO_BAKE in models else None
         files = _report(tmp, out, pack, methods, models, say, figures) if report else {}
+        renders = _renders(tmp, out, results, say) if report else {}
         write_record(tmp, "demo")
     notes = [] if figures or not report else ["the report has no figures: pip install 'texprep[report]' for them"]
     return {
@@ -69,9 +71,20 @@ def run_demo(
         "pack": {"name": pack.name, "roles": sorted(pack.maps), "resolution": list(pack.resolution),
                  "manifest": str(out / "sample-pack" / "material.json")},
         "results": results,
+        "baked": baked,  # the bust subdivided and displaced by the sample pack (texprep.bake_job)
         "report": files,
+        "renders": renders,
         "notes": notes,
     }
+
+
+DEMO_BAKE = "bust"
+
+
+def _bake(tmp: Path, out: Path, say: Callable[[str], None]) -> dict[str, Any]:
+    from texprep.bake_job import demo_bake
+
+    return demo_bake(tmp, out, say)
 
 
 def _have_matplotlib() -> bool:
@@ -145,3 +158,12 @@ def _report(tmp: Path, out: Path, pack: Any, methods, models, say, figures: bool
                        texel_aspect=info["texel_aspect"])
     paths = write_report(run, tmp / "report", figures=figures, progress=progress)
     return {k: str(out / p.relative_to(tmp)) for k, p in paths.items()}
+
+
+def _renders(tmp: Path, out: Path, results: list[dict[str, Any]], say) -> dict[str, str]:
+    """renders/: a contact sheet per model and mode (pbr, checker) of the cells' .glb files."""
+    from texprep.render.sheet import render_sheets
+
+    glbs = {(r["model"], r["method"]): tmp / Path(r["glb"]).relative_to(out) for r in results if "glb" in r}
+    sheets = render_sheets(glbs, tmp / "renders", progress=say)
+    return {name: str(out / "renders" / name) for name in sheets}

@@ -1,5 +1,6 @@
-"""Mesh loading: texprep's own OBJ, OFF and glTF readers, trimesh for PLY / STL, pymeshlab
-(in a child process, with a timeout) for what trimesh cannot read. Rules: docs/loading.md."""
+"""Mesh loading: texprep's own OBJ, OFF, glTF and binary PLY readers, trimesh for STL and other
+PLY, pymeshlab (in a child process, with a timeout) for what trimesh cannot read.
+Rules: docs/loading.md."""
 
 from __future__ import annotations
 
@@ -113,6 +114,17 @@ def _read_off(path: Path, size: int) -> list[_Part]:
     return [_Part(positions, faces, None, None)]
 
 
+def _read_ply(path: Path, size: int) -> list[_Part] | None:
+    """Binary PLY of a common layout (texprep/geometry/ply.py); None: trimesh reads it."""
+    from texprep.geometry.ply import read_ply
+
+    ply = read_ply(path, _read_bounded(path, size))
+    if ply is None:
+        return None
+    check_indices(ply.faces, len(ply.positions), path)
+    return [_Part(ply.positions, ply.faces, ply.normals, ply.uvs)] if len(ply.faces) else []
+
+
 def _read_gltf(path: Path, max_bytes: int | None) -> list[_Part]:
     from texprep.gltf.read import read_primitives
 
@@ -194,22 +206,40 @@ def _read_meshlab(path: Path) -> list[_Part]:
     return [_Part(positions, faces, None, uv)]
 
 
+def _sealed(a: np.ndarray | None) -> np.ndarray | None:
+    """``a`` made read-only when this loader owns all of it, so Mesh shares it, not copies it."""
+    if a is not None and a.base is None and a.flags.c_contiguous:
+        a.setflags(write=False)
+    return a
+
+
 def _merge(parts: list[_Part], path: Path) -> Mesh:
-    offsets = np.cumsum([0] + [len(p.positions) for p in parts])
-    positions = np.concatenate([p.positions for p in parts])
-    faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets[:-1], strict=True)])
+    if len(parts) == 1:  # the usual case: no concatenated copies of a big mesh
+        positions, faces = parts[0].positions, parts[0].faces
+    else:
+        offsets = np.cumsum([0] + [len(p.positions) for p in parts])
+        positions = np.concatenate([p.positions for p in parts])
+        faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets[:-1], strict=True)])
     check_geometry(positions, faces, path)
     normals = []
     for p in parts:
-        smooth = smooth_normals(p.positions, p.faces)
-        normals.append(smooth if p.normals is None else _unit(p.normals, smooth))
+        if p.normals is None:
+            normals.append(smooth_normals(p.positions, p.faces))
+            continue
+        length = np.linalg.norm(p.normals, axis=1, keepdims=True)
+        ok = np.isfinite(length) & (length > 1e-300)
+        if ok.all():  # the usual case: no smooth normals to compute (a tenth of a big load)
+            normals.append(p.normals / length)
+        else:
+            normals.append(_unit(p.normals, smooth_normals(p.positions, p.faces)))
     # UVs survive only if every part has them: a partial set would be meaningless zeros
     uvs = None
     if all(p.uvs is not None for p in parts):
-        uvs = np.concatenate([p.uvs for p in parts])
+        uvs = parts[0].uvs if len(parts) == 1 else np.concatenate([p.uvs for p in parts])
         if not np.isfinite(uvs).all():
             raise InputError("texture coordinates contain NaN or infinite values", path)
-    return Mesh(positions, faces, np.concatenate(normals), uvs, name=path.stem)
+    vn = normals[0] if len(normals) == 1 else np.concatenate(normals)
+    return Mesh(*(_sealed(a) for a in (positions, faces, vn, uvs)), name=path.stem)
 
 
 def load_mesh(path: str | Path, *, max_bytes: int | None = None) -> Mesh:
@@ -238,6 +268,8 @@ def load_mesh(path: str | Path, *, max_bytes: int | None = None) -> Mesh:
             parts = _read_off(p, size)
         elif ext in (".gltf", ".glb"):
             parts = _read_gltf(p, max_bytes)
+        elif ext == ".ply" and (ply := _read_ply(p, size)) is not None:
+            parts = ply
         else:
             if ext == ".stl":
                 _check_stl(p)

@@ -7,7 +7,10 @@ bad number, or a face with fewer than 3 corners is an InputError naming the line
 
 Parsing is numpy over whole blocks of same-kind lines (not a Python loop per line): the
 corners of polygons are fan-triangulated, and a corner is one output vertex per distinct
-(v, vt, vn) triple, so UV and normal seams stay split as trimesh splits them.
+(v, vt, vn) triple, so UV and normal seams stay split as trimesh splits them. Face blocks
+whose lines all have one shape (what exporters write) take a fast path checked on the
+positions of spaces and slashes alone; any other block takes the general path, which words
+every error (docs/loading.md; tests/test_readers_obj.py runs both on the same files).
 """
 
 from __future__ import annotations
@@ -65,23 +68,28 @@ class _Parser:
                 nl_before = np.array([data.count(b"\n", 0, s) for s in starts], np.int64)
                 joins = nl_before - np.arange(len(starts))  # joined line, in new numbering
                 data = _CONTINUATION.sub(b" ", data)
-        if b"#" in data:  # comments run to the end of the line
-            data = re.sub(rb"#[^\n]*", b"", data)
+        data = _drop_comments(data)
         if not data.endswith(b"\n"):
             data += b"\n"
-        if b"\n " in data or data.startswith(b" "):
-            data = re.sub(rb"(?m)^ +", b"", data)
-        self.data = data
-        self.joins = joins
         buf = np.frombuffer(data, np.uint8)
         ends = np.flatnonzero(buf == 10)
-        self.starts = np.concatenate([[0], ends[:-1] + 1])
+        starts = np.concatenate([[0], ends[:-1] + 1])
+        if (buf[starts] == 32).any() and _indented(data, starts, ends, buf):
+            data = re.sub(rb"(?m)^ +", b"", data)  # rare: statements indented by spaces
+            buf = np.frombuffer(data, np.uint8)
+            ends = np.flatnonzero(buf == 10)
+            starts = np.concatenate([[0], ends[:-1] + 1])
+        self.data = data
+        self.joins = joins
+        self.starts = starts
         self.ends = ends
-        pad = np.concatenate([buf, np.zeros(3, np.uint8)])
-        c0, c1, c2 = pad[self.starts], pad[self.starts + 1], pad[self.starts + 2]
+        last = len(buf) - 1  # the final newline: reading past a line's end sees a separator
+        c0 = buf[starts]
+        c1 = buf[np.minimum(starts + 1, last)]
+        c2 = buf[np.minimum(starts + 2, last)]
         sep1 = (c1 == 32) | (c1 == 10)
         sep2 = (c2 == 32) | (c2 == 10)
-        kind = np.full(len(self.starts), -1, np.int8)
+        kind = np.full(len(starts), -1, np.int8)
         kind[(c0 == 118) & sep1] = 0  # v
         kind[(c0 == 118) & (c1 == 116) & sep2] = 1  # vt
         kind[(c0 == 118) & (c1 == 110) & sep2] = 2  # vn
@@ -96,8 +104,9 @@ class _Parser:
     def fail(self, line: int, message: str) -> InputError:
         return InputError(f"line {int(self.line_no(line))}: {message}", self.path)
 
-    def block(self, k: int) -> tuple[np.ndarray, bytes]:
-        """(line indices, text) of every line of kind ``k``, its keyword blanked out."""
+    def block(self, k: int, raw: bool = False) -> tuple[np.ndarray, bytes]:
+        """(line indices, text) of every line of kind ``k``, its keyword blanked out (kept if
+        ``raw``); every line keeps its length, so offsets match the file's."""
         lines = np.flatnonzero(self.kind == k)
         if not len(lines):
             return lines, b""
@@ -107,11 +116,21 @@ class _Parser:
         run_a = np.concatenate([[0], brk])
         run_b = np.concatenate([brk, [len(lines)]]) - 1
         blank = b" " * len(word)
+        table = bytes.maketrans(word, blank)
         pieces = []
         for a, b in zip(lines[run_a], lines[run_b], strict=True):
-            s = self.data[self.starts[a] + len(word) : self.ends[b] + 1]
-            pieces.append(s.replace(b"\n" + word, b"\n" + blank))
-        return lines, b"".join(pieces)
+            s = self.data[self.starts[a] : self.ends[b] + 1]
+            n = b - a + 1
+            if raw:
+                pieces.append(s)
+                continue
+            # one translate pass when the keyword's letters occur only as keywords (no 'v' or
+            # 't' in a number, no 'f' in an index), else the exact keyword replace
+            if all(s.count(c) == n for c in set(word)):
+                pieces.append(s.translate(table))
+            else:
+                pieces.append(blank + s[len(word) :].replace(b"\n" + word, b"\n" + blank))
+        return lines, pieces[0] if len(pieces) == 1 else b"".join(pieces)
 
     def run(self) -> ObjMesh:
         pos_lines, pos = self.floats(0, 3, 3)
@@ -171,9 +190,87 @@ class _Parser:
         raise InputError(f"malformed {kind}s", self.path)  # pragma: no cover - found above
 
     def faces(self, pos: np.ndarray, vt: np.ndarray, vn: np.ndarray) -> ObjMesh:
-        lines, text = self.block(3)
+        lines, text = self.block(3, raw=True)
         if not len(lines):
             raise InputError(f"no faces ('f' lines) among {len(pos)} vertices", self.path)
+        line_end = np.cumsum(self.ends[lines] - self.starts[lines] + 1) - 1  # newlines in text
+        parsed = _uniform_faces(text, line_end)
+        del text
+        if parsed is None:
+            parsed = self.general_faces(self.block(3)[1], lines)
+        k, corner_line, ints, per, has_vt, has_vn = parsed
+        uniform = all(bool((a == a[0]).all()) for a in (per, k, has_vt, has_vn))
+        table = first = None
+        if uniform:  # every corner has the same fields: strided views, no gathers
+            table = ints.reshape(-1, int(per[0]))
+            fields = [table[:, 0], table[:, 1] if has_vt[0] else None, table[:, -1] if has_vn[0] else None]
+        else:
+            first = np.concatenate([[0], np.cumsum(per)[:-1]])
+            fields = [ints[first], None, None]
+        v_idx = self.resolve(fields[0], 0, corner_line, lines, len(pos), "v")
+        # every vt / vn index is checked; they are used only if every corner has one
+        vt_idx = vn_idx = None
+        if uniform:
+            if fields[1] is not None:
+                vt_idx = self.resolve(fields[1], 1, corner_line, lines, len(vt), "vt")
+            if fields[2] is not None:
+                vn_idx = self.resolve(fields[2], 2, corner_line, lines, len(vn), "vn")
+        else:
+            if has_vt.any():
+                sel = np.flatnonzero(has_vt)
+                got = self.resolve(ints[first[sel] + 1], 1, corner_line[sel], lines, len(vt), "vt")
+                vt_idx = got if len(sel) == len(corner_line) else None
+            if has_vn.any():
+                sel = np.flatnonzero(has_vn)
+                got = self.resolve(ints[first[sel] + per[sel] - 1], 2, corner_line[sel], lines, len(vn), "vn")
+                vn_idx = got if len(sel) == len(corner_line) else None
+        # checked: free the parsed fields before the gathers
+        del parsed, ints, per, corner_line, has_vt, has_vn, fields, table, first
+        # fan triangulation: corners (0, i, i+1) of each polygon
+        n_tri = k - 2
+        if uniform:
+            kk = int(k[0])
+            face_of = np.repeat(np.arange(len(k)), kk - 2) if kk > 3 else np.arange(len(k))
+            fan = np.array([[0, i, i + 1] for i in range(1, kk - 1)])  # (kk - 2, 3)
+            tri_corners = ((np.arange(len(k)) * kk)[:, None, None] + fan).reshape(-1, 3)
+        else:
+            face_of = np.repeat(np.arange(len(k)), n_tri)
+            corner0 = np.concatenate([[0], np.cumsum(k)[:-1]])
+            step = np.arange(len(face_of)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+            c0 = corner0[face_of]
+            tri_corners = np.stack([c0, c0 + step, c0 + step + 1], axis=1)
+        if vt_idx is None and vn_idx is None:
+            # unreferenced v lines are dropped (as trimesh does), the rest keep their order
+            used = np.zeros(len(pos), bool)
+            used[v_idx] = True
+            positions, uvs, normals = pos[used], None, None
+            tris = (np.cumsum(used) - 1)[v_idx[tri_corners]]
+        else:
+            corner_vertex, inverse = _distinct_corners(v_idx, vt_idx, vn_idx, len(pos))
+            has_uv, has_normal = vt_idx is not None, vn_idx is not None
+            del v_idx, vt_idx, vn_idx
+            positions = pos[corner_vertex[:, 0]]
+            uvs = vt[corner_vertex[:, 1]] if has_uv else None
+            normals = vn[corner_vertex[:, 2]] if has_normal else None
+            tris = inverse[tri_corners]
+        tri_line = lines[face_of]
+        mats, face_mat, groups, face_group, libs = self.names(tri_line)
+        return ObjMesh(
+            positions=positions,
+            faces=tris,
+            uvs=uvs,
+            normals=normals,
+            face_line=self.line_no(tri_line),
+            face_material=face_mat,
+            face_group=face_group,
+            materials=mats,
+            groups=groups,
+            mtllibs=libs,
+        )
+
+
+    def general_faces(self, text: bytes, lines: np.ndarray):
+        """(corners per line, line of each corner, ints, fields per corner, has vt, has vn)."""
         a = np.frombuffer(text, np.uint8)
         tok = _token_starts(a)  # corner starts
         nl = np.flatnonzero(a == 10)
@@ -204,51 +301,7 @@ class _Parser:
             ints = np.zeros(0, np.int64)
         if len(ints) != per.sum():
             self.bad_token(lines, int)
-        first = np.concatenate([[0], np.cumsum(per)[:-1]])
-        v_idx = self.resolve(ints[first], 0, corner_line, lines, len(pos), "v")
-        # every vt / vn index is checked; they are used only if every corner has one
-        vt_idx = vn_idx = None
-        if has_vt.any():
-            sel = np.flatnonzero(has_vt)
-            got = self.resolve(ints[first[sel] + 1], 1, corner_line[sel], lines, len(vt), "vt")
-            vt_idx = got if len(sel) == len(tok) else None
-        if has_vn.any():
-            sel = np.flatnonzero(has_vn)
-            got = self.resolve(ints[first[sel] + per[sel] - 1], 2, corner_line[sel], lines, len(vn), "vn")
-            vn_idx = got if len(sel) == len(tok) else None
-        # fan triangulation: corners (0, i, i+1) of each polygon
-        n_tri = k - 2
-        face_of = np.repeat(np.arange(len(k)), n_tri)
-        corner0 = np.concatenate([[0], np.cumsum(k)[:-1]])
-        step = np.arange(len(face_of)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
-        c0 = corner0[face_of]
-        tri_corners = np.stack([c0, c0 + step, c0 + step + 1], axis=1)
-        if vt_idx is None and vn_idx is None:
-            # unreferenced v lines are dropped (as trimesh does), the rest keep their order
-            used = np.zeros(len(pos), bool)
-            used[v_idx] = True
-            positions, uvs, normals = pos[used], None, None
-            tris = (np.cumsum(used) - 1)[v_idx[tri_corners]]
-        else:
-            corner_vertex, inverse = _distinct_corners(v_idx, vt_idx, vn_idx, len(pos))
-            positions = pos[corner_vertex[:, 0]]
-            uvs = vt[corner_vertex[:, 1]] if vt_idx is not None else None
-            normals = vn[corner_vertex[:, 2]] if vn_idx is not None else None
-            tris = inverse[tri_corners]
-        tri_line = lines[face_of]
-        mats, face_mat, groups, face_group, libs = self.names(tri_line)
-        return ObjMesh(
-            positions=positions,
-            faces=tris,
-            uvs=uvs,
-            normals=normals,
-            face_line=self.line_no(tri_line),
-            face_material=face_mat,
-            face_group=face_group,
-            materials=mats,
-            groups=groups,
-            mtllibs=libs,
-        )
+        return k, corner_line, ints, per, has_vt, has_vn
 
     def resolve(
         self,
@@ -260,6 +313,8 @@ class _Parser:
         word: str,
     ) -> np.ndarray:
         """1-based / negative OBJ indices -> 0-based, checked (InputError naming the line)."""
+        if len(idx) and 0 < idx.min() and idx.max() <= total:  # the usual case, in two passes
+            return idx - 1
         before = None
         if (idx < 0).any():  # relative: -1 is the last one defined above the face's line
             before = np.cumsum(self.kind == k)[lines][corner_line]
@@ -306,6 +361,96 @@ class _Parser:
         return mats, _state(tri_line, mat_at, mat_id), groups, _state(tri_line, grp_at, grp_id), libs
 
 
+_F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
+
+
+def _uniform_faces(text: bytes, nl: np.ndarray):
+    """The general_faces tuple when every f line is ``f c c ...`` with the same number of corners,
+    all of the first corner's form (v, v/vt, v//vn, v/vt/vn), single spaces; else None.
+
+    Checked on the positions of spaces and slashes alone (a few passes over the bytes, the rest
+    on small per-line arrays), so a file that is not that regular takes the general path, which
+    words every error.
+    """
+    a = np.frombuffer(text, np.uint8)
+    n = len(nl)
+    head = text[2 : nl[0]].split()  # text is the f lines as written, from 'f '
+    if len(head) < 3 or text.count(b"f") != n:
+        return None
+    n_corner, n_slash, dbl = len(head), head[0].count(b"/"), b"//" in head[0]
+    if n_slash > 2:
+        return None
+    sp = np.flatnonzero(a == 32)
+    if len(sp) != n * n_corner:
+        return None
+    sl = np.flatnonzero(a == 47) if n_slash else np.zeros(0, np.int64)
+    if len(sl) != n * n_corner * n_slash:
+        return None
+    sp = sp.reshape(n, n_corner)
+    line_start = np.concatenate([[0], nl[:-1] + 1])
+    # 'f', one space; corners end at the next space or the newline
+    if not (sp[:, 0] == line_start + 1).all():
+        return None
+    bounds = np.column_stack([sp, nl])  # (n, corners + 1)
+    if (np.diff(bounds, axis=1) < 2).any():
+        return None
+    if n_slash:
+        sl = sl.reshape(n, n_corner, n_slash)
+        if ((sl[:, :, 0] - bounds[:, :-1]) < 2).any() or ((bounds[:, 1:] - sl[:, :, -1]) < 2).any():
+            return None
+        if n_slash == 2:
+            gap = sl[:, :, 1] - sl[:, :, 0]
+            if ((gap == 1) != dbl).any() or (gap < 1).any():
+                return None
+    per_corner = 1 + n_slash - dbl
+    del a, sp, sl, bounds  # the position arrays are as big as the ints: free them first
+    try:
+        ints = np.fromstring(text.translate(_F_SLASH_TO_SPACE), sep=" ", dtype=np.int64)
+    except ValueError:
+        return None
+    if len(ints) != n * n_corner * per_corner:
+        return None
+    k = np.full(n, n_corner, np.int64)
+    corner_line = np.repeat(np.arange(n), n_corner)
+    per = np.full(n * n_corner, per_corner, np.int64)
+    has_vt = np.full(n * n_corner, n_slash >= 1 and not dbl)
+    has_vn = np.full(n * n_corner, n_slash == 2)
+    return k, corner_line, ints, per, has_vt, has_vn
+
+
+_FEW = 20_000  # more comments / indented lines than this: one regex pass over the file instead
+
+
+def _drop_comments(data: bytes) -> bytes:
+    """``data`` with every ``#`` comment blanked to spaces (offsets and lines unchanged)."""
+    pos = data.find(b"#")
+    if pos < 0:
+        return data
+    spans = []
+    while pos >= 0:
+        end = data.find(b"\n", pos)
+        end = len(data) if end < 0 else end
+        if pos and data[pos - 1] != 10:  # a whole-line comment is simply a line of no kind
+            spans.append((pos, end))
+            if len(spans) > _FEW:
+                return re.sub(rb"#[^\n]*", lambda m: b" " * len(m.group()), data)
+        pos = data.find(b"#", end)
+    if not spans:
+        return data
+    out = bytearray(data)
+    for a, b in spans:
+        out[a:b] = b" " * (b - a)
+    return bytes(out)
+
+
+def _indented(data: bytes, starts: np.ndarray, ends: np.ndarray, buf: np.ndarray) -> bool:
+    """Whether a line that starts with a space holds a statement (not only blanks)."""
+    lines = np.flatnonzero(buf[starts] == 32)
+    if len(lines) > _FEW:
+        return True
+    return any(data[starts[i] : ends[i]].strip() for i in lines)
+
+
 def _per_token(marks: np.ndarray, tok: np.ndarray) -> np.ndarray:
     """How many of the sorted offsets ``marks`` fall in each token [tok[i], tok[i + 1])."""
     return np.diff(np.searchsorted(marks, tok), append=len(marks))
@@ -322,6 +467,8 @@ def _state(tri_line: np.ndarray, at: list[int], ids: list[int]) -> np.ndarray:
     """For each triangle, the id set by the last statement above its line (-1 if none)."""
     if not at:
         return np.full(len(tri_line), -1, np.int64)
+    if at[-1] < tri_line[0]:  # the usual case: one state set above every face
+        return np.full(len(tri_line), ids[-1], np.int64)
     j = np.searchsorted(np.asarray(at), tri_line, side="right") - 1
     return np.where(j >= 0, np.asarray(ids, np.int64)[np.maximum(j, 0)], -1)
 
@@ -335,6 +482,9 @@ def _distinct_corners(
     used[v] = True
     seen = []
     for a in cols:
+        if a is v or np.array_equal(a, v):  # 'f 1/1/1 ...': the same index, one value per v
+            seen.append(np.arange(n_pos))
+            continue
         first = np.zeros(n_pos, np.int64)
         first[v] = a  # the last write wins; if any corner disagrees, v has two values
         if not (first[v] == a).all():

@@ -26,6 +26,7 @@ from texprep.types import Asset, MaterialPack, Mesh, TextureMap
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"
+WEBP_EXT = "EXT_texture_webp"  # a RIFF/WEBP image is embedded through this extension
 MAX_IMAGE_BYTES = 2**31  # GLB lengths are uint32: one image over 2 GiB cannot share a file
 RESTART_U16 = 65535  # primitive restart value for uint16 indices: never a real index
 # colour-space chunks: glTF says clients MUST ignore them, the validator warns on them
@@ -112,7 +113,10 @@ def _gather_material(model: GltfModel, pack: MaterialPack, has_uvs: bool) -> int
 
         return gather_material(model, pack)
     albedo, arm, normal = (pack.get(r) if has_uvs else None for r in ("albedo", "arm", "normal"))
-    pbr: dict[str, Any] = {"baseColorFactor": [1.0, 1.0, 1.0, 1.0]}
+    colour = pack.manifest.get("defaults", {}).get("albedo") if albedo is None else None
+    # no albedo map: the manifest's default colour (ingest records it) as the factor
+    factor = [float(c) for c in colour][:4] if isinstance(colour, (list, tuple)) and len(colour) == 4 else [1.0] * 4
+    pbr: dict[str, Any] = {"baseColorFactor": factor}
     material: dict[str, Any] = {"name": pack.name, "pbrMetallicRoughness": pbr}
     if albedo is not None:
         pbr["baseColorTexture"] = {"index": _texture(model, albedo), "texCoord": 0}
@@ -152,11 +156,17 @@ def _texture(model: GltfModel, tmap: TextureMap) -> int:
         ]
     for i, image in enumerate(model.doc.get("images", [])):
         if model.blobs[image["bufferView"]].data == data:
-            return next(t for t, tex in enumerate(model.doc["textures"]) if tex["source"] == i)
+            return next(t for t, tex in enumerate(model.doc["textures"])
+                        if tex.get("source", tex.get("extensions", {}).get(WEBP_EXT, {}).get("source")) == i)
     name = tmap.path.stem if tmap.path is not None else tmap.role
     image = model.append(
         "images", {"bufferView": model.add_blob(data), "mimeType": mime, "name": name}
     )
+    if mime == "image/webp":  # EXT_texture_webp has no core fallback here: required
+        for key in ("extensionsUsed", "extensionsRequired"):
+            if WEBP_EXT not in model.doc.setdefault(key, []):
+                model.doc[key].append(WEBP_EXT)
+        return model.append("textures", {"sampler": 0, "extensions": {WEBP_EXT: {"source": image}}})
     return model.append("textures", {"sampler": 0, "source": image})
 
 
@@ -181,6 +191,8 @@ def image_bytes(tmap: TextureMap) -> tuple[bytes, str]:
             )
         if raw.startswith(PNG_MAGIC):
             return strip_png_colour(raw, tmap), "image/png"
+        if raw[:4] == b"RIFF" and raw[8:12] == b"WEBP":
+            return raw, "image/webp"
         if raw.startswith(JPEG_MAGIC):
             if jpeg_frame(raw) not in WEB_JPEG:  # CMYK/YCCK, 12-bit, lossless, arithmetic
                 return _to_png(tmap, raw), "image/png"

@@ -1,0 +1,145 @@
+"""Fidelity against a path tracer: DamagedHelmet under venice_sunset_1k.hdr, texprep vs Cycles.
+
+usage: python benchmarks/bench_fidelity.py [--size 512] [--samples 64] [--venv DIR]
+
+Installs the ``bpy`` wheel (Blender as a module, with numpy<2) into its own venv (default
+~/.cache/texprep/bpy-venv; never a test dependency), renders the same camera in Cycles and
+prints SSIM and PSNR of texprep's frame against it (target SSIM >= 0.9), plus both timings.
+Both sides use the "Standard" view (no tone curve: texprep with tonemap off), no extra light.
+Conventions matched: glTF Y-up is Blender's Z-up with (x, y, z) -> (x, -z, y); texprep's
+equirect lookup, u = atan2(z, x) / 2pi + 1/2, is Cycles' 1/2 - atan2(y_b, x_b) / 2pi unrotated; the camera's vertical fov and the
+asset's unit-sphere framing are rebuilt in Blender from the imported bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+BLENDER_SCRIPT = r"""
+import json, math, sys, time
+import bpy, mathutils
+a = json.loads(sys.argv[-1])
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=a["model"])
+objs = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+pts = [o.matrix_world @ mathutils.Vector(c) for o in objs for c in o.bound_box]
+lo = mathutils.Vector([min(p[i] for p in pts) for i in range(3)])
+hi = mathutils.Vector([max(p[i] for p in pts) for i in range(3)])
+centre = (lo + hi) / 2
+verts = [o.matrix_world @ v.co for o in objs for v in o.data.vertices]
+radius = max((v - centre).length for v in verts)
+ex, ey, ez = a["eye"]  # texprep's eye in unit-sphere glTF coordinates
+eye = centre + mathutils.Vector((ex, -ez, ey)) * radius
+cam_data = bpy.data.cameras.new("cam")
+cam_data.sensor_fit = "VERTICAL"
+cam_data.angle = math.radians(a["fov"])
+cam = bpy.data.objects.new("cam", cam_data)
+bpy.context.scene.collection.objects.link(cam)
+cam.location = eye
+cam.rotation_euler = (centre - eye).to_track_quat("-Z", "Y").to_euler()
+bpy.context.scene.camera = cam
+world = bpy.data.worlds.new("w")
+bpy.context.scene.world = world
+world.use_nodes = True
+nt = world.node_tree
+env = nt.nodes.new("ShaderNodeTexEnvironment")
+env.image = bpy.data.images.load(a["env"])
+nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])
+s = bpy.context.scene
+s.render.engine = "CYCLES"
+s.cycles.device = "CPU"
+s.cycles.samples = a["samples"]
+s.cycles.use_denoising = True
+s.render.resolution_x = s.render.resolution_y = a["size"]
+s.render.resolution_percentage = 100
+s.view_settings.view_transform = "Standard"
+s.view_settings.look = "None"
+s.render.image_settings.file_format = "PNG"
+s.render.filepath = a["out"]
+t = time.perf_counter()
+bpy.ops.render.render(write_still=True)
+print("CYCLES_SECONDS", time.perf_counter() - t)
+"""
+
+
+def bpy_python(venv: Path) -> Path:
+    py = venv / "bin" / "python"
+    ok = py.exists() and subprocess.run([str(py), "-c", "import bpy"], capture_output=True).returncode == 0
+    if not ok:
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "bpy>=4.2,<4.5", "numpy<2"], check=True)
+    return py
+
+
+def ssim(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean SSIM over the RGB channels (Wang et al. 2004: Gaussian window sigma 1.5, K = 0.01, 0.03)."""
+    from scipy.ndimage import gaussian_filter
+
+    c1, c2 = (0.01 * 255) ** 2, (0.03 * 255) ** 2
+    out = []
+    for ch in range(3):
+        x, y = a[..., ch].astype(float), b[..., ch].astype(float)
+        mx, my = gaussian_filter(x, 1.5), gaussian_filter(y, 1.5)
+        vx = gaussian_filter(x * x, 1.5) - mx * mx
+        vy = gaussian_filter(y * y, 1.5) - my * my
+        cov = gaussian_filter(x * y, 1.5) - mx * my
+        out.append(((2 * mx * my + c1) * (2 * cov + c2) / ((mx * mx + my * my + c1) * (vx + vy + c2))).mean())
+    return float(np.mean(out))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--samples", type=int, default=64)
+    ap.add_argument("--venv", default=str(Path.home() / ".cache" / "texprep" / "bpy-venv"))
+    a = ap.parse_args()
+    data = Path(os.environ.get("TEXPREP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    model = data / "gltf-reference" / "DamagedHelmet.glb"
+    envp = data / "envmaps" / "venice_sunset_1k.hdr"
+    from PIL import Image
+
+    from texprep.render.camera import Camera
+    from texprep.render.env import load_environment
+    from texprep.render.job import load_asset
+    from texprep.render.scene import Light, RenderOptions, render
+
+    cam = Camera.view("front")
+    with tempfile.TemporaryDirectory() as work:
+        asset = load_asset(model, work)
+        env = load_environment(envp)
+        opts = RenderOptions(size=a.size, camera=cam, light=Light(intensity=0.0), tonemap=False)
+        render(asset, env, opts, cache_dir=Path(work) / "ibl")
+        t = time.perf_counter()
+        ours = render(asset, env, opts, cache_dir=Path(work) / "ibl").image
+        t_ours = time.perf_counter() - t
+        py = bpy_python(Path(a.venv))
+        out = Path(work) / "cycles.png"
+        script = Path(work) / "scene.py"
+        script.write_text(BLENDER_SCRIPT)
+        args = {"model": str(model), "env": str(envp), "eye": list(map(float, cam.eye())), "fov": cam.fov,
+                "size": a.size, "samples": a.samples, "out": str(out)}
+        res = subprocess.run([str(py), str(script), "--", json.dumps(args)], capture_output=True, text=True)
+        if res.returncode != 0:
+            sys.exit(f"Cycles failed: {res.stderr[-2000:]}")
+        t_cycles = float(next(ln.split()[1] for ln in res.stdout.splitlines() if ln.startswith("CYCLES_SECONDS")))
+        theirs = np.asarray(Image.open(out).convert("RGB"))
+        side = Path(tempfile.gettempdir()) / "texprep_vs_cycles.png"
+        Image.fromarray(np.hstack([ours, theirs])).save(side)
+    mse = float(np.mean((ours.astype(float) - theirs.astype(float)) ** 2))
+    psnr = 10 * np.log10(255 ** 2 / mse) if mse > 0 else float("inf")
+    print(f"load average {os.getloadavg()}")
+    print(f"texprep {t_ours:.3f} s, Cycles ({a.samples} spp, denoised) {t_cycles:.1f} s; ratio {t_cycles / t_ours:.0f}x")
+    print(f"SSIM {ssim(ours, theirs):.4f} (target 0.9), PSNR {psnr:.2f} dB; side by side: {side}")
+
+
+if __name__ == "__main__":
+    main()

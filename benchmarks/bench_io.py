@@ -1,0 +1,177 @@
+"""Benchmark: texprep's mesh readers against ``trimesh.load`` (time, peak memory), start-up.
+
+Files: max-planck (OBJ), stanford-bunny (OBJ), igea (binary PLY, triangle strips) from the test
+data, and a 1.1M-triangle bunny (stanford-bunny subdivided twice, spherical UVs and smooth
+normals) written here to a temporary OBJ (``f a/a/a``), binary PLY and glb. Each reader runs in
+a fresh child process (so peak RSS is its own): time is the best of ``--repeat`` reads of the
+file (warm page cache), memory is the child's peak RSS above its RSS after imports, against the
+size of the arrays it returns. Then the start-up of ``texprep --help`` and the whole
+``texprep unwrap --method spherical`` of the 1.1M OBJ (wall time and peak RSS).
+Goals (issue 12, docs/loading.md): OBJ <= 1.0 s, PLY <= 0.3 s, glb <= 0.2 s, memory <= 3x the
+arrays; start-up <= 0.4 s; the unwrap <= 2 s and 1 GB.
+
+    .venv/bin/python benchmarks/bench_io.py [--repeat 3] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("TEXPREP_DATA", ROOT.parent / "shared" / "data")) / "models"
+PY = sys.executable
+TEXPREP = str(Path(PY).with_name("texprep"))
+
+# one read in a child: prints {"best": s, "extra_mb": peak RSS above the post-import RSS, ...}
+CHILD = r"""
+import json, resource, sys, time
+import numpy as np
+reader, path, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
+if reader == "texprep":
+    from texprep.geometry.io import load_mesh
+    def read():
+        m = load_mesh(path)
+        return [m.positions, m.indices, m.normals, m.uvs]
+else:
+    import trimesh
+    def read():
+        m = trimesh.load(path, process=False, force="mesh")
+        uv = getattr(m.visual, "uv", None)
+        return [m.vertices, m.faces, m.vertex_normals, uv]
+def rss_mb():
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+base = rss_mb()
+best = float("inf")
+for i in range(repeat):
+    t0 = time.perf_counter()
+    arrays = read()
+    best = min(best, time.perf_counter() - t0)
+    if i == 0:
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        size = sum(a.nbytes for a in arrays if a is not None) / 2**20
+        n_tri = len(arrays[1])
+    del arrays
+print(json.dumps({"best": best, "extra_mb": peak - base, "arrays_mb": size, "n_tri": n_tri}))
+"""
+
+
+def build_big(folder: str | Path) -> dict[str, Path]:
+    """The 1.1M-triangle bunny (subdivided twice, spherical UVs, smooth normals) as OBJ, PLY, glb."""
+    import trimesh
+
+    from texprep.geometry.io import load_mesh, smooth_normals
+    from texprep.gltf import write_glb
+    from texprep.types import Asset, Mesh
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    src = load_mesh(DATA / "stanford-bunny.obj")
+    pos, faces = trimesh.remesh.subdivide(src.positions, src.indices)
+    pos, faces = trimesh.remesh.subdivide(pos, faces)
+    normals = smooth_normals(pos, faces)
+    d = pos - pos.mean(axis=0)
+    r = np.linalg.norm(d, axis=1)
+    uv = np.column_stack([0.5 + np.arctan2(d[:, 1], d[:, 0]) / (2 * np.pi),
+                          np.arccos(np.clip(d[:, 2] / r, -1, 1)) / np.pi])
+    out = {"obj": folder / "bunny-1m.obj", "ply": folder / "bunny-1m.ply", "glb": folder / "bunny-1m.glb"}
+    with open(out["obj"], "w") as fh:
+        fh.write("# stanford-bunny subdivided twice\nmtllib bunny.mtl\no bunny\nusemtl skin\n")
+        np.savetxt(fh, pos, fmt="v %.6f %.6f %.6f")
+        np.savetxt(fh, uv, fmt="vt %.6f %.6f")
+        np.savetxt(fh, normals, fmt="vn %.6f %.6f %.6f")
+        np.savetxt(fh, np.repeat(faces + 1, 3, axis=1), fmt="f %d/%d/%d %d/%d/%d %d/%d/%d")
+    vert = np.empty(len(pos), [(k, "<f4") for k in ("x", "y", "z", "nx", "ny", "nz", "s", "t")])
+    for k, col in zip(vert.dtype.names, np.column_stack([pos, normals, uv]).T, strict=True):
+        vert[k] = col
+    face = np.empty(len(faces), [("n", "u1"), ("i", "<i4", (3,))])
+    face["n"], face["i"] = 3, faces
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(pos)}\n"
+        + "".join(f"property float {k}\n" for k in vert.dtype.names)
+        + f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    with open(out["ply"], "wb") as fh:
+        fh.write(header.encode())
+        fh.write(vert.tobytes())
+        fh.write(face.tobytes())
+    write_glb(Asset(Mesh(pos, faces, normals, uv, name="bunny")), out["glb"])
+    return out
+
+
+def read_in_child(reader: str, path: Path, repeat: int) -> dict:
+    got = subprocess.run([PY, "-c", CHILD, reader, str(path), str(repeat)],
+                         capture_output=True, text=True, check=True)
+    return json.loads(got.stdout.strip().splitlines()[-1])
+
+
+def timed_command(args: list[str], repeat: int) -> tuple[float, float]:
+    """(best wall time in s, peak RSS in MB) of a command run ``repeat`` times."""
+    best, peak = float("inf"), 0.0
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        pid = subprocess.Popen(args, stdout=subprocess.DEVNULL)
+        _, status, usage = os.wait4(pid.pid, 0)
+        best = min(best, time.perf_counter() - t0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise SystemExit(f"{' '.join(args)} failed")
+        peak = max(peak, usage.ru_maxrss / 1024)
+    return best, peak
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--keep", help="write the 1.1M files here and keep them (reused if present)")
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (2 cores, shared)")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(args.keep or tmp)
+        big = {k: folder / f"bunny-1m.{k}" for k in ("obj", "ply", "glb")}
+        if not all(p.exists() for p in big.values()):
+            big = build_big(folder)
+        files = [DATA / "max-planck.obj", DATA / "stanford-bunny.obj", DATA / "igea.ply",
+                 big["obj"], big["ply"], big["glb"]]
+        print(f"{'file':<22}{'MB':>6}{'tris':>11} | {'texprep s':>9} {'x arrays':>8} | "
+              f"{'trimesh s':>9} {'x arrays':>8} | {'speed-up':>8}")
+        for path in files:
+            ours = read_in_child("texprep", path, args.repeat)
+            try:
+                peer = read_in_child("trimesh", path, args.repeat)
+                if peer["n_tri"] != ours["n_tri"]:  # trimesh reads no faces from tristrips
+                    raise ValueError(f"{peer['n_tri']} triangles")
+                peer_s = f"{peer['best']:>9.3f} {peer['extra_mb'] / peer['arrays_mb']:>8.2f}"
+                ratio = f"{peer['best'] / ours['best']:>7.1f}x"
+            except (subprocess.CalledProcessError, ValueError) as exc:
+                why = str(exc) if isinstance(exc, ValueError) else "fails"
+                peer_s, ratio = f"{why:>18}", f"{'-':>8}"
+            print(f"{path.name:<22}{path.stat().st_size / 1e6:>6.0f}{ours['n_tri']:>11,} | "
+                  f"{ours['best']:>9.3f} {ours['extra_mb'] / ours['arrays_mb']:>8.2f} | "
+                  f"{peer_s} | {ratio}")
+        help_s, _ = timed_command([TEXPREP, "--help"], args.repeat)
+        bare_s, _ = timed_command([PY, "-c", "import numpy"], args.repeat)
+        print(f"texprep --help: {help_s:.3f} s (python -c 'import numpy': {bare_s:.3f} s, "
+              f"ratio {help_s / bare_s:.2f}x)")
+        glb = Path(tmp) / "unwrap-out.glb"
+        unwrap_s, unwrap_mb = timed_command(
+            [TEXPREP, "unwrap", str(big["obj"]), "--method", "spherical", "-o", str(glb),
+             "--overwrite"], args.repeat)
+        print(f"texprep unwrap --method spherical of the 1.1M OBJ: {unwrap_s:.2f} s, "
+              f"peak {unwrap_mb:.0f} MB")
+    print(f"load average after {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""The `render` stage in a stage list, and contact sheets with a failed cell marked."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from texprep import registry
+from texprep.context import RunContext
+from texprep.errors import InputError
+from texprep.render.sheet import contact_sheet
+
+
+def test_render_stage_writes_the_planned_pngs_and_screen_metrics(tmp_path):
+    stage = registry.make("render", views=["front", "top"], modes=["checker", "normals"], size=64)
+    ctx = RunContext(out_dir=tmp_path, values={"model": "torus", "method": "box"}, cache_dir=tmp_path / "cache")
+    planned = stage.outputs(ctx)
+    assert len(planned) == 4
+    stages = [registry.make("load", sample="torus"), registry.make("uv.box"), registry.make("tangents"), stage]
+    asset = registry.run(stages, None, ctx)
+    for p in planned:
+        img = np.asarray(Image.open(p))
+        assert img.shape == (64, 64, 3) and img.std() > 5
+    assert set(asset.meta["screen_metrics"]) == {"front", "top"}
+    for figures in asset.meta["screen_metrics"].values():
+        assert figures["pixels"] > 300 and figures["l2_stretch"] >= 1.0 and figures["angle"]["mean"] >= 1.0
+
+
+@pytest.mark.parametrize("opts, words", [({"views": ["sideways"]}, "unknown view"), ({"modes": ["glossy"]}, "unknown mode"),
+                                         ({"size": 0}, "size must"), ({"file": "x.jpg"}, "must end in .png")])
+def test_bad_options_fail_when_made(opts, words):
+    with pytest.raises(InputError, match=words):
+        registry.make("render", **opts)
+
+
+def test_contact_sheet_marks_a_failed_cell_and_keeps_the_rest():
+    tile = 40
+    good = np.full((tile, tile, 3), 200, np.uint8)
+    cells = {("box", "front"): good, ("box", "top"): good, ("xatlas", "front"): "xatlas crashed", ("xatlas", "top"): good}
+    sheet = contact_sheet(cells, ["box", "xatlas"], ["front", "top"], tile, "torus - pbr")
+    h, w = sheet.shape[:2]
+    assert (w, h) == (90 + 2 * tile, 36 + 2 * tile)
+    failed = sheet[36 + tile:36 + 2 * tile, 90:90 + tile]
+    assert (failed[..., 0].astype(int) - failed[..., 1] > 100).any()  # the red cross
+    assert (sheet[36:36 + tile, 90:90 + tile] == 200).all()  # a good cell as given
+
+
+def test_render_stage_sheet_marks_a_failed_frame_and_completes(tmp_path):
+    # a model without UVs: the checker frames fail, the normals frames are drawn
+    stage = registry.make("render", views=["front", "top"], modes=["normals", "checker"], size=48,
+                          sheet="sheets/{model}.png")
+    ctx = RunContext(out_dir=tmp_path, values={"model": "torus"}, cache_dir=tmp_path / "cache")
+    (planned,) = stage.outputs(ctx)
+    asset = registry.run([registry.make("load", sample="torus"), stage], None, ctx)
+    assert str(planned) in asset.meta["outputs"]
+    sheet = np.asarray(Image.open(planned)).astype(int)
+    assert sheet.shape == (36 + 2 * 48, 90 + 2 * 48, 3)
+    normals = sheet[36:36 + 48, 90:90 + 48]
+    failed = sheet[36 + 48:36 + 96, 90:90 + 48]
+    assert normals.std() > 10  # a picture
+    assert ((failed[..., 0] - failed[..., 1]) > 100).any()  # the red cross of a failed cell
+    assert asset.meta["screen_metrics"] == {}  # no UVs: nothing measured

@@ -1,0 +1,78 @@
+"""Start-up stays light: the CLI and every command's --help import no heavy module (issue 12).
+
+Checked on sys.modules in a fresh interpreter, not on time (the machine is shared): a heavy
+import at module level anywhere on the CLI's import path makes these fail by name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+# modules that cost tens to hundreds of ms to import; each is imported where it is used
+HEAVY = (
+    "trimesh", "scipy", "OpenImageIO", "matplotlib", "pymeshlab", "xatlas", "rich.progress",
+    "dask", "distributed", "PIL", "imageio", "jinja2", "networkx", "pandas",
+)
+
+PROBE = """
+import importlib, json, os, sys
+heavy = json.loads(sys.argv[1])
+for name in os.environ.get("PROBE_PRELOAD", "").split():
+    importlib.import_module(name)
+argv = sys.argv[2:]
+if argv:
+    sys.argv = ["texprep", *argv]
+    from texprep.cli import main
+    try:
+        main()
+    except SystemExit as exc:
+        code = exc.code
+    else:
+        code = 0
+else:
+    import texprep, texprep.cli  # noqa: F401
+    code = 0
+print(json.dumps({"code": code, "loaded": [m for m in heavy if m in sys.modules]}))
+"""
+
+
+def _probe(*argv: str, preload: str = "") -> dict:
+    got = subprocess.run(
+        [sys.executable, "-c", PROBE, json.dumps(HEAVY), *argv],
+        capture_output=True, text=True, timeout=120, check=True,
+        env={**os.environ, "PROBE_PRELOAD": preload},
+    )
+    return json.loads(got.stdout.strip().splitlines()[-1])
+
+
+def test_import_texprep_cli_is_light():
+    assert _probe()["loaded"] == []
+
+
+def test_probe_sees_a_heavy_import():
+    # the probe itself must be able to fail: a module loaded on the way is reported by name
+    assert _probe("--help", preload="trimesh.exchange.obj")["loaded"] == ["trimesh"]
+
+
+def _commands() -> list[str]:
+    import typer
+
+    from texprep.cli import app
+
+    return sorted(typer.main.get_command(app).commands)
+
+
+def test_every_known_command_is_probed():
+    assert {"unwrap", "ingest", "report", "run", "demo"} <= set(_commands())
+
+
+@pytest.mark.parametrize("argv", [("--help",)] + [(c, "--help") for c in _commands()])
+def test_help_is_light(argv):
+    got = _probe(*argv)
+    assert got["code"] == 0
+    assert got["loaded"] == [], f"texprep {' '.join(argv)} imported {got['loaded']}"

@@ -1,0 +1,158 @@
+"""`texprep bake` as a library call: model + pack -> a subdivided, displaced, textured .glb.
+
+The stage list (one road, texprep.registry.run): ``load -> material.ingest | material.source ->
+uv.METHOD -> subdivide -> displace -> tangents -> weld -> textures -> export.glb``. ``bake``
+is the in-memory part (a mesh or Asset in, an Asset out); ``bake_file`` writes and summarises.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from texprep import registry
+from texprep.context import RunContext
+from texprep.errors import InputError
+from texprep.geometry.unwrap import AS_IS, UnwrapOptions
+from texprep.select import uv_stage
+from texprep.types import Asset, Mesh
+from texprep.unwrap_job import literal
+
+
+def geometry_stages(subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
+                    ) -> list[registry.Stage]:
+    """``subdivide -> displace -> tangents -> weld`` with the given stage options."""
+    return [registry.make("subdivide", **(subdivide or {})), registry.make("displace", **(displace or {})),
+            registry.make("tangents"), registry.make("weld")]
+
+
+def bake(
+    mesh: Mesh | Asset,
+    pack: str | Path | None = None,
+    *,
+    method: str = "xatlas",
+    level: int | str = "auto",
+    scheme: str = "midpoint",
+    max_faces: int | None = None,
+    scale: float | None = None,
+    midlevel: float | None = None,
+    scale_with_repeat: bool = False,
+    ctx: RunContext | None = None,
+) -> Asset:
+    """Unwrap (unless ``method`` is None), subdivide, displace, tangents, weld; returns an Asset.
+
+    ``pack`` is a raw or ingested pack attached first (None keeps ``mesh``'s material).
+    """
+    asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
+    stages = [registry.make("material.ingest", pack=Path(pack))] if pack is not None else []
+    if method is not None:
+        stages.append(uv_stage(UnwrapOptions(method=method), tile_size_given=False))
+    stages += geometry_stages({"level": level, "scheme": scheme, "max_faces": max_faces},
+                              {"scale": scale, "midlevel": midlevel, "scale_with_repeat": scale_with_repeat})
+    with tempfile.TemporaryDirectory(prefix="texprep-bake-") as tmp:
+        run_ctx = ctx or RunContext(cache_dir=Path(tmp))
+        return registry.run(stages, asset, run_ctx)
+
+
+def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None = None, method: str = "xatlas",
+                subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
+                max_texture: int | None = 2048, texture_format: str | None = None,
+                texture_quality: int = 90) -> list[registry.Stage]:
+    """The stage list of ``texprep bake`` (options checked now, before any I/O)."""
+    model = Path(model)
+    stages = [registry.make("load", path=model)]
+    if pack is not None:
+        stages.append(registry.make("material.ingest", pack=Path(pack)))
+    elif model.suffix.lower() in (".gltf", ".glb"):
+        stages.append(registry.make("material.source", own_uvs=method == AS_IS))
+    stages.append(uv_stage(UnwrapOptions(method=method), tile_size_given=False))
+    stages += geometry_stages(subdivide, displace)
+    stages.append(registry.make("textures", max_size=max_texture, format=texture_format, quality=texture_quality))
+    stages.append(registry.make("export.glb", name=literal(Path(out).name)))
+    return stages
+
+
+def _l2_stretch(asset: Asset) -> float | None:
+    """L2 stretch of the baked mesh as written (seams welded by its welded vertex)."""
+    from texprep.metrics.distortion import measure
+
+    try:
+        m = measure(asset.mesh, texel_aspect=float(asset.meta.get("texel_aspect", 1.0)),
+                    position_ids=asset.mesh.source_vertex)
+    except InputError:
+        return None
+    return float(m["l2_stretch"])
+
+
+def bake_file(
+    model: str | Path,
+    out: str | Path,
+    *,
+    pack: str | Path | None = None,
+    method: str = "xatlas",
+    subdivide: dict[str, Any] | None = None,
+    displace: dict[str, Any] | None = None,
+    max_texture: int | None = 2048,
+    texture_format: str | None = None,
+    texture_quality: int = 90,
+    overwrite: bool = False,
+    progress: Callable[[str], None] | None = None,
+    ctx: RunContext | None = None,
+) -> dict[str, Any]:
+    """Run ``bake_stages`` and write ``out``; return a summary (line, bake error, counts)."""
+    from texprep.ownership import check_output_file
+
+    model, out = Path(model), Path(out)
+    if out.suffix.lower() != ".glb":
+        raise InputError("output must be a .glb file", out)
+    stages = bake_stages(model, out, pack=pack, method=method, subdivide=subdivide, displace=displace,
+                         max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality)
+    check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
+    base = ctx or RunContext()
+    with tempfile.TemporaryDirectory(prefix="texprep-bake-") as tmp:
+        run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
+                          overwrite=overwrite, label=base.label or model.name, progress=progress or base.progress)
+        asset = registry.run(stages, None, run_ctx)
+    sub, err, dinfo = asset.meta["subdivide"], asset.meta.get("bake_error"), asset.meta.get("displacement")
+    notes = list(asset.meta.get("notes", ()))
+    summary = {
+        "model": str(model), "output": str(out), "method": asset.meta["method"],
+        "material": asset.material.name if asset.material is not None else None,
+        "level": sub["level"], "scheme": sub["scheme"], "faces_before": sub["faces_before"],
+        "triangles": asset.mesh.n_faces, "vertices": asset.mesh.n_vertices,
+        "welded_vertices": sub["welded_vertices"], "bytes": out.stat().st_size,
+        "subdivide": sub, "displacement": dinfo, "bake_error": err, "l2_stretch": _l2_stretch(asset),
+        "stages": [s.name for s in stages], "warnings": notes,
+    }
+    error_text = (f"bake error RMS {err['rms']:.3g} ({err['rms_fraction']:.1%} of the amplitude), "
+                  f"max {err['max']:.3g} ({err['max_fraction']:.1%})") if err else "not displaced"
+    mb = summary["bytes"] / 1e6
+    summary["line"] = (f"{model.name} ({sub['faces_before']:,} tris) -> {out.name} ({mb:.1f} MB), "
+                       f"{summary['method']}, level {sub['level']} {sub['scheme']}: {asset.mesh.n_faces:,} tris, "
+                       f"{asset.mesh.n_vertices:,} vertices; {error_text}" + "".join(f"\n{n}" for n in notes))
+    return summary
+
+
+DEMO_BAKE_MODEL = "bust"
+DEMO_BAKE_FACES = 100_000  # keeps the demo's bake well under a second or two
+
+
+def demo_bake(tmp: Path, out: Path, say: Callable[[str], None]) -> dict[str, Any]:
+    """The demo's bake: the sample bust with the sample pack's displacement, glb/bust_baked.glb.
+
+    ``tmp`` is the demo's staging folder (its ingested sample-pack/), ``out`` the folder named in
+    the row; the stage list is ``bake_stages``' geometry on a sample model.
+    """
+    say(f"{DEMO_BAKE_MODEL}: bake")
+    stages = [registry.make("load", sample=DEMO_BAKE_MODEL), registry.make("material.ingest", pack=tmp / "sample-pack"),
+              registry.make("uv.cylindrical"), *geometry_stages({"max_faces": DEMO_BAKE_FACES}),
+              registry.make("export.glb", name="glb/bust_baked.glb")]
+    asset = registry.run(stages, None, RunContext(out_dir=tmp, cache_dir=tmp / ".bake-cache"))
+    glb = Path(asset.meta["glb"])
+    err = asset.meta.get("bake_error") or {}
+    return {"model": DEMO_BAKE_MODEL, "glb": str(out / glb.relative_to(tmp)), "bytes": glb.stat().st_size,
+            "level": asset.meta["subdivide"]["level"], "triangles": asset.mesh.n_faces,
+            "bake_rms_fraction": err.get("rms_fraction"), "bake_max_fraction": err.get("max_fraction")}

@@ -1,0 +1,148 @@
+"""Displacement: move each welded vertex along its smooth normal by (h - midlevel) * scale.
+
+``h`` is sampled bilinearly (wrapping: the map tiles) at each UV vertex; a welded vertex with
+several UV copies (a seam) takes the **average** of their heights, so every copy moves to the
+same place. The bake error compares the result with the displaced surface sampled at 4x the
+density (docs/bake.md has the formulas).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.geometry.subdivide import Subdivided, _edges, smooth_normals
+
+DEFAULT_TEXELS_PER_VERTEX = 4.0  # auto level: about one vertex per 2x2 texels of the map
+
+
+@dataclass(frozen=True)
+class HeightMap:
+    """Heights in [0, 1] as float64 (H, W), row 0 at the top of the image (v = 1)."""
+
+    pixels: np.ndarray
+    bit_depth: int
+    path: Path | None = None
+
+    @property
+    def peak_to_peak(self) -> float:
+        return float(self.pixels.max() - self.pixels.min())
+
+
+def load_height(path: Path, bit_depth: int | None = None) -> HeightMap:
+    """Channel 0 of a displacement map; NaN or heights outside [0, 1] are an InputError."""
+    from texprep.ingest import imageio
+
+    pixels, info = imageio.read(path, channels=1)
+    h = pixels[..., 0]
+    if h.dtype == np.uint16:
+        h = h.astype(np.float64) / 65535.0
+    elif h.dtype == np.uint8:
+        h = h.astype(np.float64) / 255.0
+    else:
+        h = h.astype(np.float64)
+        bad = int((~np.isfinite(h)).sum())
+        if bad:
+            raise InputError(f"displacement map has {bad} NaN or infinite heights", path)
+        lo, hi = float(h.min()), float(h.max())
+        if lo < 0.0 or hi > 1.0:
+            raise InputError(f"displacement heights must lie in [0, 1], got [{lo:.4g}, {hi:.4g}]", path)
+    return HeightMap(np.ascontiguousarray(h), bit_depth or info.bit_depth, path)
+
+
+def sample(height: HeightMap, uv: np.ndarray) -> np.ndarray:
+    """Bilinear, wrapping samples at ``uv`` (tiles, OpenGL origin: v up; texel centres at +0.5)."""
+    hgt, wid = height.pixels.shape
+    x = uv[:, 0] * wid - 0.5
+    y = (1.0 - uv[:, 1]) * hgt - 0.5  # image rows run down, v runs up
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = x - x0, y - y0
+    xi0, yi0 = x0.astype(np.int64) % wid, y0.astype(np.int64) % hgt
+    xi1, yi1 = (xi0 + 1) % wid, (yi0 + 1) % hgt
+    p = height.pixels
+    top = p[yi0, xi0] * (1 - fx) + p[yi0, xi1] * fx
+    bottom = p[yi1, xi0] * (1 - fx) + p[yi1, xi1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def uv_area(uvs: np.ndarray, uv_faces: np.ndarray) -> float:
+    """Total UV area in tiles squared (overlaps counted twice)."""
+    t = uvs[uv_faces]
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    return float(0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum())
+
+
+def auto_level(s: Subdivided, map_size: tuple[int, int], texels_per_vertex: float, max_faces: int) -> tuple[int, dict]:
+    """Smallest level with about one vertex per ``texels_per_vertex`` texels, capped by max_faces.
+
+    texels covered = UV area (tiles^2) x W x H; a level-L mesh has about F x 4^L / 2 vertices.
+    """
+    faces = len(s.faces)
+    if faces > max_faces:
+        raise InputError(f"the model already has {faces:,} faces, more than max_faces {max_faces:,}")
+    texels = uv_area(s.uvs, s.uv_faces) * map_size[0] * map_size[1]
+    want = texels / texels_per_vertex
+    level = 0
+    while len(s.positions) + faces * (4**level - 1) / 2 < want and faces * 4 ** (level + 1) <= max_faces:
+        level += 1
+    capped = len(s.positions) + faces * (4**level - 1) / 2 < want
+    return level, {"texels": texels, "wanted_vertices": want, "capped_by_max_faces": bool(capped)}
+
+
+@dataclass(frozen=True)
+class Displaced:
+    """The displaced welded surface, its new normals, and the bake error numbers."""
+
+    positions: np.ndarray  # welded, displaced
+    normals: np.ndarray  # welded, recomputed after displacement
+    offset: np.ndarray  # welded: signed distance moved along the smooth normal
+    error: dict
+
+
+def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float) -> Displaced:
+    """Displace ``s``'s welded vertices; seam copies average their heights (one rule)."""
+    if not (math.isfinite(scale) and math.isfinite(midlevel)):
+        raise InputError(f"displacement scale and midlevel must be finite, got {scale}, {midlevel}")
+    n = len(s.positions)
+    base_normals = smooth_normals(s.positions, s.faces)
+    h_uv = sample(height, s.uvs)
+    copies = np.bincount(s.uv_to_pos, minlength=n)
+    h = np.bincount(s.uv_to_pos, h_uv, minlength=n) / np.maximum(copies, 1)
+    offset = (h - midlevel) * scale
+    pos = s.positions + base_normals * offset[:, None]
+    normals = smooth_normals(pos, s.faces)
+    error = bake_error(s, base_normals, pos, height, scale, midlevel)
+    return Displaced(pos, normals, offset, error)
+
+
+def bake_error(s: Subdivided, base_normals: np.ndarray, baked: np.ndarray, height: HeightMap,
+               scale: float, midlevel: float) -> dict:
+    """RMS and max distance between the baked surface and the displaced surface at 4x density.
+
+    The reference is one more (midpoint) level: at each edge midpoint m of the undisplaced mesh,
+    r = m + n_m (h(uv_m) - midlevel) scale, n_m the normalised mean of the end normals, uv_m the
+    face's corner UV midpoint; the baked surface there is the midpoint of the displaced edge.
+    """
+    edges, slot_edge = _edges(s.faces, len(s.positions))
+    a, b = edges[:, 0], edges[:, 1]
+    nm = base_normals[a] + base_normals[b]
+    nm /= np.maximum(np.linalg.norm(nm, axis=1), 1e-300)[:, None]
+    # uv at each face slot's midpoint, averaged per edge (the seam rule again)
+    uvf = s.uvs[s.uv_faces]
+    uv_mid = 0.5 * (uvf + uvf[:, [1, 2, 0]])
+    h_slot = sample(height, uv_mid.reshape(-1, 2))
+    cnt = np.bincount(slot_edge.ravel(), minlength=len(edges))
+    h = np.bincount(slot_edge.ravel(), h_slot, minlength=len(edges)) / np.maximum(cnt, 1)
+    ref = 0.5 * (s.positions[a] + s.positions[b]) + nm * ((h - midlevel) * scale)[:, None]
+    d = np.linalg.norm(ref - 0.5 * (baked[a] + baked[b]), axis=1)
+    amplitude = abs(scale) * height.peak_to_peak
+    rms, mx = float(np.sqrt(np.mean(d * d))) if len(d) else 0.0, float(d.max()) if len(d) else 0.0
+    return {
+        "rms": rms, "max": mx, "amplitude": amplitude, "samples": int(len(d)),
+        "rms_fraction": rms / amplitude if amplitude > 0 else 0.0,
+        "max_fraction": mx / amplitude if amplitude > 0 else 0.0,
+    }

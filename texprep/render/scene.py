@@ -1,0 +1,391 @@
+"""Draw one frame of an asset: PBR under an environment, or a checker / normals / tangents /
+per-face colour view, multisampled, tone mapped (ACES) and sRGB encoded (docs/render.md)."""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from texprep.errors import InputError
+from texprep.render.camera import Camera, fit_unit_sphere
+from texprep.render.env import Environment, Lighting, env_texture, lighting
+from texprep.types import Asset, MaterialPack, Mesh
+
+# user modes -> shader mode; stretch / angle / area are per-face heat maps (shader mode 4),
+# seams a checker with the seam edges drawn over it
+MODES = {"pbr": 0, "checker": 1, "stretch": 4, "angle": 4, "area": 4, "density": 5, "seams": 1,
+         "normals": 2, "tangents": 3, "faces": 4}
+NEEDS_UV = ("checker", "stretch", "angle", "area", "density", "seams")
+MAX_SIZE = 8192
+
+
+@dataclass(frozen=True)
+class Light:
+    """One directional light: the direction it travels, its linear colour and intensity."""
+
+    direction: tuple[float, float, float] = (-0.5, -1.0, -0.4)
+    color: tuple[float, float, float] = (1.0, 0.97, 0.92)
+    intensity: float = 2.0
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """What to draw; ``specular`` 0 makes a pure Lambertian (the furnace test)."""
+
+    mode: str = "pbr"
+    size: int = 1024
+    camera: Camera = field(default_factory=Camera)
+    light: Light = field(default_factory=Light)
+    exposure: float = 1.0
+    tonemap: bool = True
+    samples: int = 4
+    background: bool = True
+    checker_cells: float = 4.0  # checker squares per texture tile (one tile = one texture repeat)
+    base_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    metallic: float = 1.0  # factors on the ARM map (1 = the map; no map = the factor alone)
+    roughness: float = 1.0
+    specular: float = 1.0
+    occlusion: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise InputError(f"unknown mode {self.mode!r}; choose from {', '.join(MODES)}")
+        if not isinstance(self.size, int) or not 1 <= self.size <= MAX_SIZE:
+            raise InputError(f"size must be a whole number of pixels in [1, {MAX_SIZE}], got {self.size}")
+        if self.samples not in (0, 1, 2, 4, 8, 16):
+            raise InputError(f"samples must be 0, 1, 2, 4, 8 or 16, got {self.samples}")
+        if not self.exposure > 0:
+            raise InputError(f"exposure must be positive, got {self.exposure}")
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A mesh in the renderer's unit sphere, flattened for the GPU."""
+
+    vertices: np.ndarray  # (N, 12) float32: position, normal, uv, tangent
+    indices: np.ndarray  # (F * 3,) uint32
+    has_uv: bool
+    has_tangent: bool
+    scale: float  # world units of the asset -> unit-sphere units
+
+
+def prepare(mesh: Mesh) -> Prepared:
+    """Centre and scale ``mesh`` into the unit sphere; fill missing normals (smooth)."""
+    from texprep.geometry.io import smooth_normals
+
+    if mesh.n_faces == 0:
+        raise InputError("the model has no triangles to draw", mesh.name)
+    centre, scale = fit_unit_sphere(mesh.positions)
+    pos = (mesh.positions - centre) * scale
+    normals = mesh.normals if mesh.normals is not None else smooth_normals(mesh.positions, mesh.indices)
+    uv = mesh.uvs if mesh.uvs is not None else np.zeros((mesh.n_vertices, 2))
+    tan = mesh.tangents if mesh.tangents is not None else np.zeros((mesh.n_vertices, 4))
+    verts = np.hstack([pos, normals, uv, tan]).astype(np.float32)
+    return Prepared(verts, mesh.indices.astype(np.uint32).ravel(), mesh.uvs is not None, mesh.tangents is not None, scale)
+
+
+@functools.lru_cache(maxsize=16)
+def _read_map(path: str, mtime_ns: int, size: int) -> np.ndarray:
+    """A map file decoded once per (path, mtime, size): turntables and sheets reuse it."""
+    from texprep.ingest import imageio
+
+    px = imageio.read(path)[0]
+    px.setflags(write=False)
+    return px
+
+
+def _map_pixels(tm) -> np.ndarray:
+    if tm.pixels is not None:
+        px = tm.pixels
+    else:
+        st = os.stat(tm.path)
+        px = _read_map(str(tm.path), st.st_mtime_ns, st.st_size)
+    px = np.asarray(px)
+    if px.ndim == 2:
+        px = px[..., None]
+    if px.dtype == np.uint16:
+        px = (px >> 8).astype(np.uint8)
+    elif px.dtype != np.uint8:
+        px = (np.clip(px, 0, 1) * 255 + 0.5).astype(np.uint8)
+    if px.shape[2] == 1:
+        px = np.repeat(px, 3, axis=2)
+    if px.shape[2] == 2:
+        px = np.concatenate([px, np.zeros_like(px[..., :1])], axis=2)
+    return px[..., :4]
+
+
+def _texture(ctx, px: np.ndarray, srgb: bool):
+    import moderngl
+
+    h, w, c = px.shape
+    # image row 0 is the top; Mesh.uvs have v up (OpenGL): upload bottom row first
+    data = np.ascontiguousarray(px[::-1])
+    if srgb:  # decode to linear on the GPU: an sRGB internal format
+        internal = 0x8C43 if c == 4 else 0x8C41  # GL_SRGB8_ALPHA8 / GL_SRGB8
+        tex = ctx.texture((w, h), c, data.tobytes(), internal_format=internal)
+    else:
+        tex = ctx.texture((w, h), c, data.tobytes())
+    tex.build_mipmaps()
+    tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    tex.anisotropy = 8.0
+    return tex
+
+
+def _material_maps(pack: MaterialPack | None) -> dict[str, tuple[np.ndarray, bool]]:
+    """uniform -> (pixels, sRGB?) for albedo, normal, ARM and emissive.
+
+    A texprep pack has an ``arm`` map; a glTF material has ``metallic_roughness`` (G = roughness,
+    B = metalness) and maybe ``occlusion`` (R), which are packed into one ARM here.
+    """
+    out: dict[str, tuple[np.ndarray, bool]] = {}
+    if pack is None:
+        return out
+    for role, uniform, srgb in (("albedo", "albedo_map", True), ("normal", "normal_map", False),
+                                ("arm", "arm_map", False), ("emissive", "emissive_map", True)):
+        tm = pack.get(role)
+        if tm is not None:
+            out[uniform] = (_map_pixels(tm), srgb)
+    mr, occ = pack.get("metallic_roughness"), pack.get("occlusion")
+    if "arm_map" not in out and (mr is not None or occ is not None):
+        mr_px = _map_pixels(mr)[..., :3] if mr is not None else None
+        occ_px = _map_pixels(occ)[..., :3] if occ is not None else None
+        if mr_px is not None and occ_px is not None and mr_px.shape != occ_px.shape:
+            from PIL import Image
+
+            occ_px = np.asarray(Image.fromarray(occ_px).resize(mr_px.shape[1::-1]))
+        arm = (mr_px if mr_px is not None else np.full_like(occ_px, 255)).copy()
+        arm[..., 0] = occ_px[..., 0] if occ_px is not None else 255
+        if mr_px is None:
+            arm[..., 1:] = 255
+        out["arm_map"] = (arm, False)
+    return out
+
+
+def _fbo(ctx, size: int, samples: int):
+    if samples > 1:
+        samples = min(samples, ctx.max_samples)
+        color = ctx.renderbuffer((size, size), 4, samples=samples)
+        depth = ctx.depth_renderbuffer((size, size), samples=samples)
+    else:
+        color = ctx.renderbuffer((size, size), 4)
+        depth = ctx.depth_renderbuffer((size, size))
+    return ctx.framebuffer(color_attachments=[color], depth_attachment=depth), [color, depth]
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One rendered picture: (size, size, 3) uint8 sRGB, row 0 at the top."""
+
+    image: np.ndarray
+    mode: str
+    camera: Camera
+
+
+def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions = RenderOptions(), *,
+           ibl: Lighting | None = None, cache_dir=None, face_colors: np.ndarray | None = None) -> Frame:
+    """Draw ``target`` as ``options`` say; ``face_colors`` (F, 3) in [0, 1] for mode "faces"."""
+    import moderngl
+
+    from texprep.render import gl
+
+    asset = target if isinstance(target, Asset) else Asset(target)
+    mesh = asset.mesh
+    if options.mode in NEEDS_UV and mesh.uvs is None:
+        raise InputError(f"the model has no UVs: a {options.mode} view needs them", asset.meta.get("model") or mesh.name)
+    if options.mode in ("stretch", "angle", "area") and face_colors is None:
+        from texprep.render.heatmap import face_colors as heat
+
+        face_colors = heat(mesh, options.mode, float(asset.meta.get("texel_aspect", 1.0)))
+    if MODES[options.mode] == 4 and (face_colors is None or len(face_colors) != mesh.n_faces):
+        raise InputError("mode faces needs one colour per face", mesh.name)
+    if options.mode == "pbr" and env is None:
+        raise InputError("a pbr render needs an environment")
+    prep = prepare(mesh)
+    ctx = gl.context()
+    light = (ibl or lighting(env, cache_dir)) if options.mode == "pbr" else None  # its own passes first
+    size = options.size
+    view, proj = options.camera.matrices()
+    vp = (proj @ view).astype(np.float32)
+    fbo, attachments = _fbo(ctx, size, options.samples)
+    resolved, res_att = _fbo(ctx, size, 0) if options.samples > 1 else (fbo, [])
+    owned = list(attachments) + list(res_att)
+    textures = []
+    try:
+        fbo.use()
+        # no background: black; the pbr background is the environment; other views sit on grey
+        bg = (0.5, 0.5, 0.5) if options.mode != "pbr" and options.background else (0, 0, 0)
+        fbo.clear(*bg, 1.0, depth=1.0)
+        prog = gl.program("mesh.vert", "surface.frag")
+        if options.mode == "pbr":
+            env_tex = env_texture(env.pixels, mipmaps=False)
+            textures.append(env_tex)
+            if options.background:
+                sky = gl.program("quad.vert", "sky.frag")
+                sky["inv_vp"].write(np.linalg.inv(proj @ view).astype(np.float32).T.tobytes())
+                sky["exposure"].value = options.exposure
+                sky["tonemap"].value = int(options.tonemap)
+                env_tex.use(0)
+                sky["env_map"].value = 0
+                ctx.disable(moderngl.DEPTH_TEST)
+                quad = ctx.vertex_array(sky, [(gl.quad(), "2f", "in_pos")])
+                quad.render()
+                quad.release()
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        _bind_surface(ctx, prog, asset, options, light, face_colors, textures)
+        prog["mvp"].write(vp.T.tobytes())
+        prog["cam_pos"].value = tuple(float(c) for c in options.camera.eye())
+        prog["mode"].value = MODES[options.mode]
+        vbo = ctx.buffer(prep.vertices.tobytes())
+        ibo = ctx.buffer(prep.indices.tobytes())
+        vao = ctx.vertex_array(prog, [(vbo, vertex_layout(prog), *vertex_names(prog))], index_buffer=ibo, index_element_size=4)
+        vao.render(moderngl.TRIANGLES)
+        if options.mode == "seams":
+            _draw_seams(ctx, prog, mesh, prep, vbo)
+        if resolved is not fbo:
+            ctx.copy_framebuffer(resolved, fbo)
+        data = np.frombuffer(resolved.read(components=3), dtype=np.uint8).reshape(size, size, 3)[::-1].copy()
+        for o in (vao, vbo, ibo):
+            o.release()
+    finally:
+        for t in textures:
+            t.release()
+        fbo.release()
+        if resolved is not fbo:
+            resolved.release()
+        for a in owned:
+            a.release()
+    if options.mode in ("stretch", "angle", "area"):
+        from texprep.render.heatmap import with_colorbar
+
+        data = np.array(with_colorbar(data, options.mode))
+    data.setflags(write=False)
+    return Frame(data, options.mode, options.camera)
+
+
+_ATTRS = (("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f"), ("in_tangent", "4f"))
+
+
+def vertex_names(prog) -> list[str]:
+    return [n for n, _ in _ATTRS if n in prog]
+
+
+def vertex_layout(prog) -> str:
+    # attributes the compiler dropped are skipped as padding ("3x4" = 3 floats not read)
+    return " ".join(fmt if n in prog else f"{fmt[0]}x4" for n, fmt in _ATTRS)
+
+
+def _set(prog, name, value) -> None:
+    if name in prog:
+        prog[name].value = value
+
+
+def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, light: Lighting | None, face_colors, textures) -> int:
+    import moderngl
+
+    unit = 0
+    maps = _material_maps(asset.material) if o.mode in ("pbr", "normals") else {}
+    for name in ("albedo_map", "normal_map", "arm_map", "emissive_map"):
+        have = name in maps
+        _set(prog, "has_" + name[:-4], have)
+        if have:
+            tex = _texture(ctx, maps[name][0], maps[name][1])
+            textures.append(tex)
+            tex.use(unit)
+            _set(prog, name, unit)
+            unit += 1
+    if asset.mesh.tangents is None:
+        _set(prog, "has_normal", False)
+    from texprep.gltf.source_material import MANIFEST_KEY
+
+    fields = (asset.material.manifest.get(MANIFEST_KEY, {}) if asset.material is not None else {}) or {}
+    pbr = fields.get("pbr", {}) if isinstance(fields, dict) else {}
+    # glTF's default emissive factor is 0; a map without a factor is not drawn, as in glTF
+    _set(prog, "emissive_f", tuple(float(c) for c in fields.get("emissiveFactor", (0.0, 0.0, 0.0))))
+    base = tuple(np.multiply(o.base_color, pbr.get("baseColorFactor", (1, 1, 1, 1))))
+    _set(prog, "base_color", tuple(float(c) for c in base))
+    _set(prog, "metallic_f", float(o.metallic * pbr.get("metallicFactor", 1.0)))
+    _set(prog, "roughness_f", float(o.roughness * pbr.get("roughnessFactor", 1.0)))
+    _set(prog, "specular_f", float(o.specular))
+    _set(prog, "occlusion_f", float(o.occlusion))
+    _set(prog, "normal_scale", 1.0)
+    _set(prog, "exposure", float(o.exposure))
+    _set(prog, "tonemap", int(o.tonemap))
+    _set(prog, "checker_cells", float(o.checker_cells))
+    res = asset.material.resolution[1] if asset.material is not None and asset.material.resolution[1] else 1024
+    _set(prog, "texture_res", float(res))
+    d = np.asarray(o.light.direction, float)
+    _set(prog, "light_dir", tuple(d / np.linalg.norm(d)))
+    _set(prog, "light_color", tuple(float(c) * o.light.intensity for c in o.light.color))
+    if light is not None and o.mode == "pbr":
+        if "sh" in prog:
+            prog["sh"].write(np.ascontiguousarray(light.sh, np.float32).tobytes())
+        spec = _spec_texture(ctx, light)
+        textures.append(spec)
+        spec.use(unit)
+        _set(prog, "specular_map", unit)
+        _set(prog, "spec_max_lod", float(len(light.specular) - 1))
+        unit += 1
+        lut = ctx.texture(light.lut.shape[1::-1], 2, np.ascontiguousarray(light.lut, np.float32).tobytes(), dtype="f4")
+        lut.repeat_x = lut.repeat_y = False
+        textures.append(lut)
+        lut.use(unit)
+        _set(prog, "brdf_lut", unit)
+        unit += 1
+    if MODES[o.mode] == 4:
+        w = 2048
+        n = len(face_colors)
+        rows = (n + w - 1) // w
+        px = np.zeros((rows * w, 3), np.float32)
+        px[:n] = face_colors
+        tex = ctx.texture((w, rows), 3, px.tobytes(), dtype="f4")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        textures.append(tex)
+        tex.use(unit)
+        _set(prog, "face_colors", unit)
+        _set(prog, "face_width", w)
+        unit += 1
+    return unit
+
+
+def _spec_texture(ctx, light: Lighting):
+    import moderngl
+
+    base = light.specular[0]
+    h, w = base.shape[:2]
+    tex = ctx.texture((w, h), 3, np.ascontiguousarray(base, np.float32).tobytes(), dtype="f4")
+    tex.build_mipmaps(0, len(light.specular) - 1)  # allocates the chain; levels overwritten below
+    for i, level in enumerate(light.specular[1:], start=1):
+        tex.write(np.ascontiguousarray(level, np.float32).tobytes(), level=i)
+    tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    tex.repeat_x, tex.repeat_y = True, False
+    return tex
+
+
+def seam_edges(mesh: Mesh) -> np.ndarray:
+    """(E, 2) vertex pairs of the UV seams (edges where the two sides' UVs differ)."""
+    from texprep.metrics.charts import uv_topology, weld_positions
+
+    topo = uv_topology(mesh.indices, weld_positions(mesh.positions), mesh.uvs)
+    return np.stack([topo.seam_a, topo.seam_b], axis=1).astype(np.uint32)
+
+
+def _draw_seams(ctx, prog, mesh: Mesh, prep: Prepared, vbo) -> None:
+    import moderngl
+
+    edges = seam_edges(mesh)
+    if not len(edges):
+        return
+    ibo = ctx.buffer(edges.tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, vertex_layout(prog), *vertex_names(prog))], index_buffer=ibo,
+                           index_element_size=4)
+    prog["mode"].value = 6
+    _set(prog, "flat_color", (0.95, 0.1, 0.1))
+    ctx.depth_func = "<="  # lines lie on their faces: equal depth still passes
+    vao.render(moderngl.LINES)
+    ctx.depth_func = "<"
+    vao.release()
+    ibo.release()

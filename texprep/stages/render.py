@@ -1,0 +1,101 @@
+"""Stage ``render``: PNG previews of the asset, one per view x mode, and its screen metrics.
+
+``file`` is a template with ``{view}`` and ``{mode}`` beside the run's own fields; the
+screen-space distortion of each view goes into ``meta["screen_metrics"][view]``. A failed
+frame (a checker view of a model without UVs) is an InputError naming the model; with
+``sheet`` (a .png template) the frames go onto one labelled contact sheet instead (modes as
+rows, views as columns) and a failed frame is a marked cell, the rest completes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from texprep.context import RunContext, template_fields
+from texprep.errors import InputError
+from texprep.registry import register
+from texprep.stages.checks import need_mesh
+from texprep.types import Asset
+
+
+@dataclass(frozen=True)
+class RenderStageOptions:
+    """``views`` (named views), ``modes`` (pbr, checker, normals, tangents), ``size`` in pixels,
+    ``env`` (an .hdr/.exr, None = the generated sky), ``file`` (a .png template)."""
+
+    views: tuple[str, ...] = ("three-quarter",)
+    modes: tuple[str, ...] = ("pbr", "checker")
+    size: int = 512
+    env: Path | None = None
+    file: str = "renders/{model}_{method}_{view}_{mode}.png"
+    metrics: bool = True
+    sheet: str | None = None  # e.g. "sheets/{model}_{method}.png": one grid instead of files
+
+    def __post_init__(self) -> None:
+        from texprep.render.camera import VIEWS
+        from texprep.render.scene import MODES, RenderOptions
+
+        for v in self.views:
+            if v not in VIEWS:
+                raise InputError(f"views: unknown view {v!r}; choose from {', '.join(VIEWS)}")
+        for m in self.modes:
+            if m not in MODES or m == "faces":
+                raise InputError(f"modes: unknown mode {m!r}; choose from pbr, checker, normals, tangents")
+        RenderOptions(size=self.size)  # checks size
+        template_fields(self.file)
+        if not self.file.endswith(".png"):
+            raise InputError(f"file must end in .png, got {self.file!r}")
+        if self.sheet is not None:
+            template_fields(self.sheet)
+            if not self.sheet.endswith(".png"):
+                raise InputError(f"sheet must end in .png, got {self.sheet!r}")
+        if self.env is not None and not isinstance(self.env, Path):
+            object.__setattr__(self, "env", Path(self.env))
+
+
+def _outputs(options: RenderStageOptions, ctx: RunContext) -> tuple[Path, ...]:
+    if options.sheet is not None:
+        return (ctx.output_path(options.sheet),)
+    return tuple(ctx.output_path(options.file, view=v, mode=m) for v in options.views for m in options.modes)
+
+
+@register("render", RenderStageOptions, outputs=_outputs)
+def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunContext) -> Asset:
+    """Render PNG previews (views x modes) and measure distortion on screen."""
+    from texprep.render.camera import Camera
+    from texprep.render.job import environment, screen_figures, write_png
+    from texprep.render.scene import RenderOptions, render
+
+    need_mesh(asset, "render")
+    env = environment(options.env) if "pbr" in options.modes else None
+    cache = ctx.cache_root() / "ibl"
+    outputs = list(asset.meta.get("outputs", ()))
+    figures = {}
+    cells: dict[tuple[str, str], object] = {}
+    for v in options.views:
+        cam = Camera.view(v)
+        for m in options.modes:
+            try:
+                frame = render(asset, env, RenderOptions(mode=m, size=options.size, camera=cam), cache_dir=cache)
+            except InputError as exc:
+                if options.sheet is None:
+                    raise
+                cells[(m, v)] = exc.message  # marked on the sheet; the other frames go on
+                continue
+            if options.sheet is None:
+                path = ctx.output_path(options.file, view=v, mode=m)
+                write_png(path, frame.image)
+                outputs.append(str(path))
+            else:
+                cells[(m, v)] = frame.image
+        if options.metrics and asset.mesh.uvs is not None:
+            figures[v] = screen_figures(asset, cam, options.size)
+    if options.sheet is not None:
+        from texprep.render.sheet import contact_sheet
+
+        title = " ".join(str(asset.meta.get(k) or ctx.values.get(k) or "") for k in ("model", "method")).strip()
+        path = ctx.output_path(options.sheet)
+        write_png(path, contact_sheet(cells, list(options.modes), list(options.views), options.size, title))
+        outputs.append(str(path))
+    return asset.replace(meta={"outputs": tuple(outputs), "screen_metrics": figures})
