@@ -13,6 +13,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
@@ -189,6 +191,18 @@ def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float) -> tup
     return metrics, seams, None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
 
 
+HINT_FACES = 100_000  # box's hint is measured on at most this many faces (every k-th one)
+
+
+def _face_sample(mesh: Mesh) -> tuple[Mesh, int]:
+    """Every k-th face: box maps each face on its own, so a sample estimates its distortion."""
+    stride = -(-mesh.n_faces // HINT_FACES)
+    if stride <= 1:
+        return mesh, 1
+    used, inverse = np.unique(mesh.indices[::stride], return_inverse=True)
+    return Mesh(mesh.positions[used], inverse.reshape(-1, 3), name=mesh.name), stride
+
+
 def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:
     """One clause naming what is extreme and a better method (box is measured: it is cheap)."""
     flipped, l2 = metrics["flipped_faces"] / max(metrics["faces"], 1), metrics["l2_stretch"]
@@ -202,10 +216,12 @@ def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: 
         from texprep.metrics.distortion import measure
 
         try:
-            lay = project(mesh, replace(options.for_method("box"), texel_aspect=aspect))
-            box = measure(mesh.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
+            sample, stride = _face_sample(mesh)
+            lay = project(sample, replace(options.for_method("box"), texel_aspect=aspect))
+            box = measure(sample.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
             if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:
-                hint = f"try --method box (L2 {box['l2_stretch']:.3g}, {box['flipped_faces']} flipped) or xatlas"
+                flipped = f"{box['flipped_faces']} flipped" + (f", from 1 face in {stride}" if stride > 1 else "")
+                hint = f"try --method box (L2 {box['l2_stretch']:.3g}, {flipped}) or xatlas"
         except InputError:
             pass
     return f"warning: {' and '.join(bad)}: {hint}"
