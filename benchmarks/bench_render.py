@@ -4,7 +4,8 @@ usage: python benchmarks/bench_render.py [--size 1024] [--repeat 5] [--env ENV.h
 
 1. A 1024² 4x multisampled PBR frame of a ~100k-triangle model (an icosphere with spherical
    UVs and tangents) after warm-up, against its peer in the same run: a plain 16-point-light
-   GGX shader (inline below) drawing the same buffers at the same size (target <= 0.25 s).
+   GGX shader (inline below) drawing the same buffers at the same size (target <= 0.25 s); the
+   peer draws every face, texprep culls the back faces of closed meshes (docs/render.md).
 2. The IBL precompute of a 1k HDR (target <= 5 s), then the cached load.
 3. A batch: 3 models x 3 methods x 2 views, pbr at 512² (target <= 60 s).
 Best-of-repeat wall clock; the load average is printed with the figures.
@@ -117,6 +118,10 @@ def main() -> None:
         opts = RenderOptions(size=a.size, camera=Camera.view("three-quarter"), samples=4)
         render(mesh, env, opts, ibl=ibl)  # warm-up: shader compile
         ours = best_of(lambda: render(mesh, env, opts, ibl=ibl), a.repeat)
+        from dataclasses import replace
+
+        single = best_of(lambda: render(mesh, env, replace(opts, samples=0), ibl=ibl), a.repeat)
+        print(f"  the same frame without MSAA: {single:.3f} s (4x MSAA costs {ours / single:.2f}x on this driver)")
         peer = peer_frame(mesh, a.size)
         peer()
         theirs = best_of(peer, a.repeat)

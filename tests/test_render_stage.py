@@ -28,7 +28,9 @@ def test_render_stage_writes_the_planned_pngs_and_screen_metrics(tmp_path):
 
 
 @pytest.mark.parametrize("opts, words", [({"views": ["sideways"]}, "unknown view"), ({"modes": ["glossy"]}, "unknown mode"),
-                                         ({"size": 0}, "size must"), ({"file": "x.jpg"}, "must end in .png")])
+                                         ({"size": 0}, "size must"), ({"file": "x.jpg"}, "must end in .png"),
+                                         ({"sheets": "../up"}, "sheets must be a folder"),
+                                         ({"sheets": "s", "sheet": "a.png"}, "not with sheet")])
 def test_bad_options_fail_when_made(opts, words):
     with pytest.raises(InputError, match=words):
         registry.make("render", **opts)

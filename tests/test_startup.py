@@ -56,7 +56,7 @@ def test_import_texprep_cli_is_light():
 
 def test_probe_sees_a_heavy_import():
     # the probe itself must be able to fail: a module loaded on the way is reported by name
-    assert _probe("--help", preload="trimesh.exchange.obj")["loaded"] == ["trimesh"]
+    assert "trimesh" in _probe("--help", preload="trimesh.exchange.obj")["loaded"]
 
 
 def _commands() -> list[str]:

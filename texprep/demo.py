@@ -156,7 +156,9 @@ def _report(tmp: Path, out: Path, pack: Any, methods, models, say, figures: bool
 
     run = build_report(meshes, methods, tile_size=DEMO_TILE_M, pack=info, progress=progress,
                        texel_aspect=info["texel_aspect"])
-    paths = write_report(run, tmp / "report", figures=figures, progress=progress)
+    from texprep.render.sheet import demo_environment
+
+    paths = write_report(run, tmp / "report", figures=figures, progress=progress, renders=figures, env=demo_environment())
     return {k: str(out / p.relative_to(tmp)) for k, p in paths.items()}
 
 

@@ -217,6 +217,10 @@ def run_batch(
             os.close(lock)
     run_info["state"] = "finished"
     final = doc()
+    from texprep.render.sheet import batch_sheets, wants_sheets  # numpy only; no GL needed
+
+    if wants_sheets(plan):  # a render stage's contact sheets are made from every cell's frames
+        final["sheets"] = batch_sheets(plan, final["cells"], ctx, overwrite=ctx.overwrite)
     final["exit_code"] = EXIT_CELLS_FAILED if final["summary"]["failed"] else 0
     store.write(final, force=True)
     save_cache(hash_cache)

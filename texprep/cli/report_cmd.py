@@ -18,6 +18,8 @@ Examples:
 
   texprep report bust.obj --methods cylindrical,xatlas --tile-size 0.25 -o out/bust
 
+  texprep report suzanne.obj --env ../shared/data/envmaps/venice_sunset_1k.hdr -o out/suzanne
+
   texprep report crowbar_01_1k.gltf --methods as-is,box --no-figures --json -o out/crowbar
 """
 
@@ -33,6 +35,8 @@ def report(
     pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested): its name is recorded, its tile size used."),
     tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
     no_figures: bool = typer.Option(False, "--no-figures", help="Skip the matplotlib heat maps and bar chart (much faster)."),
+    env: Path | None = typer.Option(None, "--env", help="Environment of the pbr renders: an equirectangular .hdr/.exr or a cubemap folder (default: a generated sky)."),
+    no_renders: bool = typer.Option(False, "--no-renders", help="Skip the pbr and checker renders and the screen-space metrics."),
     as_json: bool = typer.Option(False, "--json", help="Print report.json to stdout."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace a report folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
 ) -> None:
@@ -53,7 +57,7 @@ def report(
 
         result = run_report(
             models, output, methods, pack=pack, tile_size=tile_size, figures=not no_figures, progress=progress,
-            overwrite=overwrite, ctx=RunContext(),  # the run settings: xatlas isolated, default timeout
+            overwrite=overwrite, renders=not no_renders, env=env, ctx=RunContext(),  # the run settings: xatlas isolated, default timeout
         )
     if as_json:
         emit_json(result)
@@ -65,3 +69,6 @@ def report(
         f"-> {result['files']['html']} (recommended: {recs})",
         markup=False, highlight=False, soft_wrap=True,
     )
+    note = (result.get("renders") or {}).get("note")
+    if note:
+        err_console.print(note, markup=False, highlight=False, soft_wrap=True)

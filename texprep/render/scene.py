@@ -87,6 +87,38 @@ def prepare(mesh: Mesh) -> Prepared:
     return Prepared(verts, mesh.indices.astype(np.uint32).ravel(), mesh.uvs is not None, mesh.tangents is not None, scale)
 
 
+_CLOSED: dict[int, tuple[object, bool]] = {}  # id(indices) -> (weakref to them, answer)
+
+
+def closed_outward(mesh: Mesh) -> bool:
+    """Is ``mesh`` closed (every edge, welded by position, has two faces in opposite
+    directions) with its faces wound outward (positive volume)? Then back faces are never
+    seen and can be culled: half the fragments shaded (docs/render.md). Cached per mesh."""
+    import weakref
+
+    key = id(mesh.indices)
+    hit = _CLOSED.get(key)
+    if hit is not None and hit[0]() is mesh.indices:
+        return hit[1]
+    from texprep.metrics.charts import weld_positions
+
+    ids = weld_positions(mesh.positions)[mesh.indices]
+    a, b = ids.ravel(), ids[:, [1, 2, 0]].ravel()  # directed edges a -> b
+    n = int(ids.max()) + 1 if ids.size else 1
+    fwd = np.sort(a * n + b)
+    ok = bool(len(fwd)) and bool(np.all(fwd[1:] != fwd[:-1]))  # no directed edge twice
+    if ok:
+        rev = np.sort(b * n + a)
+        ok = bool(np.array_equal(fwd, rev))  # each edge's twin runs the other way
+    if ok:
+        p = mesh.positions[mesh.indices]
+        ok = float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum()) > 0
+    if len(_CLOSED) > 64:
+        _CLOSED.clear()
+    _CLOSED[key] = (weakref.ref(mesh.indices), ok)
+    return ok
+
+
 @functools.lru_cache(maxsize=16)
 def _read_map(path: str, mtime_ns: int, size: int) -> np.ndarray:
     """A map file decoded once per (path, mtime, size): turntables and sheets reuse it."""
@@ -205,7 +237,7 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
         raise InputError("a pbr render needs an environment")
     prep = prepare(mesh)
     ctx = gl.context()
-    light = (ibl or lighting(env, cache_dir)) if options.mode == "pbr" else None  # its own passes first
+    light = (ibl or _lighting(env, cache_dir)) if options.mode == "pbr" else None  # its own passes first
     size = options.size
     view, proj = options.camera.matrices()
     vp = (proj @ view).astype(np.float32)
@@ -215,6 +247,7 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
     textures = []
     try:
         fbo.use()
+        ctx.disable(moderngl.CULL_FACE)  # the context is shared: the sky quad is never culled
         # no background: black; the pbr background is the environment; other views sit on grey
         bg = (0.5, 0.5, 0.5) if options.mode != "pbr" and options.background else (0, 0, 0)
         fbo.clear(*bg, 1.0, depth=1.0)
@@ -234,7 +267,11 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
                 quad.render()
                 quad.release()
         ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.CULL_FACE)
+        if closed_outward(mesh):  # back faces hidden anyway: do not shade them
+            ctx.enable(moderngl.CULL_FACE)
+            ctx.cull_face = "back"
+        else:
+            ctx.disable(moderngl.CULL_FACE)
         _bind_surface(ctx, prog, asset, options, light, face_colors, textures)
         prog["mvp"].write(vp.T.tobytes())
         prog["cam_pos"].value = tuple(float(c) for c in options.camera.eye())
@@ -251,6 +288,7 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
         for o in (vao, vbo, ibo):
             o.release()
     finally:
+        ctx.disable(moderngl.CULL_FACE)
         for t in textures:
             t.release()
         fbo.release()
@@ -329,8 +367,7 @@ def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, light: Lighting | N
         _set(prog, "specular_map", unit)
         _set(prog, "spec_max_lod", float(len(light.specular) - 1))
         unit += 1
-        lut = ctx.texture(light.lut.shape[1::-1], 2, np.ascontiguousarray(light.lut, np.float32).tobytes(), dtype="f4")
-        lut.repeat_x = lut.repeat_y = False
+        lut = _lut_texture(ctx, light)
         textures.append(lut)
         lut.use(unit)
         _set(prog, "brdf_lut", unit)
@@ -349,6 +386,31 @@ def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, light: Lighting | N
         _set(prog, "face_width", w)
         unit += 1
     return unit
+
+
+_LIGHT: dict[tuple[int, str], tuple[object, Lighting]] = {}  # (id(env), cache) -> (weakref, lighting)
+
+
+def _lighting(env: Environment, cache_dir) -> Lighting:
+    """env's lighting, kept in memory while env lives: a sheet's frames share one (and its textures)."""
+    import weakref
+
+    key = (id(env), str(cache_dir))
+    hit = _LIGHT.get(key)
+    if hit is not None and hit[0]() is env:
+        return hit[1]
+    for k, (ref, _) in list(_LIGHT.items()):
+        if ref() is None:
+            del _LIGHT[k]
+    light = lighting(env, cache_dir)
+    _LIGHT[key] = (weakref.ref(env), light)
+    return light
+
+
+def _lut_texture(ctx, light: Lighting):
+    lut = ctx.texture(light.lut.shape[1::-1], 2, np.ascontiguousarray(light.lut, np.float32).tobytes(), dtype="f4")
+    lut.repeat_x = lut.repeat_y = False
+    return lut
 
 
 def _spec_texture(ctx, light: Lighting):

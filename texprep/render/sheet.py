@@ -98,3 +98,68 @@ def render_sheets(glbs: Mapping[tuple[str, str], Path | str], folder: Path, *, m
                 write_png(folder / name, contact_sheet(cells, methods, views, tile, f"{model} - {mode}"))
                 written[name] = str(folder / name)
     return written
+
+
+def _render_stage(cell):
+    return next((s for s in cell.stages if s.name == "render" and getattr(s.options, "sheets", None)), None)
+
+
+def wants_sheets(plan) -> bool:
+    """Does any cell's render stage ask for batch contact sheets (its ``sheets`` option)?"""
+    return any(_render_stage(c) is not None for c in plan.cells)
+
+
+def batch_sheets(plan, records: Sequence[Mapping], ctx, *, overwrite: bool = False) -> dict[str, str]:
+    """After a batch: per model and mode one contact sheet of the cells' frames (rows: the
+    cell's other matrix values, e.g. the method; columns: views), into the render stage's
+    ``sheets`` folder, replaced whole (texprep.atomic, texprep.ownership). A failed cell, or
+    a frame that is missing, is a marked cell with its error. Returns sheet name -> path."""
+    from PIL import Image
+
+    from texprep.atomic import atomic_dir
+    from texprep.ownership import check_output_dir, write_record
+
+    by_id = {r.get("id"): r for r in records}
+    keys = {k for c in plan.cells for k in c.values}
+    varying = [k for k in keys if k != "model" and len({c.values.get(k) for c in plan.cells}) > 1]
+    groups: dict[tuple[str, str], dict] = {}  # (folder, model) -> rows, views, modes, cells, tile
+    for cell in plan.cells:
+        stage = _render_stage(cell)
+        if stage is None:
+            continue
+        o = stage.options
+        model = str(cell.values.get("model", plan.name))
+        row = " ".join(str(v) for k, v in cell.values.items() if k in varying) or cell.id
+        g = groups.setdefault((o.sheets, model), {"rows": [], "views": [], "modes": [], "cells": {}, "tile": o.size})
+        g["rows"].append(row)
+        g["views"] += [v for v in o.views if v not in g["views"]]
+        g["modes"] += [m for m in o.modes if m not in g["modes"]]
+        rec = by_id.get(cell.id) or {}
+        cctx = ctx.with_values(**cell.values)
+        for mode in o.modes:
+            for view in o.views:
+                if rec.get("status") not in ("ok", "skipped"):
+                    g["cells"][(mode, row, view)] = str(rec.get("error") or rec.get("status") or "not run")
+                    continue
+                path = cctx.output_path(o.file, view=view, mode=mode)
+                try:
+                    with Image.open(path) as im:
+                        g["cells"][(mode, row, view)] = np.asarray(im.convert("RGB"))
+                except OSError as exc:
+                    g["cells"][(mode, row, view)] = f"frame unreadable: {exc.strerror or exc}"
+    written: dict[str, str] = {}
+    for folder in dict.fromkeys(f for f, _ in groups):
+        target = Path(plan.out_dir) / folder
+        check_output_dir(target, "sheets", overwrite=overwrite)
+        with atomic_dir(target, verify=lambda t=target: check_output_dir(t, "sheets", overwrite=overwrite)) as tmp:
+            for (f, model), g in groups.items():
+                if f != folder:
+                    continue
+                for mode in g["modes"]:
+                    cells = {(r, v): pic for (m, r, v), pic in g["cells"].items() if m == mode}
+                    name = f"{model}_{mode}.png"
+                    sheet = contact_sheet(cells, g["rows"], g["views"], g["tile"], f"{model} - {mode}")
+                    Image.fromarray(sheet).save(tmp / name, format="PNG")
+                    written[f"{folder}/{name}"] = str(target / name)
+            write_record(tmp, "sheets")  # proves the folder ours to the next run
+    return written

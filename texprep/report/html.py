@@ -7,7 +7,15 @@ from html import escape
 from typing import Any
 
 from texprep.report.best import COLUMNS
-from texprep.report.markdown import LEGEND, RULE, format_value, table_rows
+from texprep.report.markdown import (
+    LEGEND,
+    RULE,
+    SCREEN_COLUMNS,
+    format_value,
+    renders_note,
+    screen_rows,
+    table_rows,
+)
 
 CSS = """
 body{font-family:system-ui,sans-serif;margin:2em;max-width:1500px;color:#222}
@@ -66,6 +74,9 @@ def render_html(report: dict[str, Any], images: dict[str, bytes]) -> str:
             f"<td>{escape(rec['method'] or '-')}</td><td>{escape(rec['reason'])}</td></tr>"
         )
     parts.append(f"</table><p>{escape(RULE)}</p>")
+    note = renders_note(report)
+    if note:
+        parts.append(f"<p>{escape(note)}</p>")
     bars = _img(images, report["images"].get("methods"), "methods compared across models")
     if bars:
         parts.append(f"<figure>{bars}<figcaption>Methods compared across models; x marks a failed cell.</figcaption></figure>")
@@ -77,7 +88,21 @@ def render_html(report: dict[str, Any], images: dict[str, bytes]) -> str:
         parts.append(f"<p><code>{escape(row['path'] or row['name'])}</code>: {format_value(row['faces'])} faces, {uvs} UVs of its own.{err}</p>")
         parts.append(_model_table(row))
         parts.append(f"<p><b>Recommended: {escape(rec['method'] or 'none')}</b> ({escape(rec['reason'])}). {escape(LEGEND)}</p>")
+        screen = screen_rows(row)
+        if screen:
+            head = "".join(f"<th>{escape(label)}</th>" for _p, label in SCREEN_COLUMNS)
+            body = "".join(f"<tr><td>{escape(m)}</td><td>{escape(v)}</td>" + "".join(f"<td>{x}</td>" for x in vals) + "</tr>"
+                           for m, v, vals in screen)
+            parts.append(f"<p>Screen space (as the camera sees it):</p><table><tr><th>method</th><th>view</th>{head}</tr>{body}</table>")
         for cell in row["cells"]:
+            shots = cell.get("renders") or {}
+            if shots.get("pbr"):
+                pbr = _img(images, shots["pbr"], f"{cell['method']} pbr render")
+                chk = _img(images, shots["checker"], f"{cell['method']} checker render")
+                parts.append(f"<figure>{pbr}{chk}<figcaption>{escape(row['name'])} / {escape(cell['method'])}: pbr and checker, "
+                             f"{escape(shots['view'])} view</figcaption></figure>")
+            elif shots.get("error"):
+                parts.append(f"<p>{escape(cell['method'])}: renders failed: {escape(shots['error'])}</p>")
             imgs = cell.get("images") or {}
             if imgs.get("uv"):
                 uv = _img(images, imgs["uv"], f"{cell['method']} UV heat maps")

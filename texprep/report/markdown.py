@@ -55,6 +55,31 @@ def table_rows(row: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]] | s
     return out
 
 
+SCREEN_COLUMNS = (("l2_stretch", "L2 stretch"), ("linf_stretch", "Linf stretch"), ("angle.mean", "angle K mean"),
+                  ("angle.p95", "angle K p95"), ("area.mean_abs_log", "area |log| mean"), ("pixels", "pixels"))
+
+
+def screen_rows(row: dict[str, Any]) -> list[tuple[str, str, list[str]]]:
+    """(method, view, values) of the screen-space metrics: the distortion as the camera sees it."""
+    out = []
+    for cell in row["cells"]:
+        for view, figures in (cell.get("screen_metrics") or {}).items():
+            out.append((cell["method"], view, [format_value(lookup(figures, tuple(p.split(".")))) for p, _ in SCREEN_COLUMNS]))
+    return out
+
+
+def renders_note(report: dict[str, Any]) -> str | None:
+    """One line on the renders: view, size and environment, or why they were skipped."""
+    info = report.get("renders")
+    if not info:
+        return None
+    if info.get("note"):
+        return info["note"]
+    return (f"Renders: {info['view']} view, {info['size']} px, environment {info['environment']}, "
+            f"GL {info['renderer']}. Screen-space metrics: the report's metrics over the pixels the camera sees "
+            "(each face weighted by its pixels; docs/render.md).")
+
+
 def _esc(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
@@ -77,6 +102,9 @@ def render_markdown(report: dict[str, Any]) -> str:
         rec = row["recommendation"]
         lines.append(f"| {_esc(row['name'])} | {format_value(row['faces'])} | {rec['method'] or '-'} | {_esc(rec['reason'])} |")
     lines += ["", RULE, ""]
+    note = renders_note(report)
+    if note:
+        lines += [note, ""]
     if report["images"].get("methods"):
         lines += [f"![methods compared across models]({report['images']['methods']})", ""]
     header = "| method | " + " | ".join(_esc(label) for _p, label, _b in COLUMNS) + " |"
@@ -94,7 +122,20 @@ def render_markdown(report: dict[str, Any]) -> str:
                 lines.append(f"| {method} | " + " | ".join(f"**{_esc(t)}**" if state == "best" else _esc(t) for t, state in vals) + " |")
         rec = row["recommendation"]
         lines += ["", f"**Recommended: {rec['method'] or 'none'}** ({rec['reason']}). {LEGEND}", ""]
+        screen = screen_rows(row)
+        if screen:
+            lines += ["Screen space (as the camera sees it):", "",
+                      "| method | view | " + " | ".join(_esc(label) for _p, label in SCREEN_COLUMNS) + " |",
+                      "|" + "---|" * (len(SCREEN_COLUMNS) + 2)]
+            lines += [f"| {m} | {v} | " + " | ".join(vals) + " |" for m, v, vals in screen]
+            lines.append("")
         for cell in row["cells"]:
+            shots = cell.get("renders") or {}
+            if shots.get("pbr"):
+                lines += [f"![{cell['method']} pbr render]({shots['pbr']}) ![{cell['method']} checker render]({shots['checker']})", "",
+                          f"*{row['name']} / {cell['method']}: pbr and checker, {shots['view']} view*", ""]
+            elif shots.get("error"):
+                lines += [f"*{cell['method']}: renders failed: {shots['error']}*", ""]
             imgs = cell.get("images") or {}
             if imgs.get("uv"):
                 lines += [f"![{cell['method']} UV heat maps]({imgs['uv']})", f"![{cell['method']} 3D heat maps]({imgs['view3d']})", "", f"*{imgs['caption']}*", ""]

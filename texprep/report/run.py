@@ -220,9 +220,12 @@ def check_report_dir(out: Path, *, overwrite: bool = False, inputs: Sequence[str
 
 def write_report(
     run: ReportRun, out_dir: str | Path, *, figures: bool = True, progress: Progress | None = None,
-    overwrite: bool = False,
+    overwrite: bool = False, renders: bool = False, env: str | Path | None = None, render_size: int = 384,
 ) -> dict[str, Path]:
-    """Build report.json/.md/.html and images/ in a staging folder, then swap it in whole."""
+    """Build report.json/.md/.html and images/ in a staging folder, then swap it in whole.
+
+    ``renders``: a pbr and a checker picture per cell and its screen-space metrics
+    (texprep.report.renders; ``env`` None = the generated sky)."""
     from texprep.atomic import atomic_dir
     from texprep.ownership import write_record
     from texprep.report.html import render_html
@@ -236,6 +239,10 @@ def write_report(
         from texprep.report.figures import draw_all
 
         images = draw_all(run, progress=progress)
+    if renders:
+        from texprep.report.renders import draw_renders
+
+        images.update(draw_renders(run, env=env, size=render_size, progress=progress))
     names = {"json": "report.json", "md": "report.md", "html": "report.html", "timings": "timings.json"}
     with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as tmp:
         if images:
@@ -261,8 +268,13 @@ def run_report(
     progress: Progress | None = None,
     overwrite: bool = False,
     ctx: RunContext | None = None,
+    renders: bool = False,
+    env: str | Path | None = None,
 ) -> dict[str, Any]:
     """Build and write the report for ``models`` into ``out_dir``; returns the report dict.
+
+    ``renders``: pbr and checker pictures per cell under ``env`` (None: the generated sky)
+    and the screen-space metrics; skipped with a note in report["renders"] without EGL.
 
     ``pack`` (raw or ingested) is only read for its name and tile size; an explicit
     ``tile_size`` wins over the pack's.
@@ -271,7 +283,12 @@ def run_report(
     for m in models:
         if not isinstance(m, Mesh) and not Path(m).is_file():
             raise InputError("not a file" if Path(m).exists() else "model file not found", m)
-    check_report_dir(Path(out_dir), overwrite=overwrite, inputs=[*(m for m in models if not isinstance(m, Mesh)), *([pack] if pack else [])])
+    check_report_dir(Path(out_dir), overwrite=overwrite, inputs=[*(m for m in models if not isinstance(m, Mesh)), *([pack] if pack else []), *([env] if env else [])])
+    environ = None
+    if renders and env is not None:
+        from texprep.render.env import load_environment
+
+        environ = load_environment(env)  # a missing or corrupt env fails before anything is measured
     if figures:
         from texprep.errors import require
 
@@ -281,7 +298,8 @@ def run_report(
     aspect = (pack_info or {}).get("texel_aspect") or 1.0
     run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect,
                        ctx=ctx)
-    paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite)
+    paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite, renders=renders,
+                         env=environ)
     run.report["files"] = {k: str(v) for k, v in paths.items()}
     run.report["timings"] = run.timings
     return run.report

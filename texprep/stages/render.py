@@ -31,6 +31,9 @@ class RenderStageOptions:
     file: str = "renders/{model}_{method}_{view}_{mode}.png"
     metrics: bool = True
     sheet: str | None = None  # e.g. "sheets/{model}_{method}.png": one grid instead of files
+    # a batch's folder of contact sheets, {model}_{mode}.png: methods x views, made from the
+    # frames after every cell ran (texprep.render.sheet.batch_sheets)
+    sheets: str | None = None
 
     def __post_init__(self) -> None:
         from texprep.render.camera import VIEWS
@@ -50,6 +53,9 @@ class RenderStageOptions:
             template_fields(self.sheet)
             if not self.sheet.endswith(".png"):
                 raise InputError(f"sheet must end in .png, got {self.sheet!r}")
+        if self.sheets is not None and (self.sheet is not None or not self.sheets or Path(self.sheets).is_absolute()
+                                        or ".." in Path(self.sheets).parts or "{" in self.sheets):
+            raise InputError(f"sheets must be a folder name inside the output folder (and not with sheet), got {self.sheets!r}")
         if self.env is not None and not isinstance(self.env, Path):
             object.__setattr__(self, "env", Path(self.env))
 
