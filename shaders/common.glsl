@@ -19,3 +19,22 @@ vec3 display(vec3 hdr, float exposure, int tonemap) {
     vec3 c = hdr * exposure;
     return srgb(tonemap == 1 ? aces(c) : clamp(c, 0.0, 1.0));
 }
+
+// Hammersley point i of n (Van der Corput radical inverse in base 2)
+float radical_inverse(uint b) {
+    b = (b << 16u) | (b >> 16u);
+    b = ((b & 0x55555555u) << 1u) | ((b & 0xAAAAAAAAu) >> 1u);
+    b = ((b & 0x33333333u) << 2u) | ((b & 0xCCCCCCCCu) >> 2u);
+    b = ((b & 0x0F0F0F0Fu) << 4u) | ((b & 0xF0F0F0F0u) >> 4u);
+    b = ((b & 0x00FF00FFu) << 8u) | ((b & 0xFF00FF00u) >> 8u);
+    return float(b) * 2.3283064365386963e-10;
+}
+
+// GGX-distributed half vector of sample i of n in the frame whose z is the normal (alpha = a)
+vec3 ggx_sample(int i, int n, float a) {
+    vec2 xi = vec2(float(i) / float(n), radical_inverse(uint(i)));
+    float ph = 2.0 * PI * xi.x;
+    float ct = sqrt((1.0 - xi.y) / (1.0 + (a * a - 1.0) * xi.y));
+    float st = sqrt(1.0 - ct * ct);
+    return vec3(st * cos(ph), st * sin(ph), ct);
+}

@@ -8,15 +8,6 @@ uniform float src_texels;  // width * height of the source level 0
 uniform int n_samples;
 out vec4 frag;
 
-float radical_inverse(uint b) {
-    b = (b << 16u) | (b >> 16u);
-    b = ((b & 0x55555555u) << 1u) | ((b & 0xAAAAAAAAu) >> 1u);
-    b = ((b & 0x33333333u) << 2u) | ((b & 0xCCCCCCCCu) >> 2u);
-    b = ((b & 0x0F0F0F0Fu) << 4u) | ((b & 0xF0F0F0F0u) >> 4u);
-    b = ((b & 0x00FF00FFu) << 8u) | ((b & 0xFF00FF00u) >> 8u);
-    return float(b) * 2.3283064365386963e-10;
-}
-
 void main() {
     vec2 uv = v_ndc * 0.5 + 0.5;
     uv.y = 1.0 - uv.y;  // framebuffer row 0 is read back first: keep row 0 = up, as the source
@@ -30,11 +21,8 @@ void main() {
     vec3 sum = vec3(0.0);
     float wsum = 0.0;
     for (int i = 0; i < n_samples; ++i) {
-        vec2 xi = vec2(float(i) / float(n_samples), radical_inverse(uint(i)));
-        float ph = 2.0 * PI * xi.x;
-        float ct = sqrt((1.0 - xi.y) / (1.0 + (a * a - 1.0) * xi.y));
-        float st = sqrt(1.0 - ct * ct);
-        vec3 h = tx * (st * cos(ph)) + ty * (st * sin(ph)) + n * ct;
+        vec3 hs = ggx_sample(i, n_samples, a);
+        vec3 h = tx * hs.x + ty * hs.y + n * hs.z;
         vec3 l = normalize(2.0 * dot(n, h) * h - n);
         float nl = dot(n, l);
         if (nl > 0.0) {
