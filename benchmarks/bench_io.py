@@ -6,7 +6,8 @@ normals) written here to a temporary OBJ (``f a/a/a``), binary PLY and glb. Each
 a fresh child process (so peak RSS is its own): time is the best of ``--repeat`` reads of the
 file (warm page cache), memory is the child's peak RSS above its RSS after imports, against the
 size of the arrays it returns. Then the start-up of ``texprep --help`` and the whole
-``texprep unwrap --method spherical`` of the 1.1M OBJ (wall time and peak RSS).
+``texprep unwrap --method spherical`` of the 1.1M OBJ (wall time and peak RSS) and each of its
+steps (load, uv.spherical, tangents, export.glb, the summary's measure) timed on its own.
 Goals (issue 12, docs/loading.md): OBJ <= 1.0 s, PLY <= 0.3 s, glb <= 0.2 s, memory <= 3x the
 arrays; start-up <= 0.4 s; the unwrap <= 2 s and 1 GB.
 
@@ -111,6 +112,38 @@ def build_big(folder: str | Path) -> dict[str, Path]:
     return out
 
 
+# the unwrap's steps one by one in a child, no profiler: prints {step: best s}
+STEPS = r"""
+import json, sys, time
+from dataclasses import replace
+from pathlib import Path
+from texprep import registry
+from texprep.context import RunContext
+from texprep.geometry.unwrap import UnwrapOptions
+from texprep.unwrap_job import _measure_written, literal, unwrap_stages
+model, out, repeat = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
+opts = UnwrapOptions(method="spherical")
+ctx = replace(RunContext(), out_dir=out.parent, name_template=literal(out.name), overwrite=True)
+best = {}
+for _ in range(repeat):
+    asset = None
+    for stage in unwrap_stages(model, out, opts):
+        t = time.perf_counter()
+        asset = registry.run([stage], asset, ctx)
+        best[stage.name] = min(best.get(stage.name, 1e9), time.perf_counter() - t)
+    t = time.perf_counter()
+    _measure_written(asset, opts, 1.0)
+    best["measure (summary)"] = min(best.get("measure (summary)", 1e9), time.perf_counter() - t)
+print(json.dumps(best))
+"""
+
+
+def steps_in_child(model: Path, out: Path, repeat: int) -> dict[str, float]:
+    got = subprocess.run([PY, "-c", STEPS, str(model), str(out), str(repeat)],
+                         capture_output=True, text=True, check=True)
+    return json.loads(got.stdout.strip().splitlines()[-1])
+
+
 def read_in_child(reader: str, path: Path, repeat: int) -> dict:
     got = subprocess.run([PY, "-c", CHILD, reader, str(path), str(repeat)],
                          capture_output=True, text=True, check=True)
@@ -170,6 +203,12 @@ def main() -> None:
              "--overwrite"], args.repeat)
         print(f"texprep unwrap --method spherical of the 1.1M OBJ: {unwrap_s:.2f} s, "
               f"peak {unwrap_mb:.0f} MB")
+        # its steps, best of --repeat each; the ratio is each step's share of the whole command
+        steps = steps_in_child(big["obj"], glb, args.repeat)
+        for name, sec in steps.items():
+            print(f"  step {name:<20}{sec:>6.2f} s  {sec / unwrap_s:>5.0%} of the command")
+        rest = unwrap_s - sum(steps.values())
+        print(f"  step {'start-up and rest':<20}{rest:>6.2f} s  {rest / unwrap_s:>5.0%} of the command")
     print(f"load average after {os.getloadavg()[0]:.2f}")
 
 

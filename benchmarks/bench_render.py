@@ -5,7 +5,8 @@ usage: python benchmarks/bench_render.py [--size 1024] [--repeat 5] [--env ENV.h
 1. A 1024² 4x multisampled PBR frame of a ~100k-triangle model (an icosphere with spherical
    UVs and tangents) after warm-up, against its peer in the same run: a plain 16-point-light
    GGX shader (inline below) drawing the same buffers at the same size (target <= 0.25 s); the
-   peer draws every face, texprep culls the back faces of closed meshes (docs/render.md).
+   peer draws every face and shades every fragment; texprep culls the back faces of closed
+   meshes and shades deferred, once per pixel after the MSAA resolve (docs/render.md).
 2. The IBL precompute of a 1k HDR (target <= 5 s), then the cached load.
 3. A batch: 3 models x 3 methods x 2 views, pbr at 512² (target <= 60 s).
 Best-of-repeat wall clock; the load average is printed with the figures.

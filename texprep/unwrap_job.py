@@ -136,7 +136,8 @@ def unwrap_file(
     if not tile_size_given:
         tile = float(material.tile_size_m) if material is not None and material.tile_size_m else 1.0
     stats = dict(asset.meta["uv_stats"])
-    metrics, seams, warning = _measure_written(asset, options, aspect)
+    seams = int(asset.meta["seam_vertices"])  # counted once, by project() on the layout as written
+    metrics, warning = _measure_written(asset, options, aspect)
     summary = {
         "model": str(model),
         "output": str(out),
@@ -173,22 +174,20 @@ WARN_L2 = 3.0  # L2 stretch: texels on average about 3x off the ideal scale some
 WARN_FLIPPED = 0.01  # fraction of faces whose UVs are mirrored against their chart
 
 
-def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float) -> tuple[dict | None, int, str | None]:
-    """Metrics, seam vertices and a quality warning of the mesh exactly as the .glb stores it."""
+def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float) -> tuple[dict | None, str | None]:
+    """Metrics and a quality warning of the mesh exactly as the .glb stores it."""
     from texprep.geometry.layout import as_written
-    from texprep.metrics.charts import seam_vertex_count
     from texprep.metrics.distortion import measure
 
     out = asset.mesh
     pos, uv = as_written(out.positions, out.uvs)
-    seams = seam_vertex_count(pos, uv, out.indices)
     try:
         metrics = measure(pos, out.indices, uv, texel_aspect=aspect)
     except InputError as exc:  # e.g. every face lost its UV area: say so, the glb is written
-        return None, seams, f"warning: the UVs could not be measured ({exc.message})"
+        return None, f"warning: the UVs could not be measured ({exc.message})"
     # as-is UVs are the ones the file's textures were painted on: no projection to advise
     bare = Mesh(out.positions, out.indices, name=out.name)  # box welds by position: seams do not matter
-    return metrics, seams, None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
+    return metrics, None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
 
 
 HINT_FACES = 100_000  # box's hint is measured on at most this many faces (every k-th one)
@@ -196,11 +195,16 @@ HINT_FACES = 100_000  # box's hint is measured on at most this many faces (every
 
 def _face_sample(mesh: Mesh) -> tuple[Mesh, int]:
     """Every k-th face: box maps each face on its own, so a sample estimates its distortion."""
+    from texprep.metrics.charts import used_vertices
+
     stride = -(-mesh.n_faces // HINT_FACES)
     if stride <= 1:
         return mesh, 1
-    used, inverse = np.unique(mesh.indices[::stride], return_inverse=True)
-    return Mesh(mesh.positions[used], inverse.reshape(-1, 3), name=mesh.name), stride
+    faces = mesh.indices[::stride]
+    used = used_vertices(faces, mesh.n_vertices)  # np.unique's result without its sort
+    remap = np.empty(mesh.n_vertices, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return Mesh(mesh.positions[used], remap[faces], name=mesh.name), stride
 
 
 def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:

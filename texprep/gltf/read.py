@@ -56,6 +56,7 @@ class Primitive:
     tangents: np.ndarray | None
     transform: np.ndarray  # (4, 4)
     mesh_name: str
+    material: int | None = None  # the primitive's index into the document's materials
 
 
 def read_document(path: str | Path, max_bytes: int | None = None) -> tuple[dict[str, Any], memoryview | None]:
@@ -334,7 +335,8 @@ def _primitive(doc: dict[str, Any], mesh_i: int, prim_i: int, buffers: Buffers, 
     if uvs is not None:
         uvs = np.column_stack([uvs[:, 0], 1.0 - uvs[:, 1]])  # back to bottom-left origin
     name = mesh.get("name") if isinstance(mesh.get("name"), str) else f"mesh{mesh_i}"
-    return Primitive(positions, faces, out["NORMAL"], uvs, out["TANGENT"], transform, name)
+    material = prim.get("material") if isinstance(prim.get("material"), int) else None
+    return Primitive(positions, faces, out["NORMAL"], uvs, out["TANGENT"], transform, name, material)
 
 
 def _local(node: dict[str, Any], path: Path, what: str) -> np.ndarray:

@@ -175,13 +175,21 @@ def flipped_faces(area_uv: np.ndarray, chart_id: np.ndarray, valid: np.ndarray) 
     return valid & ((area_uv < 0) == positive)
 
 
+def used_vertices(indices: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Sorted distinct values of non-negative ints ``indices`` < ``n_vertices`` (np.unique's
+    result, by a mask: no sort)."""
+    mask = np.zeros(n_vertices, dtype=bool)
+    mask[np.asarray(indices).reshape(-1)] = True
+    return np.flatnonzero(mask)
+
+
 def seam_vertex_count(positions: np.ndarray, uv: np.ndarray, indices: np.ndarray) -> int:
     """Seam vertices: UV vertices beyond one per surface point, over the referenced vertices.
 
     = #distinct (position, u, v) - #distinct positions, positions and UVs compared bit-exactly
     (the one definition of unwrap's summary, its uv_stats and report; docs/unwrap.md).
     """
-    used = np.unique(np.asarray(indices, np.int64))
+    used = used_vertices(indices, len(positions))
     if not len(used):
         return 0
     pb, ub = _bits(np.asarray(positions)[used]), _bits(np.asarray(uv)[used])

@@ -19,8 +19,16 @@ def load_asset(model: str | Path, workdir: str | Path) -> Asset:
     """A model file's mesh, with its own glTF material (maps copied into ``workdir``)."""
     from texprep.geometry.io import load_mesh
     from texprep.gltf.source_material import read_source_material
+    from texprep.render.materials import PARTS_KEY, primitive_materials
 
     mesh = load_mesh(model)
+    found_parts = primitive_materials(model, workdir)
+    if found_parts is not None:  # several materials: each primitive drawn with its own
+        parts, uvs = found_parts
+        if mesh.uvs is None and len(uvs) == mesh.n_vertices:  # textured parts beside untextured ones
+            mesh = mesh.replace(uvs=uvs)
+        first = next((p.material for p in parts if p.material is not None), None)
+        return Asset(mesh, first, meta={"model": str(model), PARTS_KEY: parts})
     found = read_source_material(model, workdir, own_uvs=True)
     pack = found.pack if found is not None else None
     return Asset(mesh, pack, meta={"model": str(model)})

@@ -241,38 +241,27 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
     size = options.size
     view, proj = options.camera.matrices()
     vp = (proj @ view).astype(np.float32)
-    fbo, attachments = _fbo(ctx, size, options.samples)
-    resolved, res_att = _fbo(ctx, size, 0) if options.samples > 1 else (fbo, [])
+    samples = 0 if options.mode == "pbr" else options.samples  # pbr multisamples its G-buffer instead
+    fbo, attachments = _fbo(ctx, size, samples)
+    resolved, res_att = _fbo(ctx, size, 0) if samples > 1 else (fbo, [])
     owned = list(attachments) + list(res_att)
     textures = []
     try:
+        if options.mode == "pbr":  # deferred: lit once per pixel after the MSAA resolve
+            data = _render_pbr(ctx, asset, env, options, light, prep, vp, fbo, textures, owned)
+            return _finish(data, options)
         fbo.use()
-        ctx.disable(moderngl.CULL_FACE)  # the context is shared: the sky quad is never culled
-        # no background: black; the pbr background is the environment; other views sit on grey
-        bg = (0.5, 0.5, 0.5) if options.mode != "pbr" and options.background else (0, 0, 0)
+        # no background: black; the views sit on grey (pbr draws the environment in shade.frag)
+        bg = (0.5, 0.5, 0.5) if options.background else (0, 0, 0)
         fbo.clear(*bg, 1.0, depth=1.0)
         prog = gl.program("mesh.vert", "surface.frag")
-        if options.mode == "pbr":
-            env_tex = env_texture(env.pixels, mipmaps=False)
-            textures.append(env_tex)
-            if options.background:
-                sky = gl.program("quad.vert", "sky.frag")
-                sky["inv_vp"].write(np.linalg.inv(proj @ view).astype(np.float32).T.tobytes())
-                sky["exposure"].value = options.exposure
-                sky["tonemap"].value = int(options.tonemap)
-                env_tex.use(0)
-                sky["env_map"].value = 0
-                ctx.disable(moderngl.DEPTH_TEST)
-                quad = ctx.vertex_array(sky, [(gl.quad(), "2f", "in_pos")])
-                quad.render()
-                quad.release()
         ctx.enable(moderngl.DEPTH_TEST)
         if closed_outward(mesh):  # back faces hidden anyway: do not shade them
             ctx.enable(moderngl.CULL_FACE)
             ctx.cull_face = "back"
         else:
             ctx.disable(moderngl.CULL_FACE)
-        _bind_surface(ctx, prog, asset, options, light, face_colors, textures)
+        _bind_surface(ctx, prog, asset, options, face_colors, textures)
         prog["mvp"].write(vp.T.tobytes())
         prog["cam_pos"].value = tuple(float(c) for c in options.camera.eye())
         prog["mode"].value = MODES[options.mode]
@@ -296,12 +285,96 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
             resolved.release()
         for a in owned:
             a.release()
+    return _finish(data, options)
+
+
+def _finish(data: np.ndarray, options: RenderOptions) -> Frame:
     if options.mode in ("stretch", "angle", "area"):
         from texprep.render.heatmap import with_colorbar
 
         data = np.array(with_colorbar(data, options.mode))
     data.setflags(write=False)
     return Frame(data, options.mode, options.camera)
+
+
+def _parts(asset: Asset) -> list[tuple[int, int, MaterialPack | None]]:
+    """(first face, faces, material) draws: a glTF's primitives each with its own, else one."""
+    from texprep.render.materials import PARTS_KEY
+
+    parts = asset.meta.get(PARTS_KEY)
+    if parts and sum(p.n_faces for p in parts) == asset.mesh.n_faces:  # still the loaded mesh
+        return [(p.first_face, p.n_faces, p.material) for p in parts]
+    return [(0, asset.mesh.n_faces, asset.material)]
+
+
+_GBUFFER = (("g_albedo", 4), ("g_normal", 4), ("g_emissive", 4), ("g_ao", 1))  # shaders/gbuffer.frag
+
+
+def _render_pbr(ctx, asset: Asset, env: Environment, options: RenderOptions, light: Lighting, prep: Prepared, vp: np.ndarray,
+                out, textures: list, owned: list) -> np.ndarray:
+    """Deferred pbr: the material into a multisampled G-buffer, resolved, then lit per pixel into ``out``."""
+    import moderngl
+
+    from texprep.render import gl
+
+    size, samples = options.size, min(options.samples, ctx.max_samples) if options.samples > 1 else 0
+    flat = [ctx.texture((size, size), c, dtype="f2") for _, c in _GBUFFER]  # what the lighting pass reads
+    textures.extend(flat)
+    if samples:
+        ms = [ctx.renderbuffer((size, size), c, samples=samples, dtype="f2") for _, c in _GBUFFER]
+        owned.extend(ms)
+    else:
+        ms = flat
+    depth = ctx.depth_renderbuffer((size, size), samples=samples)
+    owned.append(depth)
+    gfbo = ctx.framebuffer(color_attachments=ms, depth_attachment=depth)
+    owned.append(gfbo)
+    if samples:
+        gres = ctx.framebuffer(color_attachments=flat)
+        owned.append(gres)
+    gfbo.use()
+    gfbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+    ctx.enable(moderngl.DEPTH_TEST)
+    if closed_outward(asset.mesh):  # back faces hidden anyway: do not shade them
+        ctx.enable(moderngl.CULL_FACE)
+        ctx.cull_face = "back"
+    else:
+        ctx.disable(moderngl.CULL_FACE)
+    gprog = gl.program("mesh.vert", "gbuffer.frag")
+    gprog["mvp"].write(vp.T.tobytes())
+    vbo = ctx.buffer(prep.vertices.tobytes())
+    ibo = ctx.buffer(prep.indices.tobytes())
+    owned.extend([vbo, ibo])
+    vao = ctx.vertex_array(gprog, [(vbo, vertex_layout(gprog), *vertex_names(gprog))], index_buffer=ibo,
+                           index_element_size=4)
+    owned.append(vao)
+    for first, count, material in _parts(asset):
+        _bind_surface(ctx, gprog, asset.replace(material=material), options, None, textures)
+        vao.render(moderngl.TRIANGLES, vertices=count * 3, first=first * 3)
+    ctx.disable(moderngl.CULL_FACE)  # the context is shared: the quad below is never culled
+    ctx.disable(moderngl.DEPTH_TEST)
+    if samples:
+        ctx.copy_framebuffer(gres, gfbo)  # the MSAA resolve of every target
+    shade = gl.program("quad.vert", "shade.frag")
+    unit = _bind_lighting(ctx, shade, options, light, textures, 0)
+    env_tex = env_texture(env.pixels, mipmaps=False) if options.background else None
+    for (name, _), tex in zip(_GBUFFER, flat, strict=True):
+        tex.use(unit)
+        _set(shade, name, unit)
+        unit += 1
+    if env_tex is not None:
+        textures.append(env_tex)
+        env_tex.use(unit)
+        _set(shade, "env_map", unit)
+    _set(shade, "background", bool(options.background))
+    view, proj = options.camera.matrices()
+    shade["inv_vp"].write(np.linalg.inv(proj @ view).astype(np.float32).T.tobytes())
+    _set(shade, "cam_pos", tuple(float(c) for c in options.camera.eye()))
+    out.use()
+    quad = ctx.vertex_array(shade, [(gl.quad(), "2f", "in_pos")])
+    owned.append(quad)
+    quad.render()
+    return np.frombuffer(out.read(components=3), dtype=np.uint8).reshape(size, size, 3)[::-1].copy()
 
 
 _ATTRS = (("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f"), ("in_tangent", "4f"))
@@ -321,7 +394,7 @@ def _set(prog, name, value) -> None:
         prog[name].value = value
 
 
-def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, light: Lighting | None, face_colors, textures) -> int:
+def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, face_colors, textures) -> int:
     import moderngl
 
     unit = 0
@@ -347,31 +420,11 @@ def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, light: Lighting | N
     _set(prog, "base_color", tuple(float(c) for c in base))
     _set(prog, "metallic_f", float(o.metallic * pbr.get("metallicFactor", 1.0)))
     _set(prog, "roughness_f", float(o.roughness * pbr.get("roughnessFactor", 1.0)))
-    _set(prog, "specular_f", float(o.specular))
     _set(prog, "occlusion_f", float(o.occlusion))
     _set(prog, "normal_scale", 1.0)
-    _set(prog, "exposure", float(o.exposure))
-    _set(prog, "tonemap", int(o.tonemap))
     _set(prog, "checker_cells", float(o.checker_cells))
     res = asset.material.resolution[1] if asset.material is not None and asset.material.resolution[1] else 1024
     _set(prog, "texture_res", float(res))
-    d = np.asarray(o.light.direction, float)
-    _set(prog, "light_dir", tuple(d / np.linalg.norm(d)))
-    _set(prog, "light_color", tuple(float(c) * o.light.intensity for c in o.light.color))
-    if light is not None and o.mode == "pbr":
-        if "sh" in prog:
-            prog["sh"].write(np.ascontiguousarray(light.sh, np.float32).tobytes())
-        spec = _spec_texture(ctx, light)
-        textures.append(spec)
-        spec.use(unit)
-        _set(prog, "specular_map", unit)
-        _set(prog, "spec_max_lod", float(len(light.specular) - 1))
-        unit += 1
-        lut = _lut_texture(ctx, light)
-        textures.append(lut)
-        lut.use(unit)
-        _set(prog, "brdf_lut", unit)
-        unit += 1
     if MODES[o.mode] == 4:
         w = 2048
         n = len(face_colors)
@@ -386,6 +439,28 @@ def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, light: Lighting | N
         _set(prog, "face_width", w)
         unit += 1
     return unit
+
+
+def _bind_lighting(ctx, prog, o: RenderOptions, light: Lighting, textures: list, unit: int) -> int:
+    """The image-based lighting, the sun and the display settings; returns the next free texture unit."""
+    _set(prog, "specular_f", float(o.specular))
+    _set(prog, "exposure", float(o.exposure))
+    _set(prog, "tonemap", int(o.tonemap))
+    d = np.asarray(o.light.direction, float)
+    _set(prog, "light_dir", tuple(d / np.linalg.norm(d)))
+    _set(prog, "light_color", tuple(float(c) * o.light.intensity for c in o.light.color))
+    if "sh" in prog:
+        prog["sh"].write(np.ascontiguousarray(light.sh, np.float32).tobytes())
+    spec = _spec_texture(ctx, light)
+    textures.append(spec)
+    spec.use(unit)
+    _set(prog, "specular_map", unit)
+    _set(prog, "spec_max_lod", float(len(light.specular) - 1))
+    lut = _lut_texture(ctx, light)
+    textures.append(lut)
+    lut.use(unit + 1)
+    _set(prog, "brdf_lut", unit + 1)
+    return unit + 2
 
 
 _LIGHT: dict[tuple[int, str], tuple[object, Lighting]] = {}  # (id(env), cache) -> (weakref, lighting)

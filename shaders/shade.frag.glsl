@@ -1,0 +1,89 @@
+#version 330
+// deferred pbr, pass 2: light the resolved G-buffer once per pixel; an edge pixel's attributes
+// are coverage-weighted sums (divided out here) and its colour is blended over the background
+in vec2 v_ndc;
+uniform mat4 inv_vp;
+uniform vec3 cam_pos;
+uniform sampler2D g_albedo;
+uniform sampler2D g_normal;
+uniform sampler2D g_emissive;
+uniform sampler2D g_ao;
+uniform sampler2D env_map;
+uniform bool background;
+uniform float exposure;
+uniform int tonemap;
+uniform float specular_f;  // scales F: 0 turns the surface into a pure Lambertian (furnace)
+uniform vec3 sh[9];
+uniform sampler2D specular_map;
+uniform float spec_max_lod;
+uniform sampler2D brdf_lut;
+uniform vec3 light_dir;    // direction the light travels
+uniform vec3 light_color;  // colour * intensity
+out vec4 frag;
+
+vec3 irradiance(vec3 n) {
+    // Ramamoorthi & Hanrahan 2001: E(n) = sum A_l L_lm Y_lm(n)
+    const float c1 = 0.429043, c2 = 0.511664, c3 = 0.743125, c4 = 0.886227, c5 = 0.247708;
+    return c1 * sh[8] * (n.x * n.x - n.y * n.y) + c3 * sh[6] * n.z * n.z + c4 * sh[0] - c5 * sh[6]
+         + 2.0 * c1 * (sh[4] * n.x * n.y + sh[7] * n.x * n.z + sh[5] * n.y * n.z)
+         + 2.0 * c2 * (sh[3] * n.x + sh[1] * n.y + sh[2] * n.z);
+}
+
+float ggx_d(float nh, float a) {
+    float a2 = a * a;
+    float d = nh * nh * (a2 - 1.0) + 1.0;
+    return a2 / (PI * d * d);
+}
+
+float smith_g(float nv, float nl, float r) {
+    float k = (r + 1.0) * (r + 1.0) / 8.0;  // direct-light remapping of Schlick-GGX
+    return nv / (nv * (1.0 - k) + k) * nl / (nl * (1.0 - k) + k);
+}
+
+vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 emissive) {
+    vec3 f0 = mix(vec3(0.04), albedo, metal);
+    float nv = max(dot(n, v), 1e-4);
+    // indirect: diffuse from SH, specular from the prefiltered chain and the split-sum table
+    vec3 fr = f0 + (max(vec3(1.0 - rough), f0) - f0) * pow(1.0 - nv, 5.0);
+    fr *= specular_f;
+    vec3 kd = (1.0 - fr) * (1.0 - metal);
+    vec3 diffuse = kd * albedo * irradiance(n) / PI;
+    vec3 r = reflect(-v, n);
+    vec3 pre = textureLod(specular_map, equirect_uv(r), rough * spec_max_lod).rgb;
+    vec2 ab = texture(brdf_lut, vec2(nv, rough)).rg;
+    vec3 spec = pre * (f0 * ab.x + ab.y) * specular_f;
+    vec3 color = (diffuse + spec) * ao + emissive;  // AO darkens indirect light only
+    // direct: Cook-Torrance GGX from the sun
+    vec3 l = -normalize(light_dir);
+    float nl = dot(n, l);
+    if (nl > 0.0) {
+        vec3 h = normalize(v + l);
+        float nh = max(dot(n, h), 0.0);
+        float vh = max(dot(v, h), 0.0);
+        vec3 f = (f0 + (1.0 - f0) * pow(1.0 - vh, 5.0)) * specular_f;
+        vec3 s = ggx_d(nh, max(rough * rough, 1e-3)) * smith_g(nv, nl, rough) * f / (4.0 * nv * nl);
+        vec3 d = (1.0 - f) * (1.0 - metal) * albedo / PI;
+        color += (d + s) * light_color * nl;
+    }
+    return color;
+}
+
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec4 a = texelFetch(g_albedo, px, 0);
+    vec4 far = inv_vp * vec4(v_ndc, 1.0, 1.0);
+    vec4 near = inv_vp * vec4(v_ndc, -1.0, 1.0);
+    vec3 d = normalize(far.xyz / far.w - near.xyz / near.w);
+    vec3 bg = background ? display(textureLod(env_map, equirect_uv(d), 0.0).rgb, exposure, tonemap) : vec3(0.0);
+    float cov = a.a;
+    if (cov <= 0.0) {
+        frag = vec4(bg, 1.0);
+        return;
+    }
+    vec4 nr = texelFetch(g_normal, px, 0) / cov;
+    vec4 em = texelFetch(g_emissive, px, 0) / cov;
+    float ao = texelFetch(g_ao, px, 0).r / cov;
+    vec3 n = length(nr.xyz) > 1e-6 ? normalize(nr.xyz) : -d;
+    vec3 c = display(pbr(a.rgb / cov, n, -d, nr.a, em.a, ao, em.rgb), exposure, tonemap);
+    frag = vec4(mix(bg, c, min(cov, 1.0)), 1.0);  // as an MSAA resolve of the display colours
+}
