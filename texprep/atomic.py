@@ -335,6 +335,37 @@ def _swap_in(staging: Path, target: Path, ident: str) -> None:
 
 
 @contextlib.contextmanager
+def _staged(target: Path, work: Path, role: str) -> Iterator[tuple[Path, str]]:
+    """A marked staging folder beside ``work``; on failure it and the parents made go again.
+
+    Errors are translated to name the user's ``target``, never the staging path.
+    """
+    staging = None
+    created: list[Path] = []
+    marker = None
+    try:
+        recover(work)
+        created = _make_parents(work)
+        staging, ident = _new_staging(work.parent)
+        marker = _Marker(staging, target=work.name, role=role, ident=ident)
+        yield staging, ident
+    except BaseException as exc:
+        new = _translate(exc, target, staging)  # before cleanup: a full disk is still full
+        if marker is not None:
+            marker.close()  # the lock goes first, so the folder can be removed
+        if staging is not None and os.path.lexists(staging):
+            with contextlib.suppress(OSError):
+                _remove_tree(staging)
+        _remove_empty(created)
+        if new is exc:
+            raise
+        raise new from exc
+    finally:
+        if marker is not None:
+            marker.close()
+
+
+@contextlib.contextmanager
 def atomic_dir(target: str | Path, *, verify: Callable[[], None] | None = None) -> Iterator[Path]:
     """Yield an empty staging folder beside ``target``; swap it in for ``target`` on success.
 
@@ -348,31 +379,11 @@ def atomic_dir(target: str | Path, *, verify: Callable[[], None] | None = None) 
         raise InputError("output folder is a symlink; give the folder it points to", target)
     if os.path.lexists(work) and not work.is_dir():
         raise InputError("output must be a folder, not a file", target)
-    staging = None
-    created: list[Path] = []
-    marker = None
-    try:
-        recover(work)
-        created = _make_parents(work)
-        staging, ident = _new_staging(work.parent)
-        marker = _Marker(staging, target=work.name, role="new", ident=ident)
+    with _staged(target, work, "new") as (staging, ident):
         yield staging
         if verify is not None:
             verify()
         _swap_in(staging, work, ident)
-        staging = None
-    except BaseException as exc:
-        new = _translate(exc, target, staging)  # before cleanup: a full disk is still full
-        if staging is not None:
-            with contextlib.suppress(OSError):
-                _remove_tree(staging)
-        _remove_empty(created)
-        if new is exc:
-            raise
-        raise new from exc
-    finally:
-        if marker is not None:
-            marker.close()
 
 
 @contextlib.contextmanager
@@ -382,37 +393,12 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     work = Path(os.path.abspath(target))
     if work.is_dir():
         raise InputError("output must be a file, not a folder", target)
-    staging = None
-    created: list[Path] = []
-    marker = None
-    try:
-        recover(work)
-        created = _make_parents(work)
-        staging, ident = _new_staging(work.parent)
-        marker = _Marker(staging, target=work.name, role="file", ident=ident)
+    with _staged(target, work, "file") as (staging, _ident):
         tmp = staging / work.name
         os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))  # umask: 0644, not 0600
         yield tmp
         os.replace(tmp, work)
-        marker.close()
-        marker = None
         _remove_tree(staging)
-        staging = None
-    except BaseException as exc:
-        new = _translate(exc, target, staging)  # before cleanup: a full disk is still full
-        if marker is not None:
-            marker.close()
-            marker = None
-        if staging is not None:
-            with contextlib.suppress(OSError):
-                _remove_tree(staging)
-        _remove_empty(created)
-        if new is exc:
-            raise
-        raise new from exc
-    finally:
-        if marker is not None:
-            marker.close()
 
 
 def write_bytes(target: str | Path, data: bytes) -> Path:
