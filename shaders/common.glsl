@@ -38,3 +38,12 @@ vec3 ggx_sample(int i, int n, float a) {
     float st = sqrt(1.0 - ct * ct);
     return vec3(st * cos(ph), st * sin(ph), ct);
 }
+
+// tangent-space normal map texel (0..1) applied to n through the TANGENT attribute
+vec3 normal_mapped(vec3 n, vec4 tangent, vec3 texel, float scale) {
+    vec3 t = normalize(tangent.xyz - n * dot(n, tangent.xyz));
+    vec3 b = cross(n, t) * tangent.w;  // glTF: bitangent = cross(normal, tangent.xyz) * w
+    vec3 m = texel * 2.0 - 1.0;
+    m.xy *= scale;
+    return normalize(t * m.x + b * m.y + n * m.z);
+}

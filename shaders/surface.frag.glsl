@@ -21,11 +21,7 @@ out vec4 frag;
 
 vec3 shading_normal(vec3 n) {
     if (!has_normal || v_tangent.w == 0.0) return n;
-    vec3 t = normalize(v_tangent.xyz - n * dot(n, v_tangent.xyz));
-    vec3 b = cross(n, t) * v_tangent.w;  // glTF: bitangent = cross(normal, tangent.xyz) * w
-    vec3 m = texture(normal_map, v_uv).xyz * 2.0 - 1.0;
-    m.xy *= normal_scale;
-    return normalize(t * m.x + b * m.y + n * m.z);
+    return normal_mapped(n, v_tangent, texture(normal_map, v_uv).xyz, normal_scale);
 }
 
 void main() {
