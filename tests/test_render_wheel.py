@@ -8,6 +8,7 @@ texprep among them, are not processed), then renders a frame outside the source 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import zipfile
@@ -35,7 +36,10 @@ def test_wheel_ships_the_shaders_and_a_fresh_install_renders(tmp_path):
     res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(REPO)],
                          capture_output=True, text=True, timeout=300)
     if res.returncode != 0 and "Could not find a version" in res.stderr + res.stdout:
-        pytest.skip("pip cannot fetch setuptools for the isolated build (offline, empty cache)")
+        msg = "pip cannot fetch setuptools for the isolated build (offline, empty cache)"
+        if os.environ.get("CI"):  # CI installs from the registry: a skip there would hide a broken wheel
+            pytest.fail(msg)
+        pytest.skip(msg)
     assert res.returncode == 0, res.stderr
     (wheel,) = wheels.glob("texprep-*.whl")
     names = zipfile.ZipFile(wheel).namelist()

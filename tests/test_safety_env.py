@@ -30,7 +30,10 @@ def _mount(path: Path, *options: str) -> None:
     res = subprocess.run(["mount", "-t", "tmpfs", "-o", ",".join(options), "tmpfs", str(path)],
                          capture_output=True, text=True, timeout=30)
     if res.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root): {res.stderr.strip()}")
+        msg = f"cannot mount a tmpfs here (needs root): {res.stderr.strip()}"
+        if os.environ.get("CI"):  # CI runs as root: the real full-disk tests must run there
+            pytest.fail(msg)
+        pytest.skip(msg)
 
 
 @pytest.fixture
