@@ -110,9 +110,10 @@ def uv_stage(options: UnwrapOptions, *, tile_size_given: bool = True) -> registr
     """
     sdef = registry.get(f"uv.{options.method}")
     names = {f.name for f in fields(sdef.options)}
-    values = {k: v for k, v in options.as_dict().items() if k in names and k != "xatlas"}
-    if "xatlas" in names and options.xatlas is not None:
-        values["xatlas"] = options.xatlas
+    values = {k: v for k, v in options.as_dict().items() if k in names and k not in ("xatlas", "atlas")}
+    for name in ("xatlas", "atlas"):  # option structs go as they are, not as dicts
+        if name in names and getattr(options, name) is not None:
+            values[name] = getattr(options, name)
     if "tile_size" in values and not tile_size_given:
         values["tile_size"] = None
     if values.get("texel_aspect") == 1.0:

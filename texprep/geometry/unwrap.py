@@ -20,10 +20,12 @@ if TYPE_CHECKING:
     from texprep.context import RunContext
 
 # the one method vocabulary of unwrap, report and auto (docs/unwrap.md, "Methods")
-METHODS = ("spherical", "cylindrical", "box", "xatlas")  # projections: they make new UVs
+METHODS = ("spherical", "cylindrical", "box", "atlas")  # what auto, report and demo compare
+CHART_METHODS = ("atlas", "xatlas")  # chart unwraps: "atlas" is texprep's fast one, "xatlas" raw
+PROJECTIONS = (*METHODS, "xatlas")  # every method that makes new UVs
 AS_IS = "as-is"  # keep the UVs the file already has
 AUTO = "auto"  # pick the projection with the lowest L2 stretch (texprep.select, stage uv.auto)
-METHOD_CHOICES = (*METHODS, AS_IS, AUTO)
+METHOD_CHOICES = (*PROJECTIONS, AS_IS, AUTO)
 ALIASES = {"file": AS_IS, "asis": AS_IS, "as_is": AS_IS}
 AXES = ("auto", "x", "y", "z")
 
@@ -52,6 +54,7 @@ class UnwrapOptions:
     axis: str = "auto"
     caps: bool = False
     xatlas: Any = None  # texprep.geometry.xatlas_unwrap.XatlasOptions
+    atlas: Any = None  # texprep.geometry.atlas.AtlasOptions
     uv_space: str = "tiles"
     texel_aspect: float = 1.0  # texture width / height: v is scaled by it so texels stay square
 
@@ -69,8 +72,8 @@ class UnwrapOptions:
             raise InputError(f"center must be three finite numbers, got {self.center}")
         if self.uv_space not in ("tiles", "atlas"):
             raise InputError(f"uv_space must be 'tiles' or 'atlas', got {self.uv_space!r}")
-        if self.uv_space == "atlas" and self.method not in ("xatlas", AUTO):
-            raise InputError(f"uv_space 'atlas' needs the xatlas method, not {self.method}")
+        if self.uv_space == "atlas" and self.method not in (*CHART_METHODS, AUTO):
+            raise InputError(f"uv_space 'atlas' needs a chart method (atlas or xatlas), not {self.method}")
         around = ("spherical", "cylindrical", AUTO)  # the methods with an axis and a centre
         for name, value, unset in (("repeat", self.repeat, None), ("axis", self.axis, "auto"), ("center", self.center, None)):
             if value != unset and self.method not in around:
@@ -79,6 +82,8 @@ class UnwrapOptions:
             raise InputError(f"caps apply to the cylindrical method only, not {self.method}")
         if self.xatlas is not None and self.method not in ("xatlas", AUTO):
             raise InputError(f"xatlas options apply to the xatlas method only, not {self.method}")
+        if self.atlas is not None and self.method not in ("atlas", AUTO):
+            raise InputError(f"atlas options apply to the atlas method only, not {self.method}")
 
     def for_method(self, method: str) -> UnwrapOptions:
         """These options for one candidate ``method`` of auto: options it does not take dropped."""
@@ -87,14 +92,17 @@ class UnwrapOptions:
         around = method in ("spherical", "cylindrical")
         return replace(self, method=method, caps=self.caps and method == "cylindrical",
                        xatlas=self.xatlas if method == "xatlas" else None,
-                       uv_space=self.uv_space if method == "xatlas" else "tiles",
+                       atlas=self.atlas if method == "atlas" else None,
+                       uv_space=self.uv_space if method in CHART_METHODS else "tiles",
                        repeat=self.repeat if around else None, axis=self.axis if around else "auto",
                        center=self.center if around else None)
 
     def as_dict(self) -> dict[str, Any]:
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "xatlas"}
-        if self.xatlas is not None:
-            out["xatlas"] = {f.name: getattr(self.xatlas, f.name) for f in fields(self.xatlas)}
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("xatlas", "atlas")}
+        for name in ("xatlas", "atlas"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = {f.name: getattr(value, f.name) for f in fields(value)}
         return out
 
 
@@ -113,7 +121,7 @@ def project(mesh: Mesh, options: UnwrapOptions | None = None, *, ctx: RunContext
     elif opts.method == AUTO:
         raise InputError("method auto measures every projection: use the uv.auto stage or texprep.select.auto_layout")
     else:
-        if opts.method == "xatlas":  # xatlas welds colocal vertices itself, may read normals/UVs
+        if opts.method in CHART_METHODS:  # both weld colocal vertices themselves
             layout = _project(mesh, opts, ctx)
         else:
             welded, ids = weld_for_projection(mesh)
@@ -201,9 +209,15 @@ def _project(mesh: Mesh, opts: UnwrapOptions, ctx: RunContext | None = None) -> 
     if opts.method == "box":
         return projection.box(mesh, tile_size=opts.tile_size)
     from texprep.context import RunContext
-    from texprep.geometry.xatlas_unwrap import xatlas_layout
 
     ctx = ctx or RunContext()
+    if opts.method == "atlas":
+        from texprep.geometry.atlas import atlas_layout
+
+        return atlas_layout(mesh, options=opts.atlas, tile_size=opts.tile_size, uv_space=opts.uv_space,
+                            isolate=ctx.isolate, timeout=ctx.timeout, label=ctx.label or mesh.name)
+    from texprep.geometry.xatlas_unwrap import xatlas_layout
+
     return xatlas_layout(
         mesh,
         options=opts.xatlas,

@@ -1,4 +1,4 @@
-"""UV stages ``uv.spherical``, ``uv.cylindrical``, ``uv.box``, ``uv.xatlas``, ``uv.as-is``, ``uv.auto``.
+"""UV stages ``uv.spherical``, ``uv.cylindrical``, ``uv.box``, ``uv.atlas``, ``uv.xatlas``, ``uv.as-is``, ``uv.auto``.
 
 Each wraps texprep.geometry.unwrap.project + apply_layout: the mesh is split at the seams and
 carries the new UVs in set ``uv_set`` (0 = TEXCOORD_0, the tiling set; 1 = TEXCOORD_1, e.g. an
@@ -15,6 +15,7 @@ import numpy as np
 
 from texprep.context import RunContext
 from texprep.errors import InputError
+from texprep.geometry.atlas import AtlasOptions
 from texprep.geometry.unwrap import AXES, METHODS
 from texprep.geometry.xatlas_unwrap import XatlasOptions
 from texprep.registry import plain, register
@@ -79,6 +80,21 @@ class BoxOptions:
 
 
 @dataclass(frozen=True)
+class AtlasStageOptions:
+    """texprep's fast charts: ``uv_space`` "tiles" (world-scaled) or "atlas" (packed, for baking)."""
+
+    tile_size: float | None = None
+    uv_space: str = "tiles"
+    atlas: AtlasOptions | None = None  # chart bounds and packing ([stage.atlas] table)
+    texel_aspect: float | None = None
+    uv_set: int = 0
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        one_of("uv_space", self.uv_space, ("tiles", "atlas"))
+
+
+@dataclass(frozen=True)
 class XatlasStageOptions:
     """``uv_space`` "tiles" (world-scaled charts) or "atlas" (packed into [0, 1], for baking)."""
 
@@ -113,6 +129,7 @@ class AutoOptions:
     axis: str = "auto"
     caps: bool = False
     xatlas: XatlasOptions | None = None
+    atlas: AtlasOptions | None = None
     uv_space: str = "tiles"
 
     def __post_init__(self) -> None:
@@ -156,7 +173,7 @@ def unwrap_options(method: str, opts: Any, asset: Asset):
 
     kw: dict[str, Any] = {}
     names = {f.name for f in fields(opts)}
-    for name in ("repeat", "center", "axis", "caps", "xatlas", "uv_space"):
+    for name in ("repeat", "center", "axis", "caps", "xatlas", "atlas", "uv_space"):
         if name in names:
             kw[name] = getattr(opts, name)
     if method not in ("as-is",):
@@ -245,6 +262,12 @@ def cylindrical(asset: Asset | None, options: CylindricalOptions, ctx: RunContex
 def box(asset: Asset | None, options: BoxOptions, ctx: RunContext) -> Asset:
     """Box (tri-planar) projection: each face onto the plane of its dominant normal axis."""
     return _project("box", asset, options, ctx)
+
+
+@register("uv.atlas", AtlasStageOptions)
+def atlas(asset: Asset | None, options: AtlasStageOptions, ctx: RunContext) -> Asset:
+    """texprep's fast charts: seeded regions merged under stretch bounds (docs/atlas.md)."""
+    return _project("atlas", asset, options, ctx)
 
 
 @register("uv.xatlas", XatlasStageOptions)

@@ -1,0 +1,197 @@
+"""The ``atlas`` method: fast chart unwrap with xatlas-grade stretch (docs/atlas.md).
+
+Charts are grown from many small, nearly flat seeds (texprep.geometry.atlas_seeds), flattened
+by one block LSCM solve, then merged pairwise while every union keeps its L2 and L-infinity
+stretch under the bounds (texprep.geometry.atlas_merge). In ``uv_space="tiles"`` (the default)
+one UV unit is ``tile_size`` world units on every chart; ``"atlas"`` packs the charts into
+[0, 1] with xatlas's packer (in a child process: native code).
+
+    layout = atlas_layout(mesh)                                   # tiles, 1 tile = 1 unit
+    layout = atlas_layout(mesh, uv_space="atlas", options=AtlasOptions(resolution=2048))
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from texprep.errors import InputError, TexprepError
+from texprep.types import Mesh, UVLayout
+
+METHOD = "atlas"
+
+
+@dataclass(frozen=True)
+class AtlasOptions:
+    """Chart bounds (per chart, with the chart scaled to its 3D area) and packing options."""
+
+    max_l2: float = 1.004  # Sander L2 stretch a chart may reach
+    max_linf: float = 1.25  # largest stretch of one texel onto the surface
+    max_angle: float = 40.0  # degrees a seed region's faces may leave its mean normal
+    faces_per_seed: float = 24.0  # size of the initial regions, in faces
+    # packing (uv_space="atlas"), passed to xatlas's PackOptions
+    resolution: int = 0  # atlas side in texels; 0 = sized by texels_per_unit
+    padding: int = 2  # texels between charts
+    texels_per_unit: float = 0.0  # 0 = about 1024^2 texels in all
+    rotate_charts: bool = True
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.type == "bool":
+                if not isinstance(value, bool | np.bool_):
+                    raise InputError(f"atlas option {f.name} must be true or false, got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+                raise InputError(f"atlas option {f.name} must be a number, got {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise InputError(f"atlas option {f.name} must be a finite number >= 0, got {value!r}")
+            if f.type == "int" and int(value) != value:
+                raise InputError(f"atlas option {f.name} must be an integer, got {value!r}")
+        if self.max_l2 < 1.0 or self.max_linf < 1.0:
+            raise InputError("atlas options max_l2 and max_linf must be >= 1 (1 = no stretch)")
+        if not 0 < self.max_angle < 90:
+            raise InputError(f"atlas option max_angle must be between 0 and 90 degrees, got {self.max_angle!r}")
+        if self.faces_per_seed < 1:
+            raise InputError(f"atlas option faces_per_seed must be >= 1, got {self.faces_per_seed!r}")
+        if self.resolution > 16384:
+            raise InputError(f"atlas option resolution must be <= 16384 texels, got {self.resolution}")
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> AtlasOptions:
+        names = {f.name for f in fields(cls)}
+        clean = {}
+        for key, value in kwargs.items():
+            name = key.replace("-", "_")
+            if name not in names:
+                raise InputError(f"unknown atlas option {key!r}; known: {', '.join(sorted(names))}")
+            clean[name] = value
+        return cls(**clean)
+
+
+def atlas_layout(
+    mesh: Mesh,
+    *,
+    options: AtlasOptions | None = None,
+    tile_size: float = 1.0,
+    uv_space: str = "tiles",
+    isolate: bool = True,
+    label: str | None = None,
+    timeout: float | None = None,
+) -> UVLayout:
+    """Chart UVs of ``mesh``; ``stats`` holds the charts' count and stretch bounds.
+
+    Output vertex i copies source vertex ``vmapping[i]``: vertices are split where charts meet
+    and nowhere else. ``isolate``/``timeout`` apply to the native packing of ``"atlas"``.
+    """
+    from texprep.geometry.atlas_merge import merge_charts, normalise
+    from texprep.geometry.atlas_mesh import ChartMesh
+    from texprep.geometry.atlas_seeds import initial_charts
+
+    options = options or AtlasOptions()
+    if uv_space not in ("tiles", "atlas"):
+        raise InputError(f"uv_space must be 'tiles' or 'atlas', got {uv_space!r}")
+    if not (isinstance(tile_size, int | float) and math.isfinite(tile_size) and tile_size > 0):
+        raise InputError(f"tile_size must be a finite number > 0, got {tile_size!r}")
+    if mesh.n_faces == 0:
+        raise InputError(f"mesh '{mesh.name}' has no faces to unwrap")
+    label = label or f"{METHOD} on '{mesh.name}'"
+    positions = mesh.positions
+    centre = 0.5 * (positions.min(axis=0) + positions.max(axis=0))
+    cm = ChartMesh(positions - centre, mesh.indices)  # centred: the solves keep their digits
+    if not cm.good.any():
+        raise InputError(f"mesh '{mesh.name}': every face has zero area, nothing to unwrap")
+    chart, cuv = initial_charts(
+        cm, faces_per_seed=options.faces_per_seed, max_angle=options.max_angle,
+        max_l2=options.max_l2, max_linf=options.max_linf,
+    )  # fmt: skip
+    n_seed = int(chart.max()) + 1
+    chart, cuv = merge_charts(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf)
+    cuv = normalise(cm, chart, cuv)
+    n_charts = int(chart.max()) + 1
+    unused = chart < 0  # zero-area faces: a chart each, all corners at the origin
+    chart = np.where(unused, n_charts + np.cumsum(unused) - 1, chart)
+    cuv[unused] = 0.0
+    layout = _split(mesh, chart, cuv, tile_size)
+    stats: dict[str, Any] = {
+        "uv_space": uv_space, "tile_size": float(tile_size), "n_charts": n_charts,
+        "seed_charts": n_seed, "ignored_faces": int(unused.sum()), "options": asdict(options),
+    }  # fmt: skip
+    if uv_space == "atlas":
+        layout, packed = _pack(layout, options, tile_size, isolate, label, timeout)
+        stats.update(packed)
+    return UVLayout(layout.uv, layout.indices, layout.vmapping, METHOD, layout.chart_ids,
+                    {**layout.stats, **stats})
+
+
+def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> UVLayout:
+    """One output vertex per (chart, source vertex, UV) of the corners."""
+    from texprep.metrics.charts import _bits, group_ids
+
+    src = mesh.indices.reshape(-1)
+    flat = cuv.reshape(-1, 2)
+    bits = _bits(flat)
+    corner_chart = np.repeat(chart, 3)
+    ids, n = group_ids(corner_chart, src, bits[:, 0], bits[:, 1])
+    first = np.full(n, len(src), dtype=np.int64)
+    np.minimum.at(first, ids, np.arange(len(src)))
+    order = np.argsort(first, kind="stable")  # output vertices in order of first use
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    corners = first[order]
+    return UVLayout(flat[corners] / tile_size, rank[ids].reshape(-1, 3), src[corners], METHOD, chart)
+
+
+def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, pack_kw: dict) -> dict:
+    """xatlas packs the given charts (material = chart, so overlapping charts stay apart)."""
+    import xatlas as xa
+
+    atlas = xa.Atlas()
+    atlas.add_uv_mesh(uv.astype(np.float32), indices.astype(np.uint32), charts.astype(np.uint32)[:, None])
+    opts = xa.PackOptions()
+    for key, value in pack_kw.items():
+        setattr(opts, key, value)
+    atlas.generate(pack_options=opts)
+    vmapping, out_indices, out_uv = atlas.get_mesh(0)
+    return {
+        "vmapping": vmapping, "indices": out_indices, "uv": out_uv, "width": int(atlas.width),
+        "height": int(atlas.height), "atlas_count": int(atlas.atlas_count),
+        "texels_per_unit": float(atlas.texels_per_unit),
+        "utilization": [float(atlas.get_utilization(i)) for i in range(atlas.atlas_count)],
+    }  # fmt: skip
+
+
+def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bool, label: str, timeout):
+    from texprep.isolate import run_isolated
+
+    ext = float(np.ptp(layout.uv, axis=0).max()) or 1.0
+    scale = 1024.0 / ext  # float32 keeps the charts' digits; texels_per_unit follows the scale
+    world = scale / tile_size  # packed units per world unit
+    pack_kw = {
+        "resolution": int(options.resolution), "padding": int(options.padding),
+        "texels_per_unit": float(options.texels_per_unit) / world if options.texels_per_unit else 0.0,
+        "rotate_charts": bool(options.rotate_charts), "bilinear": True,
+    }  # fmt: skip
+    args = (layout.uv * scale, layout.indices, layout.chart_ids, pack_kw)
+    raw = run_isolated(_pack_child, *args, label=label, timeout=timeout) if isolate else _pack_child(*args)
+    if raw["atlas_count"] != 1:
+        raise InputError(
+            f"{label}: the charts need {raw['atlas_count']} atlases of {raw['width']}x{raw['height']}; "
+            "raise resolution or lower texels_per_unit (or use 0 for either)"
+        )
+    vm = raw["vmapping"].astype(np.int64)
+    indices = raw["indices"].astype(np.int64)
+    if indices.shape != layout.indices.shape or not np.array_equal(vm[indices], layout.indices):
+        raise TexprepError(f"{label}: xatlas's packing returned faces that do not match its input")
+    side = max(raw["width"], raw["height"])
+    uv = raw["uv"].astype(np.float64) * (raw["width"], raw["height"]) / side
+    packed = {
+        "atlas_width": raw["width"], "atlas_height": raw["height"],
+        "texels_per_unit": raw["texels_per_unit"] * world,
+        "utilization": float(np.mean(raw["utilization"])) if raw["utilization"] else 0.0,
+    }  # fmt: skip
+    out = UVLayout(uv, indices, layout.vmapping[vm], METHOD, layout.chart_ids, layout.stats)
+    return out, packed

@@ -1,0 +1,242 @@
+"""Merge charts: glue neighbours rigidly in UV while the union stays within the stretch bounds.
+
+Each round fits, for every pair of neighbouring charts, the rotation and translation that lay
+the smaller chart's copies of their shared vertices onto the larger's (weighted by edge
+length), picks a matching of pairs that close the largest share of a chart's boundary first,
+glues each pair (shared vertices take the mean of their two copies) and keeps the union only if
+it has no flipped face and its L2 and L-infinity stretch stay within the bounds. Only faces
+around the shared vertices change, so a round costs the length of the boundaries, not the area.
+Rejected pairs are never tried again (a superset of a chart that failed fails too).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from texprep.geometry.atlas_flatten import ChartSums, FaceStretch, chart_sums, face_stretch, l2_linf
+from texprep.geometry.atlas_mesh import ChartMesh
+
+
+def normalise(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray) -> np.ndarray:
+    """Each chart scaled to its 3D area and mirrored (u -> -u) if it was laid out clockwise."""
+    faces = np.flatnonzero(label >= 0)
+    k = int(label.max()) + 1 if len(faces) else 0
+    sums = chart_sums(cm, faces, label[faces], k, face_stretch(cm, faces, cuv[faces]))
+    scale = np.sqrt(sums.area / np.maximum(np.abs(sums.uv_area), 1e-300))
+    scale[sums.area <= 0] = 1.0
+    out = cuv.copy()
+    lab = label[faces]
+    out[faces] *= scale[lab][:, None, None]
+    mirror = faces[sums.uv_area[lab] < 0]
+    out[mirror, :, 0] *= -1.0
+    return out
+
+
+class _VertexCorners:
+    """Corners (3 f + j) of each welded vertex, as CSR."""
+
+    def __init__(self, cm: ChartMesh):
+        flat = cm.tri.reshape(-1)
+        self.order = np.argsort(flat, kind="stable")
+        self.start = np.searchsorted(flat[self.order], np.arange(len(cm.P) + 1))
+
+    def expand(self, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(row, corner) for every corner of every entry of ``verts``."""
+        lo, hi = self.start[verts], self.start[verts + 1]
+        count = hi - lo
+        row = np.repeat(np.arange(len(verts)), count)
+        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        return row, self.order[lo[row] + offset]
+
+
+def merge_charts(
+    cm: ChartMesh,
+    label: np.ndarray,
+    cuv: np.ndarray,
+    *,
+    max_l2: float,
+    max_linf: float,
+    max_rounds: int = 200,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Merged chart ids (compact, -1 kept) and corner UVs; the inputs are not modified."""
+    label = label.copy()
+    cuv = normalise(cm, label, cuv)
+    corners = _VertexCorners(cm)
+    live = np.flatnonzero(label >= 0)
+    k = int(label.max()) + 1 if len(live) else 0
+    fs = face_stretch(cm, np.arange(cm.nf), cuv)
+    sums = chart_sums(cm, live, label[live], k, FaceStretch(*(a[live] for a in fs)))
+    fs = FaceStretch(*(a.copy() for a in fs))
+    rejected = np.zeros(0, dtype=np.int64)  # pair keys lo * k + hi of failed unions
+    for _ in range(max_rounds):
+        pairs = _pairs(cm, label, cuv, sums, k)
+        if pairs is None:
+            break
+        key, keep, absorb, rot, zm, wm, prio = pairs
+        allowed = ~np.isin(key, rejected)
+        sel = _matching(keep[allowed], absorb[allowed], prio[allowed], k)
+        if not len(sel):
+            break
+        sel = np.flatnonzero(allowed)[sel]
+        keep, absorb, rot, zm, wm = keep[sel], absorb[sel], rot[sel], zm[sel], wm[sel]
+        label, cuv, fs, sums, newid, ok = _glue(cm, corners, label, cuv, fs, sums, k, keep,
+                                                absorb, rot, zm, wm, max_l2, max_linf)
+        rejected = _remap(np.r_[rejected, key[sel][~ok]], k, newid)
+        k = len(sums.area)
+    return label, cuv
+
+
+def _pairs(cm, label, cuv, sums: ChartSums, k):
+    """Per neighbouring pair: key, kept/absorbed chart, rigid fit absorb -> keep, priority."""
+    la, lb = label[cm.f1], label[cm.f2]
+    cross = (la != lb) & (la >= 0) & (lb >= 0)
+    if not cross.any():
+        return None
+    la, lb = la[cross], lb[cross]
+    big_a = (sums.area[la] > sums.area[lb]) | ((sums.area[la] == sums.area[lb]) & (la < lb))
+    keep = np.where(big_a, la, lb)
+    absorb = np.where(big_a, lb, la)
+    flat = cuv.reshape(-1, 2)
+    ca = np.stack([cm.c1a[cross], cm.c1b[cross]], 1)
+    cb = np.stack([cm.c2a[cross], cm.c2b[cross]], 1)
+    wc = np.where(big_a[:, None], ca, cb).ravel()  # corners on the kept side
+    zc = np.where(big_a[:, None], cb, ca).ravel()
+    w = flat[wc, 0] + 1j * flat[wc, 1]
+    z = flat[zc, 0] + 1j * flat[zc, 1]
+    pk = np.minimum(la, lb).astype(np.int64) * k + np.maximum(la, lb)
+    key, inv = np.unique(pk, return_inverse=True)
+    first = np.zeros(len(key), dtype=np.int64)
+    first[inv[::-1]] = np.arange(len(inv))[::-1]
+    keep, absorb = keep[first], absorb[first]
+    inv2 = np.repeat(inv, 2)
+    om = np.repeat(cm.elen[cross], 2)
+    total = np.bincount(inv2, om)
+    cz = _csum(inv2, om * z) / total
+    cw = _csum(inv2, om * w) / total
+    zz, ww = z - cz[inv2], w - cw[inv2]
+    c = _csum(inv2, om * np.conj(zz) * ww)
+    rot = np.where(np.abs(c) > 0, c / np.maximum(np.abs(c), 1e-300), 1.0)
+    shared = 0.5 * total
+    perim = (
+        np.bincount(la, cm.elen[cross], k) + np.bincount(lb, cm.elen[cross], k)
+        + np.bincount(label[label >= 0], cm.boundary_len[label >= 0], k)
+    )  # fmt: skip
+    prio = -shared / np.maximum(np.minimum(perim[keep], perim[absorb]), 1e-300)
+    return key, keep, absorb, rot, cz, cw, prio
+
+
+def _csum(idx: np.ndarray, values: np.ndarray) -> np.ndarray:
+    return np.bincount(idx, values.real) + 1j * np.bincount(idx, values.imag)
+
+
+def _matching(keep: np.ndarray, absorb: np.ndarray, prio: np.ndarray, k: int) -> np.ndarray:
+    """Greedy matching by priority: each chart in at most one pair this round."""
+    used = np.zeros(k, dtype=bool)
+    chosen = []
+    for i in np.argsort(prio, kind="stable").tolist():
+        a, b = keep[i], absorb[i]
+        if used[a] or used[b]:
+            continue
+        used[a] = used[b] = True
+        chosen.append(i)
+    return np.array(chosen, dtype=np.int64)
+
+
+def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l2, max_linf):
+    """Try every selected pair at once; commit the unions that pass. Returns the new state."""
+    target = np.arange(k)
+    target[absorb] = keep
+    cand = np.where(label >= 0, target[np.maximum(label, 0)], -1)
+    r, a_zm, a_wm = np.ones(k, complex), np.zeros(k, complex), np.zeros(k, complex)
+    r[absorb], a_zm[absorb], a_wm[absorb] = rot, zm, wm
+    is_abs = np.zeros(k + 1, dtype=bool)
+    is_abs[absorb] = True
+    moved = np.flatnonzero(is_abs[label])  # label -1 indexes the False sentinel
+    new = cuv.copy()
+    lm = label[moved]
+    z = cuv[moved, :, 0] + 1j * cuv[moved, :, 1]
+    z = r[lm][:, None] * (z - a_zm[lm][:, None]) + a_wm[lm][:, None]
+    new[moved, :, 0], new[moved, :, 1] = z.real, z.imag
+    # shared vertices: ends of the edges between each kept chart and its absorbed one
+    la, lb = label[cm.f1], label[cm.f2]
+    joined = (la != lb) & (la >= 0) & (lb >= 0)
+    joined &= cand[cm.f1] == cand[cm.f2]
+    verts = np.r_[cm.tri.reshape(-1)[cm.c1a[joined]], cm.tri.reshape(-1)[cm.c1b[joined]]]
+    owner = np.r_[cand[cm.f1[joined]], cand[cm.f1[joined]]]
+    sv = np.unique(owner.astype(np.int64) * len(cm.P) + verts)
+    row, corner = corners.expand(sv % len(cm.P))
+    mine = cand[corner // 3] == sv[row] // len(cm.P)
+    row, corner = row[mine], corner[mine]
+    flat = new.reshape(-1, 2)
+    cnt = np.bincount(row, minlength=len(sv))
+    mean = np.stack([np.bincount(row, flat[corner, 0], len(sv)), np.bincount(row, flat[corner, 1], len(sv))], 1)
+    flat[corner] = mean[row] / cnt[row][:, None]
+    changed = np.unique(corner // 3)
+    fs_new = face_stretch(cm, changed, new[changed])
+    lc = cand[changed]
+    good = cm.good[changed]
+
+    def delta(old: np.ndarray, now: np.ndarray) -> np.ndarray:
+        return np.bincount(lc, now, k) - np.bincount(lc, old, k)
+
+    union = ChartSums(
+        area=sums.area + _to(sums.area, absorb, keep),
+        uv_area=sums.uv_area + _to(sums.uv_area, absorb, keep) + delta(fs.uv_area[changed], fs_new.uv_area),
+        energy=sums.energy + _to(sums.energy, absorb, keep) + delta(fs.energy[changed], fs_new.energy),
+        inv_smin=np.maximum(sums.inv_smin, _max_to(sums.inv_smin, absorb, keep, k)),
+        flips=sums.flips + _to(sums.flips, absorb, keep)
+        + delta(good & (fs.uv_area[changed] <= 0), good & (fs_new.uv_area <= 0)),
+    )  # fmt: skip
+    np.maximum.at(union.inv_smin, lc, fs_new.inv_smin)
+    flips = union.flips
+    l2, linf = l2_linf(union)
+    ok = (flips[keep] == 0) & (l2[keep] <= max_l2) & (linf[keep] <= max_linf)
+    # commit the accepted unions
+    accept = np.zeros(k, dtype=bool)
+    accept[keep[ok]] = True
+    commit = np.flatnonzero((cand >= 0) & accept[np.maximum(cand, 0)] & (is_abs[label] | _mask(changed, cm.nf)))
+    cuv[commit] = new[commit]
+    take = accept[lc]
+    for arr, val in zip(fs, fs_new, strict=True):
+        arr[changed[take]] = val[take]
+    merged_into = np.arange(k)
+    merged_into[absorb[ok]] = keep[ok]
+    label = np.where(label >= 0, merged_into[np.maximum(label, 0)], -1)
+    fields = {}
+    for name in ChartSums._fields:
+        cur = getattr(sums, name).copy()
+        cur[keep[ok]] = getattr(union, name)[keep[ok]]
+        fields[name] = cur
+    alive = np.ones(k, dtype=bool)
+    alive[absorb[ok]] = False
+    compact = np.cumsum(alive) - 1
+    label = np.where(label >= 0, compact[np.maximum(label, 0)], -1)
+    sums = ChartSums(*(fields[n][alive] for n in ChartSums._fields))
+    return label, cuv, fs, sums, compact[merged_into], ok
+
+
+def _to(values: np.ndarray, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """values[src] added at dst (length of values)."""
+    out = np.zeros_like(values)
+    np.add.at(out, dst, values[src])
+    return out
+
+
+def _max_to(values: np.ndarray, src: np.ndarray, dst: np.ndarray, k: int) -> np.ndarray:
+    out = np.zeros(k)
+    np.maximum.at(out, dst, values[src])
+    return out
+
+
+def _mask(idx: np.ndarray, n: int) -> np.ndarray:
+    m = np.zeros(n, dtype=bool)
+    m[idx] = True
+    return m
+
+
+def _remap(rejected: np.ndarray, k_old: int, newid: np.ndarray) -> np.ndarray:
+    """Pair keys of rejected unions in the new chart ids (a merged chart inherits its parts')."""
+    a, b = newid[rejected // k_old], newid[rejected % k_old]
+    k_new = int(newid.max()) + 1 if len(newid) else 0
+    keep = a != b
+    return np.unique(np.minimum(a, b)[keep].astype(np.int64) * k_new + np.maximum(a, b)[keep])

@@ -1,0 +1,81 @@
+"""The welded mesh the atlas method works on: face frames, gradients and the dual graph.
+
+Everything is per face or per dual edge (a pair of faces sharing a manifold, consistently
+oriented edge), computed once with numpy; the chart stages only index into it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from texprep.metrics.charts import weld_positions
+
+
+class ChartMesh:
+    """Welded positions ``P`` (V, 3), faces ``tri`` (F, 3) and what charting needs of them.
+
+    - ``area``, ``normal``, ``centroid`` per face; ``good`` marks faces with a usable area.
+    - ``gx``, ``gy`` (F, 3): d/dx and d/dy of a linear function from its corner values, in the
+      face's own orthonormal frame (x along corner 0 -> 1), so J = [gx.u, gy.u; gx.v, gy.v].
+    - dual edges ``f1``, ``f2`` (faces), ``elen`` (edge length) and the four corners
+      ``c1a, c1b`` (in f1) and ``c2a, c2b`` (in f2) holding the edge's two end vertices.
+    - ``boundary_len`` per face: length of its edges that join no other face (cuts included).
+    """
+
+    def __init__(self, positions: np.ndarray, indices: np.ndarray):
+        weld = weld_positions(positions)
+        n = int(weld.max()) + 1
+        P = np.empty((n, 3))
+        P[weld] = positions
+        self.weld = weld  # source vertex -> welded vertex
+        self.P = P
+        self.tri = tri = weld[indices]
+        nf = len(tri)
+        self.nf = nf
+        p0, p1, p2 = P[tri[:, 0]], P[tri[:, 1]], P[tri[:, 2]]
+        e1, e2 = p1 - p0, p2 - p0
+        cross = np.cross(e1, e2)
+        a2 = np.linalg.norm(cross, axis=1)
+        self.area = 0.5 * a2
+        tiny = 1e-12 * float(a2.max()) if nf else 0.0
+        l1 = np.linalg.norm(e1, axis=1)
+        self.good = (a2 > tiny) & (l1 > 0)
+        safe = np.where(self.good, a2, 1.0)
+        self.normal = cross / safe[:, None]
+        self.centroid = (p0 + p1 + p2) / 3.0
+        x = e1 / np.where(l1 > 0, l1, 1.0)[:, None]
+        y = np.cross(self.normal, x)
+        zero = np.zeros(nf)
+        X = np.stack([zero, l1, np.einsum("ij,ij->i", e2, x)], 1)
+        Y = np.stack([zero, zero, np.einsum("ij,ij->i", e2, y)], 1)
+        inv = (1.0 / safe)[:, None]
+        self.gx = (Y[:, [1, 2, 0]] - Y[:, [2, 0, 1]]) * inv
+        self.gy = (X[:, [2, 0, 1]] - X[:, [1, 2, 0]]) * inv
+        self.gx[~self.good] = 0.0
+        self.gy[~self.good] = 0.0
+        self._dual_edges()
+
+    def _dual_edges(self) -> None:
+        tri, nf = self.tri, self.nf
+        a = tri.reshape(-1)
+        b = tri[:, [1, 2, 0]].reshape(-1)  # half-edge h = 3 f + e runs corner e -> e + 1
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        key = lo.astype(np.int64) * len(self.P) + hi
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        start = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+        count = np.diff(np.r_[start, len(k)])
+        two = start[count == 2]  # an edge of 3+ faces is non-manifold: charts are cut there
+        h1, h2 = order[two], order[two + 1]
+        keep = (a[h1] == b[h2]) & self.good[h1 // 3] & self.good[h2 // 3]  # opposite directions
+        h1, h2 = h1[keep], h2[keep]
+        self.f1, self.f2 = h1 // 3, h2 // 3
+        self.c1a = h1
+        self.c1b = 3 * self.f1 + (h1 % 3 + 1) % 3
+        self.c2a = 3 * self.f2 + (h2 % 3 + 1) % 3  # h2 runs b -> a, so a is its next corner
+        self.c2b = h2
+        hl = np.linalg.norm(self.P[a] - self.P[b], axis=1)
+        self.elen = hl[h1]
+        paired = np.zeros(3 * nf, dtype=bool)
+        paired[h1] = paired[h2] = True
+        self.boundary_len = np.bincount(np.flatnonzero(~paired) // 3, hl[~paired], nf)

@@ -1,0 +1,132 @@
+"""Initial charts: small, nearly flat regions grown from seeds over the dual graph.
+
+Seeds sit one per voxel of a grid sized for ``faces_per_seed`` faces; every face joins its
+nearest seed by a multi-source Dijkstra whose edge cost is the centroid distance times a
+penalty for the bend between the two faces, so regions stop at creases. A region whose faces
+leave its mean normal by more than ``max_angle``, or whose LSCM flattening fails the stretch
+bounds, gets a new seed at its worst face, and only the regions that changed are flattened
+again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf, lscm
+from texprep.geometry.atlas_mesh import ChartMesh
+
+BEND_PENALTY = 8.0  # cost of crossing an edge grows with 1 - cos(dihedral) times this
+
+
+def _graph(cm: ChartMesh):
+    import scipy.sparse as sp
+
+    bend = 1.0 - np.einsum("ij,ij->i", cm.normal[cm.f1], cm.normal[cm.f2])
+    w = np.linalg.norm(cm.centroid[cm.f1] - cm.centroid[cm.f2], axis=1) * (1.0 + BEND_PENALTY * bend)
+    w = np.maximum(w, 1e-300)  # scipy drops explicit zeros, which would cut the graph
+    rows, cols = np.r_[cm.f1, cm.f2], np.r_[cm.f2, cm.f1]
+    return sp.csr_matrix((np.r_[w, w], (rows, cols)), shape=(cm.nf, cm.nf))
+
+
+def _grid_seeds(cm: ChartMesh, faces_per_seed: float) -> np.ndarray:
+    """One seed per occupied voxel: the good face whose centroid is nearest the voxel centre."""
+    good = np.flatnonzero(cm.good)
+    mean_area = float(cm.area[good].mean())
+    cell = math.sqrt(mean_area * faces_per_seed)
+    q = cm.centroid[good] / cell
+    cellid = np.floor(q)
+    dist = np.linalg.norm(q - cellid - 0.5, axis=1)
+    ci = (cellid - cellid.min(0)).astype(np.int64)
+    span = ci.max(0) + 1
+    key = (ci[:, 0] * span[1] + ci[:, 1]) * span[2] + ci[:, 2]
+    order = np.lexsort((dist, key))
+    first = np.r_[True, key[order][1:] != key[order][:-1]]
+    return np.sort(good[order[first]])
+
+
+def _partition(graph, seeds: np.ndarray, nf: int) -> np.ndarray:
+    """Seed face id of every face (-1 where no seed reaches)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    _, _, src = dijkstra(graph, directed=False, indices=seeds, min_only=True, return_predecessors=True)
+    return src.astype(np.int64)
+
+
+def initial_charts(
+    cm: ChartMesh,
+    *,
+    faces_per_seed: float,
+    max_angle: float,
+    max_l2: float,
+    max_linf: float,
+    max_rounds: int = 12,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Chart id per face (0..k-1, good faces only; -1 for unusable faces) and corner UVs."""
+    graph = _graph(cm)
+    good = cm.good
+    seeds = _grid_seeds(cm, faces_per_seed)
+    cos_max = math.cos(math.radians(max_angle))
+    src = np.full(cm.nf, -1, dtype=np.int64)
+    cuv = np.zeros((cm.nf, 3, 2))
+    solved = np.zeros(cm.nf, dtype=bool)  # face's chart unchanged since it was flattened
+    for _ in range(max_rounds):
+        new = _partition(graph, seeds, cm.nf)
+        lost = good & (new < 0)
+        if lost.any():  # a part no seed reaches (its own component): seed it and go again
+            seeds = np.union1d(seeds, _component_seeds(graph, lost))
+            continue
+        new[~good] = -1
+        changed_seeds = np.union1d(src[good & (src != new)], new[good & (src != new)])
+        dirty = np.isin(new, changed_seeds) | ~solved
+        dirty &= good
+        src = new
+        if dirty.any():
+            faces = np.flatnonzero(dirty)
+            cuv[faces] = lscm(cm, faces, src)
+            solved[faces] = True
+        extra = _bad_chart_seeds(cm, src, cuv, cos_max, max_l2, max_linf)
+        if not len(extra):
+            break
+        seeds = np.union1d(seeds, extra)
+    ids, label = np.unique(src, return_inverse=True)
+    label = label.astype(np.int64)
+    if len(ids) and ids[0] == -1:
+        label -= 1  # unusable faces: -1
+    return label, cuv
+
+
+def _component_seeds(graph, lost: np.ndarray) -> np.ndarray:
+    """One seed (the lowest face) per connected part of the unreached good faces."""
+    from scipy.sparse.csgraph import connected_components
+
+    faces = np.flatnonzero(lost)
+    sub = graph[faces][:, faces]
+    _, comp = connected_components(sub, directed=False)
+    order = np.lexsort((faces, comp))
+    first = np.r_[True, comp[order][1:] != comp[order][:-1]]
+    return faces[order[first]]
+
+
+def _bad_chart_seeds(cm, src, cuv, cos_max, max_l2, max_linf) -> np.ndarray:
+    """A new seed at the worst face of every chart that bends too far or flattens badly."""
+    faces = np.flatnonzero(src >= 0)
+    seeds, lab = np.unique(src[faces], return_inverse=True)
+    k = len(seeds)
+    n = np.zeros((k, 3))
+    np.add.at(n, lab, cm.normal[faces] * cm.area[faces][:, None])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    align = np.einsum("ij,ij->i", cm.normal[faces], n[lab])
+    align[faces == src[faces]] = np.inf  # never pick a seed again
+    fs = face_stretch(cm, faces, cuv[faces])
+    sums = chart_sums(cm, faces, lab, k, fs)
+    l2, linf = l2_linf(sums)
+    bad = (sums.flips > 0) | (l2 > max_l2) | (linf > max_linf)
+    order = np.lexsort((align, lab))
+    first = np.r_[True, lab[order][1:] != lab[order][:-1]]
+    worst = order[first]
+    bad |= align[worst] < cos_max
+    bad &= np.isfinite(align[worst])
+    bad &= np.bincount(lab, minlength=k) > 1  # a single face is as flat as it gets
+    return faces[worst[bad]]
