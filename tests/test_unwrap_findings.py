@@ -64,7 +64,7 @@ def test_report_measures_the_float32_glb_not_the_float64_layout(data_dir, tmp_pa
 
 # ---------------------------------------------------------------- one method vocabulary
 def test_one_method_vocabulary_in_unwrap_and_report(data_dir, tmp_path):
-    assert METHOD_CHOICES == ("spherical", "cylindrical", "box", "xatlas", "as-is", "auto")
+    assert METHOD_CHOICES == ("spherical", "cylindrical", "box", "atlas", "xatlas", "as-is", "auto")
     assert [canonical_method(m) for m in ("Spherical", " file ", "asis", "AUTO")] == ["spherical", "as-is", "as-is", "auto"]
     model = data_dir / "gltf-reference" / "BoxTextured.glb"
     for method in ("as-is", "auto"):

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from texprep.geometry.atlas_flatten import ChartSums, FaceStretch, chart_sums, face_stretch, l2_linf
-from texprep.geometry.atlas_mesh import ChartMesh
+from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, boundary_segments, uv_corner_angles
+from texprep.geometry.atlas_overlap import crossings
 
 
 def normalise(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray) -> np.ndarray:
@@ -164,6 +165,8 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     verts = np.r_[cm.tri.reshape(-1)[cm.c1a[joined]], cm.tri.reshape(-1)[cm.c1b[joined]]]
     owner = np.r_[cand[cm.f1[joined]], cand[cm.f1[joined]]]
     sv = np.unique(owner.astype(np.int64) * len(cm.P) + verts)
+    # one shared chain keeps a disk a disk (V - E = 1); two would close a ring, which overlaps
+    chains = np.bincount(sv // len(cm.P), minlength=k) - np.bincount(cand[cm.f1[joined]], minlength=k)
     row, corner = corners.expand(sv % len(cm.P))
     mine = cand[corner // 3] == sv[row] // len(cm.P)
     row, corner = row[mine], corner[mine]
@@ -191,6 +194,17 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     flips = union.flips
     l2, linf = l2_linf(union)
     ok = (flips[keep] == 0) & (l2[keep] <= max_l2) & (linf[keep] <= max_linf)
+    # the glued pieces must not overlap: no boundary of one may cross the other's
+    in_union = np.flatnonzero((cand >= 0) & _mask(keep[ok], k + 1)[np.where(cand >= 0, cand, k)])
+    h, a, b, va, vb = boundary_segments(cm, cand, in_union, new)
+    cross = crossings(cand[h // 3], is_abs[label[h // 3]].astype(np.int64), a, b, va, vb, k)
+    ok &= cross[keep] == 0
+    # nor fold over each other around a glued vertex (wedges sharing it: more than a full turn)
+    angle = uv_corner_angles(new[corner // 3])[np.arange(len(corner)), corner % 3]
+    turn = np.bincount(row, angle, len(sv))
+    over = np.zeros(k, dtype=bool)
+    over[(sv // len(cm.P))[turn > FULL_TURN]] = True
+    ok &= ~over[keep] & (chains[keep] == 1)
     # commit the accepted unions
     accept = np.zeros(k, dtype=bool)
     accept[keep[ok]] = True

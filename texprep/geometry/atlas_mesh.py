@@ -19,6 +19,7 @@ class ChartMesh:
       face's own orthonormal frame (x along corner 0 -> 1), so J = [gx.u, gy.u; gx.v, gy.v].
     - dual edges ``f1``, ``f2`` (faces), ``elen`` (edge length) and the four corners
       ``c1a, c1b`` (in f1) and ``c2a, c2b`` (in f2) holding the edge's two end vertices.
+    - ``twin`` per half-edge 3 f + e (corner e -> e + 1): the opposite half-edge, or -1.
     - ``boundary_len`` per face: length of its edges that join no other face (cuts included).
     """
 
@@ -76,6 +77,35 @@ class ChartMesh:
         self.c2b = h2
         hl = np.linalg.norm(self.P[a] - self.P[b], axis=1)
         self.elen = hl[h1]
+        self.twin = np.full(3 * nf, -1, dtype=np.int64)  # the other half of a chartable edge
+        self.twin[h1], self.twin[h2] = h2, h1
         paired = np.zeros(3 * nf, dtype=bool)
         paired[h1] = paired[h2] = True
         self.boundary_len = np.bincount(np.flatnonzero(~paired) // 3, hl[~paired], nf)
+
+
+def boundary_segments(cm: ChartMesh, chart: np.ndarray, faces: np.ndarray, cuv: np.ndarray):
+    """Half-edges of ``faces`` whose other side is not in the same ``chart`` (or is none).
+
+    Returns (half-edge ids, UV start (S, 2), UV end, start vertex, end vertex).
+    """
+    h = (3 * faces[:, None] + np.arange(3)).ravel()
+    tw = cm.twin[h]
+    other = np.where(tw >= 0, chart[np.maximum(tw, 0) // 3], -2)
+    h = h[other != chart[h // 3]]
+    nxt = h - h % 3 + (h % 3 + 1) % 3
+    flat = cuv.reshape(-1, 2)
+    tri = cm.tri.reshape(-1)
+    return h, flat[h], flat[nxt], tri[h], tri[nxt]
+
+
+def uv_corner_angles(cuv_faces: np.ndarray) -> np.ndarray:
+    """(n, 3) UV angle at each corner of the given faces' corner UVs (n, 3, 2)."""
+    nxt = np.roll(cuv_faces, -1, axis=1) - cuv_faces
+    prv = np.roll(cuv_faces, 1, axis=1) - cuv_faces
+    cross = nxt[..., 0] * prv[..., 1] - nxt[..., 1] * prv[..., 0]
+    dot = (nxt * prv).sum(-1)
+    return np.arctan2(np.abs(cross), dot)
+
+
+FULL_TURN = 2 * np.pi * (1 + 1e-7)  # corner angles around a vertex past this overlap in UV

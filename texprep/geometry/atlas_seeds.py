@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf, lscm
-from texprep.geometry.atlas_mesh import ChartMesh
+from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, boundary_segments, uv_corner_angles
+from texprep.geometry.atlas_overlap import crossings
 
 BEND_PENALTY = 8.0  # cost of crossing an edge grows with 1 - cos(dihedral) times this
 
@@ -123,6 +124,17 @@ def _bad_chart_seeds(cm, src, cuv, cos_max, max_l2, max_linf) -> np.ndarray:
     sums = chart_sums(cm, faces, lab, k, fs)
     l2, linf = l2_linf(sums)
     bad = (sums.flips > 0) | (l2 > max_l2) | (linf > max_linf)
+    chart = np.full(cm.nf, -1, dtype=np.int64)
+    chart[faces] = lab
+    h, a, b, va, vb = boundary_segments(cm, chart, faces, cuv)
+    bad |= crossings(chart[h // 3], np.arange(len(h)), a, b, va, vb, k) > 0  # self-overlap
+    key = lab[:, None].astype(np.int64) * len(cm.P) + cm.tri[faces]
+    vid, inv = np.unique(key.ravel(), return_inverse=True)
+    turn = np.bincount(inv, uv_corner_angles(cuv[faces]).ravel(), len(vid))
+    bad[vid[turn > FULL_TURN] // len(cm.P)] = True  # wedges folded over a vertex
+    n_faces = np.bincount(lab, minlength=k)
+    euler = np.bincount(vid // len(cm.P), minlength=k) - (3 * n_faces + np.bincount(chart[h // 3], minlength=k)) // 2 + n_faces
+    bad |= euler != 1  # a ring (or worse) cannot lie flat without overlap: split it
     order = np.lexsort((align, lab))
     first = np.r_[True, lab[order][1:] != lab[order][:-1]]
     worst = order[first]

@@ -1,0 +1,122 @@
+"""Chart unwrap benchmark: texprep's ``atlas`` method against raw xatlas defaults, one run.
+
+Run: .venv/bin/python benchmarks/bench_atlas.py [--data DIR] [--big FILE] [--skip-xatlas-over N]
+
+For spot, max-planck, stanford-bunny, igea and a 1M-triangle bunny (``--big``, e.g. the file
+``benchmarks/bench_io.py --keep DIR`` writes) it prints faces, raw xatlas seconds, atlas
+seconds, their ratio, L2, L-infinity, charts, seam length, packing efficiency and peak memory.
+Both methods are measured the same way (texprep.metrics.distortion on the packed atlas, mesh
+centred and scaled to 64 units so xatlas's absolute epsilons fit). Each run is a fresh child
+process; peak memory is its VmHWM. Raw xatlas is skipped above ``--skip-xatlas-over`` faces
+(default 300k: it needs well over 10 minutes there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def _peak_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _child(path: str, method: str, queue) -> None:
+    from texprep.geometry.io import load_mesh
+    from texprep.metrics.distortion import measure
+    from texprep.types import Mesh
+
+    m = load_mesh(path)
+    lo, hi = m.positions.min(0), m.positions.max(0)
+    pos = (m.positions - 0.5 * (lo + hi)) * (64.0 / float((hi - lo).max()))
+    mesh = Mesh(pos, m.indices, name=m.name)
+    t0 = time.perf_counter()
+    if method == "xatlas":
+        import xatlas
+
+        atlas = xatlas.Atlas()
+        atlas.add_mesh(pos.astype(np.float32), m.indices.astype(np.uint32))
+        atlas.generate()
+        vm, idx, uv = atlas.get_mesh(0)
+        seconds = time.perf_counter() - t0
+        uv = uv.astype(np.float64) * (atlas.width, atlas.height) / max(atlas.width, atlas.height)
+        charts = atlas.chart_count
+        vm, idx = vm.astype(np.int64), idx.astype(np.int64)
+    else:
+        from texprep.geometry.atlas import AtlasOptions, atlas_layout
+
+        lay = atlas_layout(mesh, uv_space="atlas", options=AtlasOptions(padding=0), isolate=False)
+        seconds = time.perf_counter() - t0
+        vm, idx, uv, charts = lay.vmapping, lay.indices, lay.uv, lay.stats["n_charts"]
+    r = measure(pos[vm], idx, uv)  # welded by position for both: source UV seams do not count
+    queue.put({
+        "seconds": seconds, "l2": r["l2_stretch"], "linf": r["linf_stretch"], "charts": charts,
+        "seam": r["seam_length"], "packing": r["packing_efficiency"], "flips": r["flipped_faces"],
+        "peak_mb": _peak_mb(), "faces": m.n_faces,
+    })  # fmt: skip
+
+
+def run(path: str, method: str, timeout: float) -> dict | None:
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_child, args=(path, method, q))
+    p.start()
+    p.join(timeout)
+    if p.is_alive():
+        p.kill()
+        p.join()
+        return None
+    return q.get() if not q.empty() else None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared" / "data")))
+    ap.add_argument("--big", help="a 1M-triangle mesh (bench_io.py --keep DIR writes bunny-1m.ply)")
+    ap.add_argument("--skip-xatlas-over", type=int, default=300_000)
+    ap.add_argument("--timeout", type=float, default=600.0)
+    args = ap.parse_args()
+    models = Path(args.data) / "models"
+    files = [models / "spot" / "spot_triangulated.obj", models / "max-planck.obj",
+             models / "stanford-bunny.obj", models / "igea.ply"]
+    if args.big:
+        files.append(Path(args.big))
+    print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
+    head = f"{'mesh':<24}{'faces':>9} {'xatlas s':>9} {'atlas s':>8} {'ratio':>6}  {'L2 x/a':>15} {'Linf x/a':>13} {'charts x/a':>11} {'seam x/a':>15} {'pack x/a':>11} {'MB x/a':>11}"
+    print(head)
+    for f in files:
+        a = run(str(f), "atlas", args.timeout)
+        from texprep.geometry.io import load_mesh
+
+        n = a["faces"] if a else load_mesh(f).n_faces
+        x = run(str(f), "xatlas", args.timeout) if n <= args.skip_xatlas_over else None
+        skipped = "skip" if n > args.skip_xatlas_over else "t/o"
+
+        def pair(key, fmt, x=x, a=a, skipped=skipped):
+            xs = format(x[key], fmt) if x else skipped
+            return f"{xs}/{format(a[key], fmt)}" if a else f"{xs}/-"
+
+        ratio = f"{x['seconds'] / a['seconds']:.1f}x" if x and a else "-"
+        print(f"{f.stem:<24}{n:>9} {x['seconds'] if x else float('nan'):>9.2f} {a['seconds'] if a else float('nan'):>8.2f} {ratio:>6}  "
+              f"{pair('l2', '.4f'):>15} {pair('linf', '.3f'):>13} {pair('charts', 'd'):>11} {pair('seam', '.1f'):>15} "
+              f"{pair('packing', '.3f'):>11} {pair('peak_mb', '.0f'):>11}", flush=True)
+        if x and a:
+            print(f"{'':<24}checks: L2 {a['l2'] / x['l2'] - 1:+.2%} (<= +0.5%), Linf {a['linf'] / x['linf']:.2f}x (<= 1.1), "
+                  f"charts {a['charts'] / x['charts']:.2f}x, seam {a['seam'] / x['seam']:.2f}x (<= 1.5), "
+                  f"packing {a['packing'] - x['packing']:+.3f} (>= -0.05), flips {a['flips']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""The atlas method: quality invariants on small meshes, against raw xatlas, determinism, errors.
+
+Speed lives in benchmarks/bench_atlas.py; these tests check what must hold on any mesh.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from gltf_validator import problems, validate_many
+
+from texprep.errors import InputError
+from texprep.geometry.atlas import AtlasOptions, atlas_layout
+from texprep.geometry.atlas_mesh import ChartMesh
+from texprep.geometry.io import load_mesh
+from texprep.metrics.distortion import measure, measure_layout
+from texprep.metrics.overlap import uv_overlap
+from texprep.types import Mesh
+
+SMALL = ("spot/spot_triangulated.obj", "sphere.ply", "punctured-torus.obj", "gazebo.obj", "not_convex.obj")
+
+
+def _chart_stretch(mesh: Mesh, layout) -> tuple[np.ndarray, np.ndarray]:
+    """Per chart L2 and L-infinity, each chart measured on its own (its own scale)."""
+    l2, linf = [], []
+    for c in np.unique(layout.chart_ids):
+        f = layout.indices[layout.chart_ids == c]
+        r = measure(mesh.positions[layout.vmapping], f, layout.uv, position_ids=layout.vmapping)
+        if r["area_3d"] > 0:
+            l2.append(r["l2_stretch"])
+            linf.append(r["linf_stretch"])
+    return np.array(l2), np.array(linf)
+
+
+@pytest.mark.parametrize("name", SMALL)
+def test_charts_are_flat_unflipped_within_bounds_and_do_not_overlap(data_dir, name):
+    mesh = load_mesh(data_dir / "models" / name)
+    opts = AtlasOptions()
+    layout = atlas_layout(mesh, uv_space="atlas", options=AtlasOptions(padding=0))
+    r = measure_layout(mesh, layout)
+    assert r["flipped_faces"] == 0
+    assert uv_overlap(layout.uv, layout.indices, 2048) == 0.0
+    l2, linf = _chart_stretch(mesh, layout)
+    assert l2.max() <= opts.max_l2 + 1e-9 and linf.max() <= opts.max_linf + 1e-9
+    assert r["l2_stretch"] <= opts.max_l2 + 1e-3  # charts at one texel density: little added
+    assert 0.0 <= layout.uv.min() and layout.uv.max() <= 1.0
+    # the output copies source vertices only, and every face keeps its corners' positions
+    assert np.array_equal(mesh.positions[layout.vmapping[layout.indices]], mesh.positions[mesh.indices])
+
+
+def test_tiles_keep_world_scale_on_every_chart(data_dir):
+    mesh = load_mesh(data_dir / "models" / "punctured-torus.obj")
+    for tile in (1.0, 0.25):
+        layout = atlas_layout(mesh, tile_size=tile)
+        tri = layout.uv[layout.indices]
+        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        uv_area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum() / 2
+        p = mesh.positions[mesh.indices]
+        area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum() / 2
+        assert math.isclose(uv_area * tile * tile, area, rel_tol=1e-9)  # each chart scaled to its area
+        r = measure_layout(mesh, layout)
+        assert r["texel_density"]["cv"] < 0.05
+
+
+def test_vertices_split_only_where_charts_meet(data_dir):
+    mesh = load_mesh(data_dir / "models" / "sphere.ply")
+    layout = atlas_layout(mesh)
+    cm = ChartMesh(mesh.positions, mesh.indices)
+    same = layout.chart_ids[cm.f1] == layout.chart_ids[cm.f2]
+    out = layout.indices.reshape(-1)
+    # inside a chart both faces of an edge use the same output vertices at its ends
+    assert np.array_equal(out[cm.c1a[same]], out[cm.c2a[same]])
+    assert np.array_equal(out[cm.c1b[same]], out[cm.c2b[same]])
+    # across charts they never do (the seam is cut)
+    assert not np.any(out[cm.c1a[~same]] == out[cm.c2a[~same]])
+    assert 2 <= layout.stats["n_charts"] <= 12
+
+
+def test_as_good_as_raw_xatlas_on_spot(data_dir):
+    """The issue's quality bar on a small mesh, against xatlas's defaults in the same run."""
+    import xatlas
+
+    mesh = load_mesh(data_dir / "models" / "spot" / "spot_triangulated.obj")
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(mesh.positions.astype(np.float32), mesh.indices.astype(np.uint32))
+    atlas.generate()
+    vm, idx, uv = atlas.get_mesh(0)
+    uv = uv.astype(np.float64) * (atlas.width, atlas.height) / max(atlas.width, atlas.height)
+    vm = vm.astype(np.int64)
+    x = measure(mesh.positions[vm], idx.astype(np.int64), uv)  # both welded by position
+    layout = atlas_layout(mesh, uv_space="atlas", options=AtlasOptions(padding=0))
+    a = measure(mesh.positions[layout.vmapping], layout.indices, layout.uv)
+    assert a["l2_stretch"] <= x["l2_stretch"] * 1.005
+    assert a["linf_stretch"] <= x["linf_stretch"] * 1.1
+    assert layout.stats["n_charts"] <= 1.5 * atlas.chart_count
+    assert a["seam_length"] <= 1.5 * x["seam_length"]
+    assert a["flipped_faces"] == 0
+
+
+def test_same_bytes_every_run_in_process_or_isolated(data_dir):
+    mesh = load_mesh(data_dir / "models" / "max-planck.obj")
+    one = atlas_layout(mesh, uv_space="atlas", isolate=False)
+    two = atlas_layout(mesh, uv_space="atlas", isolate=True)
+    for name in ("uv", "indices", "vmapping", "chart_ids"):
+        assert getattr(one, name).tobytes() == getattr(two, name).tobytes()
+
+
+def test_zero_area_faces_are_kept_apart(data_dir):
+    mesh = load_mesh(data_dir / "models" / "sphere.ply")
+    extra = np.array([[0, 0, 0]]) + mesh.indices[:1, :1]  # a face with one vertex three times
+    bad = Mesh(mesh.positions, np.vstack([mesh.indices, extra]), name="sphere+1")
+    layout = atlas_layout(bad)
+    assert layout.stats["ignored_faces"] == 1
+    assert layout.indices.shape == bad.indices.shape
+
+
+def test_bad_input_is_one_clear_error():
+    flat = Mesh(np.zeros((3, 3)), np.array([[0, 1, 2]]), name="flat")
+    with pytest.raises(InputError, match="zero area"):
+        atlas_layout(flat)
+    for kw, text in (({"max_l2": 0.9}, "max_l2"), ({"max_angle": 95}, "max_angle"),
+                     ({"padding": 1.5}, "padding"), ({"rotate_charts": 1}, "rotate_charts")):
+        with pytest.raises(InputError, match=text):
+            AtlasOptions(**kw)
+    with pytest.raises(InputError, match="unknown atlas option"):
+        AtlasOptions.from_kwargs(max_stretch=2)
+
+
+def test_cli_unwrap_atlas_writes_a_valid_glb(data_dir, tmp_path):
+    from test_unwrap_findings import cli  # the suite's way to run the command line
+
+    out = tmp_path / "suz.glb"
+    res = cli("unwrap", data_dir / "models" / "suzanne.obj", "--method", "atlas", "-o", out, "--json")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["method"] == "atlas" and summary["metrics"]["flipped_faces"] == 0
+    (rep,) = validate_many([out])
+    assert problems(rep) == []
