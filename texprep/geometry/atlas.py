@@ -28,8 +28,9 @@ METHOD = "atlas"
 class AtlasOptions:
     """Chart bounds (per chart, with the chart scaled to its 3D area) and packing options."""
 
-    max_l2: float = 1.004  # Sander L2 stretch a chart may reach
-    max_linf: float = 1.25  # largest stretch of one texel onto the surface
+    max_l2: float = 1.008  # Sander L2 stretch a chart may reach
+    max_linf: float = 1.4  # largest stretch of one texel onto the surface
+    min_fill: float = 0.8  # a merged chart fills this much of its moment rectangle (packs well)
     max_angle: float = 40.0  # degrees a seed region's faces may leave its mean normal
     faces_per_seed: float = 24.0  # size of the initial regions, in faces
     # packing (uv_space="atlas"), passed to xatlas's PackOptions
@@ -55,6 +56,8 @@ class AtlasOptions:
             raise InputError("atlas options max_l2 and max_linf must be >= 1 (1 = no stretch)")
         if not 0 < self.max_angle < 90:
             raise InputError(f"atlas option max_angle must be between 0 and 90 degrees, got {self.max_angle!r}")
+        if self.min_fill > 1.2:
+            raise InputError(f"atlas option min_fill must be between 0 and 1.2, got {self.min_fill!r}")
         if self.faces_per_seed < 1:
             raise InputError(f"atlas option faces_per_seed must be >= 1, got {self.faces_per_seed!r}")
         if self.resolution > 16384:
@@ -90,6 +93,7 @@ def atlas_layout(
     from texprep.geometry.atlas_merge import merge_charts, normalise
     from texprep.geometry.atlas_mesh import ChartMesh
     from texprep.geometry.atlas_seeds import initial_charts
+    from texprep.geometry.atlas_smooth import smooth_borders
 
     options = options or AtlasOptions()
     if uv_space not in ("tiles", "atlas"):
@@ -109,7 +113,10 @@ def atlas_layout(
         max_l2=options.max_l2, max_linf=options.max_linf,
     )  # fmt: skip
     n_seed = int(chart.max()) + 1
-    chart, cuv = merge_charts(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf)
+    chart, cuv = merge_charts(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf,
+                              min_fill=options.min_fill)
+    chart, cuv = smooth_borders(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf)
+    chart = np.unique(chart, return_inverse=True)[1] - (1 if (chart < 0).any() else 0)
     cuv = normalise(cm, chart, cuv)
     n_charts = int(chart.max()) + 1
     unused = chart < 0  # zero-area faces: a chart each, all corners at the origin

@@ -57,6 +57,7 @@ def merge_charts(
     *,
     max_l2: float,
     max_linf: float,
+    min_fill: float = 0.0,
     max_rounds: int = 200,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Merged chart ids (compact, -1 kept) and corner UVs; the inputs are not modified."""
@@ -70,11 +71,11 @@ def merge_charts(
     fs = FaceStretch(*(a.copy() for a in fs))
     rejected = np.zeros(0, dtype=np.int64)  # pair keys lo * k + hi of failed unions
     for _ in range(max_rounds):
-        pairs = _pairs(cm, label, cuv, sums, k)
+        pairs = _pairs(cm, label, cuv, sums, k, min_fill)
         if pairs is None:
             break
         key, keep, absorb, rot, zm, wm, prio = pairs
-        allowed = ~np.isin(key, rejected)
+        allowed = ~np.isin(key, rejected) & np.isfinite(prio)
         sel = _matching(keep[allowed], absorb[allowed], prio[allowed], k)
         if not len(sel):
             break
@@ -87,7 +88,7 @@ def merge_charts(
     return label, cuv
 
 
-def _pairs(cm, label, cuv, sums: ChartSums, k):
+def _pairs(cm, label, cuv, sums: ChartSums, k, min_fill: float = 0.0):
     """Per neighbouring pair: key, kept/absorbed chart, rigid fit absorb -> keep, priority."""
     la, lb = label[cm.f1], label[cm.f2]
     cross = (la != lb) & (la >= 0) & (lb >= 0)
@@ -123,11 +124,51 @@ def _pairs(cm, label, cuv, sums: ChartSums, k):
         + np.bincount(label[label >= 0], cm.boundary_len[label >= 0], k)
     )  # fmt: skip
     prio = -shared / np.maximum(np.minimum(perim[keep], perim[absorb]), 1e-300)
+    # fill: area / the rectangle of the same second moments (1 for a rectangle); an L or a C
+    # packs badly, so a union must fill at least min_fill or fill no less than its parts
+    if min_fill > 0:
+        t = cw - rot * cz  # z' = rot z + t maps the absorbed chart onto the kept one
+        m0, m1, m2, mq = _moments(cm, label, cuv, k)
+        a0, a1, a2, aq = m0[absorb], m1[absorb], m2[absorb], mq[absorb]
+        u0 = m0[keep] + a0
+        u1 = m1[keep] + rot * a1 + t * a0
+        u2 = m2[keep] + rot * rot * a2 + 2 * rot * t * a1 + t * t * a0
+        uq = mq[keep] + aq + 2 * np.real(np.conj(t) * rot * a1) + np.abs(t) ** 2 * a0
+        f_union = _fill(u0, u1, u2, uq)
+        f_parts = np.minimum(_fill(m0[keep], m1[keep], m2[keep], mq[keep]), _fill(a0, a1, a2, aq))
+        prio = np.where((f_union >= min_fill) | (f_union >= f_parts), prio, np.inf)
     return key, keep, absorb, rot, cz, cw, prio
 
 
-def _csum(idx: np.ndarray, values: np.ndarray) -> np.ndarray:
-    return np.bincount(idx, values.real) + 1j * np.bincount(idx, values.imag)
+def _moments(cm, label, cuv, k):
+    """Per chart: area, and the area integrals of z, z^2 and |z|^2 with z = u + i v."""
+    live = np.flatnonzero(label >= 0)
+    lab = label[live]
+    z = cuv[live, :, 0] + 1j * cuv[live, :, 1]
+    z1, z2, z3 = z[:, 0], z[:, 1], z[:, 2]
+    a = cm.area[live]
+    m0 = np.bincount(lab, a, k)
+    m1 = _csum(lab, a * (z1 + z2 + z3) / 3, k)
+    m2 = _csum(lab, a * (z1 * z1 + z2 * z2 + z3 * z3 + z1 * z2 + z2 * z3 + z3 * z1) / 6, k)
+    sq = np.abs(z1) ** 2 + np.abs(z2) ** 2 + np.abs(z3) ** 2
+    cross = np.real(z1 * np.conj(z2) + z2 * np.conj(z3) + z3 * np.conj(z1))
+    mq = np.bincount(lab, a * (sq + cross) / 6, k)
+    return m0, m1, m2, mq
+
+
+def _fill(m0, m1, m2, mq):
+    """Area over 12 sqrt(l1 l2), l1 >= l2 the principal second moments per unit area."""
+    m0 = np.maximum(m0, 1e-300)
+    mu = m1 / m0
+    s = m2 / m0 - mu * mu
+    t = mq / m0 - np.abs(mu) ** 2
+    l1 = np.maximum(0.5 * (t + np.abs(s)), 1e-300)
+    l2 = np.maximum(0.5 * (t - np.abs(s)), 1e-300)
+    return m0 / (12 * np.sqrt(l1 * l2))
+
+
+def _csum(idx: np.ndarray, values: np.ndarray, n: int = 0) -> np.ndarray:
+    return np.bincount(idx, values.real, n) + 1j * np.bincount(idx, values.imag, n)
 
 
 def _matching(keep: np.ndarray, absorb: np.ndarray, prio: np.ndarray, k: int) -> np.ndarray:

@@ -1,0 +1,142 @@
+"""Straighten chart borders: hand over "ears", faces with two edges on a neighbouring chart.
+
+A face f of chart A whose two edges border chart B has all three vertices in B already, so B
+can take it at the UVs it gives those vertices: the border loses those two edges and gains f's
+third one. A move is made when it shortens the border, the face lies unflipped in B within the
+stretch bound, no vertex of it gets more than a full turn of UV angle in B, and A does not lose
+its last face or get pinched at f's middle vertex. Moves of one pass share no vertex.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf
+from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, uv_corner_angles
+
+
+def smooth_borders(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray, *, max_linf: float,
+                   max_l2: float, passes: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    label, cuv = label.copy(), cuv.copy()
+    for _ in range(passes):
+        moved = _one_pass(cm, label, cuv, max_linf, max_l2)
+        if not moved:
+            break
+    return label, cuv
+
+
+def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
+    nf = cm.nf
+    tw = cm.twin
+    other = np.where(tw >= 0, label[np.maximum(tw, 0) // 3], -1).reshape(nf, 3)
+    own = label[:, None]
+    # the ear: edges e and e+1 (around corner e+1) border the same other chart, edge e+2 does not
+    cand = []
+    for e in range(3):
+        e1, e2 = (e + 1) % 3, (e + 2) % 3
+        ok = (other[:, e] >= 0) & (other[:, e] == other[:, e1]) & (other[:, e] != own[:, 0])
+        ok &= other[:, e2] != other[:, e]
+        ok &= label >= 0
+        f = np.flatnonzero(ok)
+        cand.append(np.stack([f, np.full(len(f), e)], 1))
+    cand = np.concatenate(cand)
+    if not len(cand):
+        return 0
+    f, e = cand[:, 0], cand[:, 1]
+    e1, e2 = (e + 1) % 3, (e + 2) % 3
+    a_chart, b_chart = label[f], other[f, e]
+    size = np.bincount(label[label >= 0], minlength=int(label.max()) + 1)
+    third = other[f, e2]
+    keeps_a = (third == a_chart) | (size[a_chart] == 1)
+    # shorter border: lose edges e and e+1, gain e+2 (unless it borders B's twin or nothing)
+    hl = _edge_lengths(cm)
+    gain = np.where(third >= 0, hl[3 * f + e2], 0.0)
+    shorter = hl[3 * f + e] + hl[3 * f + e1] > gain * (1 + 1e-9)
+    f, e, e1, e2, a_chart, b_chart = (x[keeps_a & shorter] for x in (f, e, e1, e2, a_chart, b_chart))
+    if not len(f):
+        return 0
+    # B's UVs for the face's corners: edge e runs corner e -> e1; its twin runs e1 -> e
+    t0, t1 = tw[3 * f + e], tw[3 * f + e1]
+    flat = cuv.reshape(-1, 2)
+    new = np.empty((len(f), 3, 2))
+    rows = np.arange(len(f))
+    new[rows, e] = flat[_next(t0)]
+    new[rows, e1] = flat[t0]
+    new[rows, e2] = flat[t1]  # t1 runs e2 -> e1
+    fs = face_stretch(cm, f, new)
+    area = cm.area[f]
+    good = (fs.uv_area > 0) & (fs.inv_smin <= max_linf) & (fs.energy <= max_l2 ** 2 * area)
+    # UV angle around each of its vertices in B must stay within a full turn
+    angles = uv_corner_angles(new)
+    key_b = b_chart[:, None].astype(np.int64) * len(cm.P) + cm.tri[f]
+    turn = _chart_vertex_turn(cm, label, cuv, key_b)
+    good &= np.all(turn + angles <= FULL_TURN, axis=1)
+    # A keeps its middle vertex's other faces connected: f must be A's only face there
+    mid = cm.tri[f, e1]
+    good &= _count_in_chart(cm, label, a_chart, mid) == 1
+    f, new, a_chart, b_chart = f[good], new[good], a_chart[good], b_chart[good]
+    # one pass moves faces that share no vertex (deterministic order: face id)
+    used = np.zeros(len(cm.P), dtype=bool)
+    pick = []
+    for i in np.argsort(f, kind="stable").tolist():
+        v = cm.tri[f[i]]
+        if used[v].any():
+            continue
+        used[v] = True
+        pick.append(i)
+    pick = np.array(pick, dtype=np.int64)
+    if not len(pick):
+        return 0
+    old_label, old_uv = label[f[pick]].copy(), cuv[f[pick]].copy()
+    label[f[pick]] = b_chart[pick]
+    cuv[f[pick]] = new[pick]
+    # both charts of a move must stay within the bounds (A can get worse by losing a good face)
+    for _ in range(4):
+        bad = _over_bounds(cm, label, cuv, max_l2, max_linf)
+        undo = bad[a_chart[pick]] | bad[b_chart[pick]]
+        undo &= label[f[pick]] == b_chart[pick]  # not undone yet
+        if not undo.any():
+            break
+        label[f[pick[undo]]] = old_label[undo]
+        cuv[f[pick[undo]]] = old_uv[undo]
+    return int(np.sum(label[f[pick]] == b_chart[pick]))
+
+
+def _over_bounds(cm, label, cuv, max_l2, max_linf) -> np.ndarray:
+    live = np.flatnonzero(label >= 0)
+    k = int(label.max()) + 1
+    sums = chart_sums(cm, live, label[live], k, face_stretch(cm, live, cuv[live]))
+    l2, linf = l2_linf(sums)
+    return (l2 > max_l2) | (linf > max_linf) | (sums.flips > 0)
+
+
+def _next(h: np.ndarray) -> np.ndarray:
+    return h - h % 3 + (h % 3 + 1) % 3
+
+
+def _edge_lengths(cm: ChartMesh) -> np.ndarray:
+    a = cm.tri.reshape(-1)
+    b = cm.tri[:, [1, 2, 0]].reshape(-1)
+    return np.linalg.norm(cm.P[a] - cm.P[b], axis=1)
+
+
+def _chart_vertex_turn(cm, label, cuv, keys: np.ndarray) -> np.ndarray:
+    """UV angle summed over each (chart, vertex) of ``keys`` (any shape) in its chart now."""
+    live = np.flatnonzero(label >= 0)
+    all_keys = (label[live][:, None].astype(np.int64) * len(cm.P) + cm.tri[live]).ravel()
+    angles = uv_corner_angles(cuv[live]).ravel()
+    uniq, inv = np.unique(all_keys, return_inverse=True)
+    total = np.bincount(inv, angles, len(uniq))
+    pos = np.searchsorted(uniq, keys)
+    pos = np.minimum(pos, len(uniq) - 1)
+    return np.where(uniq[pos] == keys, total[pos], 0.0)
+
+
+def _count_in_chart(cm, label, chart: np.ndarray, vert: np.ndarray) -> np.ndarray:
+    """How many faces of ``chart`` use ``vert`` (pairwise arrays)."""
+    live = np.flatnonzero(label >= 0)
+    keys = (label[live][:, None].astype(np.int64) * len(cm.P) + cm.tri[live]).ravel()
+    uniq, count = np.unique(keys, return_counts=True)
+    q = chart.astype(np.int64) * len(cm.P) + vert
+    pos = np.minimum(np.searchsorted(uniq, q), len(uniq) - 1)
+    return np.where(uniq[pos] == q, count[pos], 0)
