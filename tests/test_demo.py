@@ -24,4 +24,4 @@ def test_demo_runs_end_to_end_and_every_glb_is_valid(tmp_path):
         assert problems(rep) == [], (r["glb"], problems(rep))
     # the point of the tool: on the elongated bust, a real unwrap beats the naive sphere
     by = {(r["model"], r["method"]): r for r in rows}
-    assert by[("bust", "xatlas")]["l2_stretch"] < by[("bust", "cylindrical")]["l2_stretch"] < by[("bust", "spherical")]["l2_stretch"]
+    assert by[("bust", "atlas")]["l2_stretch"] < by[("bust", "cylindrical")]["l2_stretch"] < by[("bust", "spherical")]["l2_stretch"]

@@ -104,18 +104,18 @@ def test_full_report_numbers_make_sense(full_report):
     assert torus["as-is"]["charts"] < torus["box"]["charts"]
 
 
-def test_default_methods_run_xatlas_and_add_as_is_only_for_files_with_uvs(data_dir, tmp_path):
+def test_default_methods_run_atlas_and_add_as_is_only_for_files_with_uvs(data_dir, tmp_path):
     models = [data_dir / "models" / "spot" / "spot_triangulated.obj", data_dir / "models" / "suzanne.obj"]
     report = run_report(models, tmp_path / "r", figures=False)
     _validate(report)
     spot, suzanne = report["models"]
-    assert [c["method"] for c in spot["cells"]] == ["spherical", "cylindrical", "box", "xatlas", "as-is"]
-    assert [c["method"] for c in suzanne["cells"]] == ["spherical", "cylindrical", "box", "xatlas"]
+    assert [c["method"] for c in spot["cells"]] == ["spherical", "cylindrical", "box", "atlas", "as-is"]
+    assert [c["method"] for c in suzanne["cells"]] == ["spherical", "cylindrical", "box", "atlas"]
     for row in (spot, suzanne):
         m = {c["method"]: c["metrics"] for c in row["cells"]}
-        assert m["xatlas"] is not None, _cell(report, row["id"], "xatlas")["error"]
-        assert m["xatlas"]["l2_stretch"] < m["spherical"]["l2_stretch"] and m["xatlas"]["flipped_faces"] == 0
-        assert row["recommendation"]["method"] in ("xatlas", "box")
+        assert m["atlas"] is not None, _cell(report, row["id"], "atlas")["error"]
+        assert m["atlas"]["l2_stretch"] < m["spherical"]["l2_stretch"] and m["atlas"]["flipped_faces"] == 0
+        assert row["recommendation"]["method"] in ("atlas", "box")
 
 
 def test_figures_html_is_self_contained_and_markdown_links_exist(data_dir, tmp_path):

@@ -14,11 +14,17 @@ from texprep.errors import InputError
 FLAGS = {"tile_size": "--tile-size", "repeat": "--repeat", "axis": "--axis", "center": "--center",
          "caps": "--caps", "uv_space": "--uv-space", "xatlas options": "xatlas options (--resolution, "
          "--padding, --texels-per-unit, --max-chart-area, --xatlas-opt)",
+         "atlas options": "atlas options (--resolution, --padding, --texels-per-unit, --atlas-opt)",
+         "the atlas method": "--method atlas",
          "the xatlas method": "--method xatlas", "the cylindrical method": "--method cylindrical",
          "the spherical and cylindrical methods": "--method spherical or cylindrical"}
 
 EXAMPLES = """
 Examples:
+
+  texprep unwrap bust.obj --method atlas
+
+  texprep unwrap bust.obj --method atlas --uv-space atlas --resolution 2048 --padding 4 --atlas-opt max_l2=1.004
 
   texprep unwrap bust.obj --method xatlas
 
@@ -61,7 +67,7 @@ def _key_value(text: str) -> tuple[str, object]:
 @handle_errors
 def unwrap(
     model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
-    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | xatlas | as-is (keep the file's UVs and material) | auto (lowest L2 stretch)"),
+    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | atlas (fast charts) | xatlas | as-is (keep the file's UVs and material) | auto (lowest L2 stretch)"),
     output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL with .glb; MODEL.texprep.glb for a .glb MODEL)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own earlier unwrap output (never an input)."),
     pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested) to bake in as the material."),
@@ -70,12 +76,13 @@ def unwrap(
     axis: str = typer.Option("auto", "--axis", help="Projection axis: auto (principal axis) | x | y | z."),
     center: str | None = typer.Option(None, "--center", help="Projection centre x,y,z (default: bounding-box centre)."),
     caps: bool = typer.Option(False, "--caps", help="Cylindrical: project faces facing along the axis planarly as their own charts."),
-    resolution: int = typer.Option(0, "--resolution", help="xatlas: atlas resolution in texels (0: automatic)."),
-    padding: int = typer.Option(0, "--padding", help="xatlas: texels between charts."),
-    texels_per_unit: float = typer.Option(0.0, "--texels-per-unit", help="xatlas: texels per world unit (0: automatic)."),
+    resolution: int = typer.Option(0, "--resolution", help="atlas/xatlas: atlas resolution in texels (0: automatic)."),
+    padding: int = typer.Option(0, "--padding", help="atlas/xatlas: texels between charts."),
+    texels_per_unit: float = typer.Option(0.0, "--texels-per-unit", help="atlas/xatlas: texels per world unit (0: automatic)."),
     max_chart_area: float = typer.Option(0.0, "--max-chart-area", help="xatlas: largest chart area in world units squared (0: no limit)."),
     xatlas_opt: list[str] = typer.Option([], "--xatlas-opt", help="xatlas: any other chart/pack option as KEY=VALUE (repeatable), e.g. max_iterations=4."),
-    uv_space: str = typer.Option("tiles", "--uv-space", help="xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
+    atlas_opt: list[str] = typer.Option([], "--atlas-opt", help="atlas: a chart option as KEY=VALUE (repeatable): max_l2, max_linf, min_fill, max_angle, faces_per_seed."),
+    uv_space: str = typer.Option("tiles", "--uv-space", help="atlas/xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
     no_tangents: bool = typer.Option(False, "--no-tangents", help="Skip MikkTSpace tangents."),
     report: bool = typer.Option(False, "--report", help="Also print the headline distortion numbers."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
@@ -86,7 +93,7 @@ def unwrap(
 
     with flag_errors(FLAGS):
         opts = _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
-                        max_chart_area, xatlas_opt, uv_space)
+                        max_chart_area, xatlas_opt, uv_space, atlas_opt)
     from texprep.unwrap_job import default_output
 
     out = output or default_output(model)
@@ -109,11 +116,20 @@ def unwrap(
 
 
 def _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
-             max_chart_area, xatlas_opt, uv_space):
+             max_chart_area, xatlas_opt, uv_space, atlas_opt=()):
     """The UnwrapOptions the flags ask for (errors name parameters; the caller maps them to flags)."""
     from texprep.geometry.unwrap import UnwrapOptions
 
-    xopts = None
+    xopts = aopts = None
+    if method == "atlas" or atlas_opt:  # packing flags go to the atlas method's packer
+        from texprep.geometry.atlas import AtlasOptions
+
+        packing = {"resolution": resolution, "texels_per_unit": texels_per_unit}
+        if padding:
+            packing["padding"] = padding
+        aopts = AtlasOptions.from_kwargs(**packing, **dict(_key_value(kv) for kv in atlas_opt))
+        resolution = padding = 0
+        texels_per_unit = 0.0
     given = resolution != 0 or padding != 0 or texels_per_unit != 0.0 or max_chart_area != 0.0 or xatlas_opt
     # auto runs xatlas too; for any other method UnwrapOptions rejects the given xatlas options
     if method in ("xatlas", "auto") or given:
@@ -131,5 +147,6 @@ def _options(method, tile_size, repeat, axis, center, caps, resolution, padding,
         center=_center(center),
         caps=caps,
         xatlas=xopts,
+        atlas=aopts,
         uv_space=uv_space,
     )

@@ -10,14 +10,36 @@ import numpy as np
 
 from texprep.geometry.atlas_mesh import ChartMesh
 
+SPLIT_FACES = 20_000  # above this many faces the charts are solved as two systems, in parallel
+
 
 def lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
     """Per-corner UVs (len(faces), 3, 2) of the charts ``label[faces]``, by LSCM (Levy 2002).
 
     Each chart pins the two vertices farthest apart along its main in-plane direction at their
-    orthographic projection, so the solution has the chart's true size and orientation. All
-    charts form one block-diagonal least-squares system, solved once (SuperLU).
+    orthographic projection, so the solution has the chart's true size and orientation. The
+    charts form block-diagonal least-squares systems solved with SuperLU: one, or two halves
+    (split by chart id, so the result does not depend on the cores) in two threads.
     """
+    if len(faces) <= SPLIT_FACES:
+        return _lscm(cm, faces, label)
+    from concurrent.futures import ThreadPoolExecutor
+
+    lab = label[faces]
+    order = np.argsort(lab, kind="stable")
+    cut = np.searchsorted(lab[order], lab[order][len(order) // 2])  # no chart cut in two
+    if cut == 0:
+        return _lscm(cm, faces, label)
+    halves = (order[:cut], order[cut:])
+    with ThreadPoolExecutor(2) as pool:  # SuperLU releases the GIL
+        parts = list(pool.map(lambda idx: _lscm(cm, faces[idx], label), halves))
+    out = np.empty((len(faces), 3, 2))
+    for idx, part in zip(halves, parts, strict=True):
+        out[idx] = part
+    return out
+
+
+def _lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
     import scipy.sparse as sp
     from scipy.sparse.linalg import spsolve
 

@@ -83,11 +83,12 @@ def initial_charts(
         dirty = np.isin(new, changed_seeds) | ~solved
         dirty &= good
         src = new
-        if dirty.any():
-            faces = np.flatnonzero(dirty)
-            cuv[faces] = lscm(cm, faces, src)
-            solved[faces] = True
-        extra = _bad_chart_seeds(cm, src, cuv, cos_max, max_l2, max_linf)
+        if not dirty.any():
+            break
+        faces = np.flatnonzero(dirty)
+        cuv[faces] = lscm(cm, faces, src)
+        solved[faces] = True
+        extra = _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf)  # changed only
         if not len(extra):
             break
         seeds = np.union1d(seeds, extra)
@@ -110,9 +111,9 @@ def _component_seeds(graph, lost: np.ndarray) -> np.ndarray:
     return faces[order[first]]
 
 
-def _bad_chart_seeds(cm, src, cuv, cos_max, max_l2, max_linf) -> np.ndarray:
-    """A new seed at the worst face of every chart that bends too far or flattens badly."""
-    faces = np.flatnonzero(src >= 0)
+def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf) -> np.ndarray:
+    """A new seed at the worst face of every chart of ``faces`` (whole charts) that bends too
+    far or flattens badly."""
     seeds, lab = np.unique(src[faces], return_inverse=True)
     k = len(seeds)
     n = np.zeros((k, 3))

@@ -115,9 +115,12 @@ def _next(h: np.ndarray) -> np.ndarray:
 
 
 def _edge_lengths(cm: ChartMesh) -> np.ndarray:
+    if getattr(cm, "_half_edge_lengths", None) is not None:
+        return cm._half_edge_lengths
     a = cm.tri.reshape(-1)
     b = cm.tri[:, [1, 2, 0]].reshape(-1)
-    return np.linalg.norm(cm.P[a] - cm.P[b], axis=1)
+    cm._half_edge_lengths = np.linalg.norm(cm.P[a] - cm.P[b], axis=1)
+    return cm._half_edge_lengths
 
 
 def _chart_vertex_turn(cm, label, cuv, keys: np.ndarray) -> np.ndarray:
