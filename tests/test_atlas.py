@@ -20,7 +20,7 @@ from texprep.metrics.distortion import measure, measure_layout
 from texprep.metrics.overlap import uv_overlap
 from texprep.types import Mesh
 
-SMALL = ("spot/spot_triangulated.obj", "sphere.ply", "punctured-torus.obj", "gazebo.obj", "not_convex.obj")
+SMALL = ("spot/spot_triangulated.obj", "sphere.ply", "punctured-torus.obj", "gazebo.obj", "not_convex.obj", "suzanne.obj")
 
 
 def _chart_stretch(mesh: Mesh, layout) -> tuple[np.ndarray, np.ndarray]:

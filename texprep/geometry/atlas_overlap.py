@@ -2,7 +2,8 @@
 
 Two flattened pieces overlap exactly when their boundaries cross (or one holds the other, which
 a merge of neighbours that share an edge cannot produce), so a merge or a new chart is checked
-on its boundary segments only. Segments that share a mesh vertex never count: they meet there.
+on its boundary segments only. Segments that share a mesh vertex at the same UV never count: they meet there (the same vertex
+at two UVs is a slit, and its two sides are tested).
 """
 
 from __future__ import annotations
@@ -48,7 +49,12 @@ def crossings(group: np.ndarray, side: np.ndarray, a: np.ndarray, b: np.ndarray,
     r = np.arange(int(pairs_per.sum())) - np.repeat(np.cumsum(pairs_per) - pairs_per, pairs_per)
     i, j = _pair_index(r, n[cell_of])
     p, q = seg[s[cell_of] + i], seg[s[cell_of] + j]
-    keep = (side[p] != side[q]) & (va[p] != va[q]) & (va[p] != vb[q]) & (vb[p] != va[q]) & (vb[p] != vb[q])
+    def meet(x, y):  # the same vertex at the same UV: the segments are joined there
+        return np.all(x == y, axis=1)
+
+    keep = side[p] != side[q]
+    keep &= ~(((va[p] == va[q]) & meet(a[p], a[q])) | ((va[p] == vb[q]) & meet(a[p], b[q]))
+              | ((vb[p] == va[q]) & meet(b[p], a[q])) | ((vb[p] == vb[q]) & meet(b[p], b[q])))
     p, q = p[keep], q[keep]
     pair = np.unique(np.minimum(p, q) * len(group) + np.maximum(p, q))  # a pair in two cells once
     p, q = pair // len(group), pair % len(group)

@@ -92,6 +92,11 @@ def initial_charts(
         if not len(extra):
             break
         seeds = np.union1d(seeds, extra)
+    live = np.flatnonzero(src >= 0)
+    still = _bad_chart_seeds(cm, src, cuv, live, cos_max, max_l2, max_linf, last=True)
+    if len(still):  # what seeding could not fix becomes one chart per face: merging regrows it
+        src[still] = still
+        cuv[still] = _face_layout(cm, still)
     ids, label = np.unique(src, return_inverse=True)
     label = label.astype(np.int64)
     if len(ids) and ids[0] == -1:
@@ -111,9 +116,9 @@ def _component_seeds(graph, lost: np.ndarray) -> np.ndarray:
     return faces[order[first]]
 
 
-def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf) -> np.ndarray:
+def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf, last=False) -> np.ndarray:
     """A new seed at the worst face of every chart of ``faces`` (whole charts) that bends too
-    far or flattens badly."""
+    far or flattens badly; with ``last``, the faces of those charts instead."""
     seeds, lab = np.unique(src[faces], return_inverse=True)
     k = len(seeds)
     n = np.zeros((k, 3))
@@ -136,10 +141,30 @@ def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf) -> np.ndarr
     n_faces = np.bincount(lab, minlength=k)
     euler = np.bincount(vid // len(cm.P), minlength=k) - (3 * n_faces + np.bincount(chart[h // 3], minlength=k)) // 2 + n_faces
     bad |= euler != 1  # a ring (or worse) cannot lie flat without overlap: split it
+    # where it folds over a vertex, seed a face at that vertex (the fold is local)
+    folded = vid[turn > FULL_TURN]
+    at_fold = np.isin(key, folded).any(axis=1)
+    align[at_fold] -= 4.0  # ranks them worst
     order = np.lexsort((align, lab))
     first = np.r_[True, lab[order][1:] != lab[order][:-1]]
     worst = order[first]
     bad |= align[worst] < cos_max
+    bad &= n_faces > 1  # a single face is as flat as it gets
+    if last:
+        return faces[np.isin(lab, np.flatnonzero(bad))]  # faces of charts still bad
     bad &= np.isfinite(align[worst])
-    bad &= np.bincount(lab, minlength=k) > 1  # a single face is as flat as it gets
     return faces[worst[bad]]
+
+
+def _face_layout(cm: ChartMesh, faces: np.ndarray) -> np.ndarray:
+    """Each face flat in its own frame: corners (0, 0), (|e1|, 0), (e2.x, e2.y)."""
+    P, tri = cm.P, cm.tri[faces]
+    e1, e2 = P[tri[:, 1]] - P[tri[:, 0]], P[tri[:, 2]] - P[tri[:, 0]]
+    l1 = np.linalg.norm(e1, axis=1)
+    x = e1 / np.maximum(l1, 1e-300)[:, None]
+    y = np.cross(cm.normal[faces], x)
+    out = np.zeros((len(faces), 3, 2))
+    out[:, 1, 0] = l1
+    out[:, 2, 0] = np.einsum("ij,ij->i", e2, x)
+    out[:, 2, 1] = np.einsum("ij,ij->i", e2, y)
+    return out
