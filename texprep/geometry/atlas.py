@@ -22,6 +22,7 @@ from texprep.errors import InputError, TexprepError
 from texprep.types import Mesh, UVLayout
 
 METHOD = "atlas"
+DEFAULT_CHART_TEXELS = 768.0  # sqrt of the texels the charts cover when no size is asked for
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,7 @@ class AtlasOptions:
     # packing (uv_space="atlas"), passed to xatlas's PackOptions
     resolution: int = 0  # atlas side in texels; 0 = sized by texels_per_unit
     padding: int = 2  # texels between charts
-    texels_per_unit: float = 0.0  # 0 = about 1024^2 texels in all
+    texels_per_unit: float = 0.0  # 0 = about 768^2 texels of charts (resolution 0) or automatic
     rotate_charts: bool = True
 
     def __post_init__(self) -> None:
@@ -177,9 +178,15 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
     ext = float(np.ptp(layout.uv, axis=0).max()) or 1.0
     scale = 1024.0 / ext  # float32 keeps the charts' digits; texels_per_unit follows the scale
     world = scale / tile_size  # packed units per world unit
+    tpu = float(options.texels_per_unit) / world if options.texels_per_unit else 0.0
+    if not tpu and not options.resolution:  # the packer's time grows with texels: 768^2 packs as tight
+        tri = layout.uv[layout.indices] * scale
+        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        area = 0.5 * float(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum())
+        tpu = DEFAULT_CHART_TEXELS / math.sqrt(area) if area > 0 else 0.0
     pack_kw = {
         "resolution": int(options.resolution), "padding": int(options.padding),
-        "texels_per_unit": float(options.texels_per_unit) / world if options.texels_per_unit else 0.0,
+        "texels_per_unit": tpu,
         "rotate_charts": bool(options.rotate_charts), "bilinear": True,
     }  # fmt: skip
     args = (layout.uv * scale, layout.indices, layout.chart_ids, pack_kw)
