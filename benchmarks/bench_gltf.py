@@ -75,6 +75,9 @@ def main() -> None:
     def ours_file() -> None:
         write_glb(asset, out / "ours.glb")
 
+    def quantized_file() -> None:
+        write_glb(asset, out / "quantized.glb", quantize=True)
+
     def trimesh_file() -> None:
         (out / "trimesh.glb").write_bytes(
             trimesh.exchange.gltf.export_glb(tm, include_normals=True)
@@ -86,6 +89,7 @@ def main() -> None:
             "texprep encode_glb(gather) (bytes)",
             *measure(lambda: encode_glb(gather(asset)), args.repeat),
         ),
+        ("texprep write_glb quantize=True (file)", *measure(quantized_file, args.repeat)),
         ("trimesh export_glb + write (no TANGENT)", *measure(trimesh_file, args.repeat)),
     ]
     ours_t, ours_m = rows[0][1], rows[0][2]
@@ -94,7 +98,8 @@ def main() -> None:
     print(f"{'writer':42} {'time s':>8} {'peak MB':>9} {'t/ours':>7} {'mem/ours':>9}")
     for name, t, m in rows:
         print(f"{name:42} {t:8.3f} {m:9.1f} {t / ours_t:7.2f} {m / ours_m:9.2f}")
-    print(f"file size MB: ours {size['ours.glb']:.1f}, trimesh {size['trimesh.glb']:.1f}")
+    print(f"file size MB: ours {size['ours.glb']:.1f}, quantized {size['quantized.glb']:.1f}, "
+          f"trimesh {size['trimesh.glb']:.1f}")
     print(f"target ours <= 1 s at 1M triangles: {'met' if ours_t <= 1.0 else 'MISSED'}")
     for p in out.glob("*.glb"):
         p.unlink()

@@ -40,16 +40,27 @@ def baked(data_dir, tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope="module")
-def glbs(data_dir, tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("bake-glb")
+def _bake_glbs(data_dir, tmp, quantize, method="xatlas"):
     rows = []
     for pack in PACKS:
         glb = tmp / f"max-planck_{pack}.glb"
         s = bake_file(data_dir / "models/max-planck.obj", glb, pack=data_dir / "textures" / pack,
-                      subdivide={"level": 1})
+                      method=method, subdivide={"level": 1}, quantize=quantize)
         rows.append((pack, glb, s))
     return rows
+
+
+@pytest.fixture(scope="module")
+def glbs(data_dir, tmp_path_factory):
+    """The bake as the CLI writes it (quantized)."""
+    return _bake_glbs(data_dir, tmp_path_factory.mktemp("bake-glb"), True)
+
+
+@pytest.fixture(scope="module")
+def float_glbs(data_dir, tmp_path_factory):
+    """--no-quantize: float attributes, so tangents can be held to the reference exactly (box
+    charts: other seams than xatlas's, and seconds faster)."""
+    return _bake_glbs(data_dir, tmp_path_factory.mktemp("bake-glb-float"), False, method="box")
 
 
 def test_welded_positions_are_identical_across_all_seam_copies(baked):
@@ -111,13 +122,14 @@ def test_face_counts_per_level_and_euler(data_dir, tmp_path):
                 assert r.min() > 0.9 and r.max() - r.min() < 0.05 + 0.02 * (level == 0)
 
 
-def test_the_glbs_validate_with_no_errors_or_warnings(glbs):
-    reports = validate_many([glb for _, glb, _ in glbs])
-    assert {str(g): problems(r) for (_, g, _), r in zip(glbs, reports, strict=True) if problems(r)} == {}
+def test_the_glbs_validate_with_no_errors_or_warnings(glbs, float_glbs):
+    rows = glbs + float_glbs
+    reports = validate_many([glb for _, glb, _ in rows])
+    assert {str(g): problems(r) for (_, g, _), r in zip(rows, reports, strict=True) if problems(r)} == {}
 
 
-def test_normals_unit_and_tangents_match_the_reference_mikktspace(glbs):
-    for pack, glb, _ in glbs:
+def test_normals_unit_and_tangents_match_the_reference_mikktspace(float_glbs):
+    for pack, glb, _ in float_glbs:
         mesh = read_glb(glb)
         assert np.allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-5), pack
         uv_gltf = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
@@ -146,8 +158,8 @@ def test_closed_surface_stays_closed_and_the_file_is_welded(glbs, data_dir):
 def test_bake_error_is_measured_and_falls_with_the_level(data_dir, tmp_path):
     errors = []
     for level in (0, 1, 2):
-        s = bake_file(data_dir / "models/max-planck.obj", tmp_path / f"l{level}.glb",
-                      pack=data_dir / "textures/metal_plate", subdivide={"level": level})
+        s = bake_file(data_dir / "models/max-planck.obj", tmp_path / f"l{level}.glb",  # box: the unwrap is not the point
+                      pack=data_dir / "textures/metal_plate", method="box", subdivide={"level": level})
         e = s["bake_error"]
         assert 0 < e["rms"] <= e["max"] and e["amplitude"] > 0
         assert e["rms_fraction"] == pytest.approx(e["rms"] / e["amplitude"])

@@ -107,6 +107,7 @@ def test_the_recipe_runs(data_dir, tmp_path):
     assert [g.name for g in glbs] == ["sphere_metal_plate.glb", "sphere_metal_plate_02.glb"]
     assert all(problems(r) == [] for r in validate_many(glbs))
     assert _glb_json(glbs[0])["meshes"][0]["primitives"][0]["attributes"].keys() >= {"NORMAL", "TANGENT"}
+    assert "KHR_mesh_quantization" in _glb_json(glbs[0])["extensionsRequired"]  # the recipe's export quantizes
 
 
 def _pack_with_height(tmp_path, pixels, name="odd"):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -60,7 +61,7 @@ def bake(
 def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None = None, method: str = "xatlas",
                 subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
                 max_texture: int | None = 2048, texture_format: str | None = None,
-                texture_quality: int = 90) -> list[registry.Stage]:
+                texture_quality: int = 90, quantize: bool = True) -> list[registry.Stage]:
     """The stage list of ``texprep bake`` (options checked now, before any I/O)."""
     model = Path(model)
     stages = [registry.make("load", path=model)]
@@ -71,12 +72,29 @@ def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None =
     stages.append(uv_stage(UnwrapOptions(method=method), tile_size_given=False))
     stages += geometry_stages(subdivide, displace)
     stages.append(registry.make("textures", max_size=max_texture, format=texture_format, quality=texture_quality))
-    stages.append(registry.make("export.glb", name=literal(Path(out).name)))
+    stages.append(registry.make("export.glb", name=literal(Path(out).name), quantize=quantize))
     return stages
 
 
+def user_cache() -> Path | None:
+    """``$XDG_CACHE_HOME/texprep/bake`` (else ~/.cache/texprep/bake): ingested packs, keyed by the
+    sha256 of their files, so a second bake of a pack skips the ingest; None if not writable."""
+    import os
+
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "texprep" / "bake"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return base if os.access(base, os.W_OK) else None
+
+
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
 def _l2_stretch(asset: Asset) -> float | None:
-    """L2 stretch of the baked mesh as written (seams welded by its welded vertex)."""
+    """L2 stretch of the asset's mesh (seams welded by its welded vertex)."""
     from texprep.metrics.distortion import measure
 
     try:
@@ -98,24 +116,38 @@ def bake_file(
     max_texture: int | None = 2048,
     texture_format: str | None = None,
     texture_quality: int = 90,
+    quantize: bool = True,
     overwrite: bool = False,
     progress: Callable[[str], None] | None = None,
     ctx: RunContext | None = None,
 ) -> dict[str, Any]:
-    """Run ``bake_stages`` and write ``out``; return a summary (line, bake error, counts)."""
+    """Run ``bake_stages`` and write ``out``; return a summary (line, bake error, both L2 figures,
+    quantization errors, counts). ``quantize``: KHR_mesh_quantization (docs/gltf.md). A raw pack
+    is ingested into ``ctx.cache_dir``, else the user cache (``user_cache``)."""
     from texprep.ownership import check_output_file
 
     model, out = Path(model), Path(out)
     if out.suffix.lower() != ".glb":
         raise InputError("output must be a .glb file", out)
     stages = bake_stages(model, out, pack=pack, method=method, subdivide=subdivide, displace=displace,
-                         max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality)
+                         max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
+                         quantize=quantize)
     check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-bake-") as tmp:
-        run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
+        cache = base.cache_dir or user_cache() or Path(tmp)
+        run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=cache,
                           overwrite=overwrite, label=base.label or model.name, progress=progress or base.progress)
-        asset = registry.run(stages, None, run_ctx)
+        split = next(i for i, s in enumerate(stages) if s.name.startswith("uv.")) + 1
+        unwrapped = registry.run(stages[:split], None, run_ctx)
+        run_ctx.say("measure")
+        l2_unwrap = _l2_stretch(unwrapped)  # the chart method's own figure, before any relief
+        baked = registry.run(stages[split:-1], unwrapped, run_ctx)
+        # the L2 of the baked mesh and the glb's writing read the same asset: run them side by side
+        with ThreadPoolExecutor(1) as pool:
+            l2_later = pool.submit(_l2_stretch, baked)
+            asset = registry.run(stages[-1:], baked, run_ctx)
+            l2_displaced = l2_later.result()
     sub, err, dinfo = asset.meta["subdivide"], asset.meta.get("bake_error"), asset.meta.get("displacement")
     notes = list(asset.meta.get("notes", ()))
     summary = {
@@ -124,15 +156,19 @@ def bake_file(
         "level": sub["level"], "scheme": sub["scheme"], "faces_before": sub["faces_before"],
         "triangles": asset.mesh.n_faces, "vertices": asset.mesh.n_vertices,
         "welded_vertices": sub["welded_vertices"], "bytes": out.stat().st_size,
-        "subdivide": sub, "displacement": dinfo, "bake_error": err, "l2_stretch": _l2_stretch(asset),
+        "subdivide": sub, "displacement": dinfo, "bake_error": err,
+        # the unwrap's L2 (midpoint subdivision keeps it); the displaced surface's adds the relief's area
+        "l2_stretch": {"unwrap": l2_unwrap, "displaced": l2_displaced},
         "stages": [s.name for s in stages], "warnings": notes,
+        "quantization": asset.meta.get("quantization"),
     }
     error_text = (f"bake error RMS {err['rms']:.3g} ({err['rms_fraction']:.1%} of the amplitude), "
                   f"max {err['max']:.3g} ({err['max_fraction']:.1%})") if err else "not displaced"
     mb = summary["bytes"] / 1e6
     summary["line"] = (f"{model.name} ({sub['faces_before']:,} tris) -> {out.name} ({mb:.1f} MB), "
                        f"{summary['method']}, level {sub['level']} {sub['scheme']}: {asset.mesh.n_faces:,} tris, "
-                       f"{asset.mesh.n_vertices:,} vertices; {error_text}" + "".join(f"\n{n}" for n in notes))
+                       f"{asset.mesh.n_vertices:,} vertices; {error_text}; L2 stretch {_fmt(l2_unwrap)} "
+                       f"(unwrap), {_fmt(l2_displaced)} (displaced surface)" + "".join(f"\n{n}" for n in notes))
     return summary
 
 

@@ -51,6 +51,7 @@ def bake(
     max_texture: int = typer.Option(2048, "--max-texture", help="Longest texture side in pixels (larger maps are resized)."),
     texture_format: str | None = typer.Option(None, "--texture-format", help="png | jpeg | webp (EXT_texture_webp); default: as ingested."),
     texture_quality: int = typer.Option(90, "--texture-quality", help="jpeg / webp quality 1..100."),
+    quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents (docs/gltf.md)."),
     output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL.baked.glb)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own (never an input)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
@@ -67,7 +68,7 @@ def bake(
     with console.status("baking", spinner="dots") as status, flag_errors(FLAGS):
         summary = bake_file(model, out, pack=pack, method=method, subdivide=sub, displace=disp,
                             max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
-                            overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext())
+                            quantize=quantize, overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext())
     if as_json:
         emit_json(summary)
         return

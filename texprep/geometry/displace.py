@@ -129,16 +129,24 @@ def bake_error(s: Subdivided, base_normals: np.ndarray, baked: np.ndarray, heigh
     """
     edges, slot_edge = _edges(s.faces, len(s.positions))
     a, b = edges[:, 0], edges[:, 1]
-    nm = base_normals[a] + base_normals[b]
-    nm /= np.maximum(np.linalg.norm(nm, axis=1), 1e-300)[:, None]
-    # uv at each face slot's midpoint, averaged per edge (the seam rule again)
-    uvf = s.uvs[s.uv_faces]
-    uv_mid = 0.5 * (uvf + uvf[:, [1, 2, 0]])
-    h_slot = sample(height, uv_mid.reshape(-1, 2))
-    cnt = np.bincount(slot_edge.ravel(), minlength=len(edges))
-    h = np.bincount(slot_edge.ravel(), h_slot, minlength=len(edges)) / np.maximum(cnt, 1)
-    ref = 0.5 * (s.positions[a] + s.positions[b]) + nm * ((h - midlevel) * scale)[:, None]
-    d = np.linalg.norm(ref - 0.5 * (baked[a] + baked[b]), axis=1)
+    f4 = np.float32  # a reported figure, not geometry: float32 halves the memory traffic
+    bn = base_normals.astype(f4)
+    nm = bn[a] + bn[b]
+    nm /= np.maximum(np.sqrt(np.einsum("ij,ij->i", nm, nm)), 1e-30)[:, None]
+    # uv at each face slot's midpoint (slot-major), averaged per edge (the seam rule again)
+    uv, uf = s.uvs.astype(f4), s.uv_faces
+    mid = np.empty((3, len(uf), 2), f4)
+    for k in range(3):
+        np.add(uv[uf[:, k]], uv[uf[:, (k + 1) % 3]], out=mid[k])
+    mid *= 0.5
+    slots = np.ascontiguousarray(slot_edge.T).ravel()
+    h_slot = sample(HeightMap(height.pixels.astype(f4), height.bit_depth), mid.reshape(-1, 2))
+    cnt = np.bincount(slots, minlength=len(edges))
+    h = np.bincount(slots, h_slot, minlength=len(edges)) / np.maximum(cnt, 1)
+    # r - b = n_m (h - midlevel) scale - (moved_a + moved_b) / 2: the edge midpoint m cancels
+    moved = (baked - s.positions).astype(f4)
+    diff = nm * ((h - midlevel) * scale).astype(f4)[:, None] - 0.5 * (moved[a] + moved[b])
+    d = np.sqrt(np.einsum("ij,ij->i", diff, diff)).astype(np.float64)
     amplitude = abs(scale) * height.peak_to_peak
     rms, mx = float(np.sqrt(np.mean(d * d))) if len(d) else 0.0, float(d.max()) if len(d) else 0.0
     return {

@@ -135,20 +135,32 @@ def subdivide(s: Subdivided, levels: int, scheme: str = "midpoint") -> Subdivide
 
 
 def face_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted (unnormalised: length = 2 x area) face normals."""
-    p0, p1, p2 = pos[faces[:, 0]], pos[faces[:, 1]], pos[faces[:, 2]]
-    return np.cross(p1 - p0, p2 - p0)
+    """Area-weighted (unnormalised: length = 2 x area) face normals, (3, F) component-major.
+
+    Gathering one coordinate at a time from contiguous columns is about twice as fast as
+    ``np.cross`` on (F, 3) rows for the million-face meshes a bake makes.
+    """
+    pt = np.ascontiguousarray(pos.T)
+    ft = np.ascontiguousarray(faces.T)
+    p0 = [pt[c].take(ft[0]) for c in range(3)]
+    e1 = [pt[c].take(ft[1]) - p0[c] for c in range(3)]
+    e2 = [pt[c].take(ft[2]) - p0[c] for c in range(3)]
+    return np.stack([e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]])
 
 
 def smooth_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit area-weighted vertex normals on welded topology (a lone vertex gets +z)."""
     fn = face_normals(pos, faces)
-    out = _sum_at(faces.ravel(), np.repeat(fn, 3, axis=0), len(pos))
-    length = np.linalg.norm(out, axis=1)
+    corners = np.ascontiguousarray(faces.T).ravel()  # corner-major: corner k of every face
+    out = np.empty((len(pos), 3))
+    for c in range(3):
+        out[:, c] = np.bincount(corners, np.tile(fn[c], 3), minlength=len(pos))
+    length = np.sqrt(np.einsum("ij,ij->i", out, out))
     bad = length < 1e-300
     out[bad] = (0.0, 0.0, 1.0)
     length[bad] = 1.0
-    return out / length[:, None]
+    out /= length[:, None]
+    return out
 
 
 def boundary_edges(faces: np.ndarray, n: int) -> int:

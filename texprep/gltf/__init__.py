@@ -14,7 +14,7 @@ from texprep.gltf.model import GltfModel
 from texprep.gltf.read import read_glb
 from texprep.types import Asset
 
-__all__ = ["GltfModel", "encode_glb", "gather", "read_glb", "write_glb"]
+__all__ = ["GltfModel", "encode_glb", "gather", "read_glb", "write_glb", "write_model"]
 
 
 def stamped_pieces(model: GltfModel, command: str = "write_glb") -> list[memoryview | bytes]:
@@ -40,9 +40,14 @@ def stamped_pieces(model: GltfModel, command: str = "write_glb") -> list[memoryv
     return pieces
 
 
-def write_glb(asset: Asset, path: str | Path, *, command: str = "write_glb") -> Path:
-    """Gather + encode ``asset`` (stamped as ``command``'s output) and write it atomically."""
-    pieces = stamped_pieces(gather(asset), command)
+def write_model(model: GltfModel, path: str | Path, *, command: str = "write_glb") -> Path:
+    """Encode a gathered ``model`` (stamped as ``command``'s output) and write it atomically."""
+    pieces = stamped_pieces(model, command)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         fh.writelines(pieces)  # streamed: no joined copy of the whole file in memory
     return Path(path)
+
+
+def write_glb(asset: Asset, path: str | Path, *, command: str = "write_glb", quantize: bool = False) -> Path:
+    """Gather + encode ``asset`` (KHR_mesh_quantization if ``quantize``) and write it atomically."""
+    return write_model(gather(asset, quantize), path, command=command)

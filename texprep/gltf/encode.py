@@ -33,6 +33,8 @@ def layout(model: GltfModel) -> tuple[list[dict[str, Any]], list[memoryview | by
         view: dict[str, Any] = {"buffer": 0, "byteOffset": offset, "byteLength": blob.nbytes}
         if blob.target is not None:
             view["target"] = blob.target
+        if blob.stride is not None:
+            view["byteStride"] = blob.stride
         views.append(view)
         pieces.append(blob.as_buffer())
         offset += blob.nbytes

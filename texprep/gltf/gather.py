@@ -20,6 +20,8 @@ from texprep.gltf.model import (
     LINEAR_MIPMAP_LINEAR,
     REPEAT,
     TRIANGLES,
+    UNSIGNED_SHORT,
+    Blob,
     GltfModel,
 )
 from texprep.types import Asset, MaterialPack, Mesh, TextureMap
@@ -39,23 +41,39 @@ PNG_MODES = {"1", "L", "LA", "P", "RGB", "RGBA", "I;16"}
 WEB_JPEG = {(sof, 8, n) for sof in (0xC0, 0xC1, 0xC2) for n in (1, 3)}
 
 
-def gather(asset: Asset) -> GltfModel:
-    """Build the glTF model of ``asset``: one scene, one node, one mesh, one primitive."""
+def gather(asset: Asset, quantize: bool = False) -> GltfModel:
+    """Build the glTF model of ``asset``: one scene, one node, one mesh, one primitive.
+
+    ``quantize``: KHR_mesh_quantization (texprep/gltf/quantize.py); the errors it adds are
+    recorded in ``model.stats["quantization"]``.
+    """
     from texprep import __version__
 
     mesh = asset.mesh
     model = GltfModel(doc={"asset": {"version": "2.0", "generator": f"texprep {__version__}"}})
-    primitive = _gather_primitive(model, mesh)
+    node: dict[str, Any] = {"mesh": 0, "name": mesh.name}
+    primitive = _gather_primitive(model, mesh, node if quantize else None)
     if asset.material is not None:
         primitive["material"] = _gather_material(model, asset.material, mesh.uvs is not None)
+    if quantize and mesh.uvs is not None:
+        material = model.doc["materials"][primitive["material"]] if "material" in primitive else {}
+        _quantize_uvs(model, primitive, material, asset)
     model.doc["meshes"] = [{"name": mesh.name, "primitives": [primitive]}]
-    model.doc["nodes"] = [{"mesh": 0, "name": mesh.name}]
+    model.doc["nodes"] = [node]
     model.doc["scenes"] = [{"nodes": [0]}]
     model.doc["scene"] = 0
     return model
 
 
-def _gather_primitive(model: GltfModel, mesh: Mesh) -> dict[str, Any]:
+def _require(model: GltfModel, extension: str) -> None:
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if extension not in model.doc.setdefault(key, []):
+            model.doc[key].append(extension)
+
+
+def _gather_primitive(model: GltfModel, mesh: Mesh, node: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The primitive's accessors; with ``node`` (quantize) positions, normals and tangents are
+    integers and the node gets the positions' translation and scale."""
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
         raise InputError(
             f"mesh {mesh.name!r} is empty ({mesh.n_vertices} vertices, {mesh.n_faces} faces)"
@@ -64,17 +82,37 @@ def _gather_primitive(model: GltfModel, mesh: Mesh) -> dict[str, Any]:
         positions = mesh.positions.astype("<f4")
     if not np.isfinite(positions).all():
         raise InputError(f"mesh {mesh.name!r} has non-finite (or float32-overflowing) positions")
-    attrs = {"POSITION": model.add_accessor(positions, "VEC3", ARRAY_BUFFER, minmax=True)}
+    if node is None:
+        attrs = {"POSITION": model.add_accessor(positions, "VEC3", ARRAY_BUFFER, minmax=True)}
+    else:
+        from texprep.gltf import quantize as qz
+
+        _require(model, "KHR_mesh_quantization")
+        qp = qz.positions(positions)
+        node["translation"] = list(qp.translation)
+        node["scale"] = [qp.step] * 3
+        attrs = {"POSITION": model.add_accessor(qp.data, "VEC3", ARRAY_BUFFER, minmax=True)}
+        model.stats["quantization"] = {"position_max": qp.max_error, "model_size": qp.extent,
+                                       "position_fraction": qp.max_error / qp.extent if qp.extent else 0.0,
+                                       "position_step": qp.step}
     if mesh.normals is not None:
         normals = unit_float32(mesh.normals, fallback=(0.0, 0.0, 1.0))
-        attrs["NORMAL"] = model.add_accessor(normals, "VEC3", ARRAY_BUFFER)
+        if node is None:
+            attrs["NORMAL"] = model.add_accessor(normals, "VEC3", ARRAY_BUFFER)
+        else:
+            data, angle = qz.unit_bytes(normals, pad=True)
+            attrs["NORMAL"] = model.add_accessor(data, "VEC3", ARRAY_BUFFER, normalized=True)
+            model.stats["quantization"]["normal_max_deg"] = angle
     if mesh.tangents is not None:
-        attrs["TANGENT"] = model.add_accessor(_tangents(mesh.tangents), "VEC4", ARRAY_BUFFER)
+        tangents = _tangents(mesh.tangents)
+        if node is None:
+            attrs["TANGENT"] = model.add_accessor(tangents, "VEC4", ARRAY_BUFFER)
+        else:
+            data, angle = qz.tangent_bytes(tangents)
+            attrs["TANGENT"] = model.add_accessor(data, "VEC4", ARRAY_BUFFER, normalized=True)
+            model.stats["quantization"]["tangent_max_deg"] = angle
     for i, uvs in enumerate(mesh.uv_sets):  # TEXCOORD_0 = uvs, TEXCOORD_1 = uvs1
-        uv = np.empty((mesh.n_vertices, 2), "<f4")
-        uv[:, 0] = uvs[:, 0]
-        uv[:, 1] = 1.0 - uvs[:, 1]  # glTF's UV origin is top-left
-        attrs[f"TEXCOORD_{i}"] = model.add_accessor(uv, "VEC2", ARRAY_BUFFER)
+        attrs[f"TEXCOORD_{i}"] = model.add_accessor(gltf_uvs(uvs), "VEC2", ARRAY_BUFFER)
     index_type = "<u2" if int(mesh.indices.max()) < RESTART_U16 else "<u4"
     indices = mesh.indices.astype(index_type).reshape(-1)
     return {
@@ -82,6 +120,58 @@ def _gather_primitive(model: GltfModel, mesh: Mesh) -> dict[str, Any]:
         "indices": model.add_accessor(indices, "SCALAR", ELEMENT_ARRAY_BUFFER),
         "mode": TRIANGLES,
     }
+
+
+def gltf_uvs(uvs: np.ndarray) -> np.ndarray:
+    """float32 UVs with glTF's top-left origin: (u, 1 - v), the flip computed in float64."""
+    uv = np.empty((len(uvs), 2), "<f4")
+    uv[:, 0] = uvs[:, 0]
+    uv[:, 1] = 1.0 - uvs[:, 1]
+    return uv
+
+
+def _texels(asset: Asset) -> tuple[int, int]:
+    """(width, height) of the largest texture the glb embeds (the pack's displacement is not)."""
+    pack = asset.material
+    maps = [m for r, m in pack.maps.items() if r not in ("displacement", "height")] if pack is not None else []
+    return (max((m.width for m in maps), default=0), max((m.height for m in maps), default=0))
+
+
+def _uv_infos(material: dict[str, Any]) -> list[dict[str, Any]]:
+    """The material's textureInfos that read TEXCOORD_0."""
+    infos = [material.get("pbrMetallicRoughness", {}).get(s) for s in TEXTURE_SLOTS]
+    infos += [material.get(s) for s in MATERIAL_SLOTS]
+    return [i for i in infos if isinstance(i, dict) and i.get("texCoord", 0) == 0]
+
+
+def _quantize_uvs(model: GltfModel, primitive: dict[str, Any], material: dict[str, Any], asset: Asset) -> None:
+    """TEXCOORD_0 as normalized UNSIGNED_SHORT, if textures read it (their KHR_texture_transform
+    carries the UV box) and the error stays within UV_BOUND_TEXELS; else it stays float."""
+    from texprep.gltf import quantize as qz
+
+    infos, (width, height) = _uv_infos(material), _texels(asset)
+    stats = model.stats["quantization"]
+    if not infos or not width:
+        stats["texcoord"] = "float (no texture to carry KHR_texture_transform)"
+        return
+    acc = model.doc["accessors"][primitive["attributes"]["TEXCOORD_0"]]
+    qt = qz.texcoords(model.blobs[acc["bufferView"]].data)
+    texels = max(qt.max_error[0] * width, qt.max_error[1] * height)
+    stats.update(uv_max_texels=texels, texture_size=[width, height])
+    if texels > qz.UV_BOUND_TEXELS:
+        stats["texcoord"] = f"float (UNSIGNED_SHORT would miss by {texels:.2f} texels)"
+        return
+    model.blobs[acc["bufferView"]] = Blob(qt.data, ARRAY_BUFFER)
+    acc.update(componentType=UNSIGNED_SHORT, normalized=True)
+    stats["texcoord"] = "unsigned short"
+    for info in infos:
+        info.setdefault("extensions", {})["KHR_texture_transform"] = {"offset": list(qt.offset),
+                                                                    "scale": list(qt.scale)}
+    _require(model, "KHR_texture_transform")
+
+
+TEXTURE_SLOTS = ("baseColorTexture", "metallicRoughnessTexture")  # inside pbrMetallicRoughness
+MATERIAL_SLOTS = ("normalTexture", "occlusionTexture", "emissiveTexture")
 
 
 def unit_float32(vectors: np.ndarray, fallback: tuple[float, ...]) -> np.ndarray:

@@ -6,7 +6,8 @@ is capped at MAX_JSON_BYTES. ``Buffers`` loads buffers lazily; an external uri m
 relative path that stays inside the glTF's folder. ``accessor`` checks count x stride against
 its bufferView and buffer before it makes an array. ``read_primitives`` walks the scene's node
 hierarchy (matrix or TRS) and returns every triangle primitive with its world transform;
-``read_glb`` reads a file's one primitive as a Mesh (node transforms ignored).
+``read_glb`` reads a file's one primitive as a Mesh (its node's transform applied).
+Quantized files (KHR_mesh_quantization, KHR_texture_transform on the textures) read as floats.
 """
 
 from __future__ import annotations
@@ -331,12 +332,81 @@ def _primitive(doc: dict[str, Any], mesh_i: int, prim_i: int, buffers: Buffers, 
     for name, arr in out.items():
         if arr is not None and len(arr) != len(positions):
             raise InputError(f"{what}: {name} has {len(arr)} values for {len(positions)} vertices", path)
+    for name in ("NORMAL", "TANGENT"):
+        if out[name] is not None and _integer(doc, attrs[name]):
+            out[name] = _unit_xyz(out[name])  # decoded bytes/shorts are unit only to a step
+    material = prim.get("material") if isinstance(prim.get("material"), int) else None
     uvs = out["TEXCOORD_0"]
     if uvs is not None:
+        uvs = texture_transform(doc, material, path).apply(uvs)
         uvs = np.column_stack([uvs[:, 0], 1.0 - uvs[:, 1]])  # back to bottom-left origin
     name = mesh.get("name") if isinstance(mesh.get("name"), str) else f"mesh{mesh_i}"
-    material = prim.get("material") if isinstance(prim.get("material"), int) else None
     return Primitive(positions, faces, out["NORMAL"], uvs, out["TANGENT"], transform, name, material)
+
+
+def _integer(doc: dict[str, Any], index: int) -> bool:
+    return doc["accessors"][index].get("componentType") != 5126
+
+
+def _unit_xyz(v: np.ndarray) -> np.ndarray:
+    """Rows with xyz renormalised (w, if any, kept): what a renderer does with quantized vectors."""
+    out = v.copy()
+    length = np.linalg.norm(out[:, :3], axis=1)
+    ok = length > 0
+    out[ok, :3] /= length[ok, None]
+    return out
+
+
+@dataclass(frozen=True)
+class UvTransform:
+    """KHR_texture_transform in glTF UV space: uv' = offset + R(rotation) (scale * uv)."""
+
+    offset: tuple[float, float] = (0.0, 0.0)
+    rotation: float = 0.0
+    scale: tuple[float, float] = (1.0, 1.0)
+
+    def apply(self, uv: np.ndarray) -> np.ndarray:
+        if self == UvTransform():
+            return uv
+        su, sv = uv[:, 0] * self.scale[0], uv[:, 1] * self.scale[1]
+        c, s = np.cos(self.rotation), np.sin(self.rotation)
+        return np.column_stack([self.offset[0] + c * su + s * sv, self.offset[1] - s * su + c * sv])
+
+
+TEXTURE_INFOS = (("pbrMetallicRoughness", "baseColorTexture"), ("pbrMetallicRoughness", "metallicRoughnessTexture"),
+                 (None, "normalTexture"), (None, "occlusionTexture"), (None, "emissiveTexture"))
+
+
+def texture_transform(doc: dict[str, Any], material: int | None, path: Path) -> UvTransform:
+    """The KHR_texture_transform shared by every texture of ``material`` that reads TEXCOORD_0.
+
+    Our quantized glbs put one transform on all of them (gather); a file whose textures use
+    different ones has no single UV set to return, so its UVs are read as stored.
+    """
+    mats = _list(doc, "materials")
+    if material is None or not 0 <= material < len(mats) or not isinstance(mats[material], dict):
+        return UvTransform()
+    found = set()
+    for group, slot in TEXTURE_INFOS:
+        holder = mats[material].get(group, {}) if group else mats[material]
+        info = holder.get(slot) if isinstance(holder, dict) else None
+        if not isinstance(info, dict) or info.get("texCoord", 0) != 0:
+            continue
+        exts = info.get("extensions")
+        ext = exts.get("KHR_texture_transform") if isinstance(exts, dict) else None
+        try:
+            if not isinstance(ext, dict):
+                found.add(UvTransform())
+                continue
+            offset = tuple(float(x) for x in ext.get("offset", (0.0, 0.0)))
+            scale = tuple(float(x) for x in ext.get("scale", (1.0, 1.0)))
+            rotation = float(ext.get("rotation", 0.0))
+            if len(offset) != 2 or len(scale) != 2 or not np.isfinite([*offset, *scale, rotation]).all():
+                raise ValueError
+            found.add(UvTransform(offset, rotation, scale))
+        except (TypeError, ValueError):
+            raise InputError(f"material {material}: {slot} has a malformed KHR_texture_transform", path) from None
+    return found.pop() if len(found) == 1 else UvTransform()
 
 
 def _local(node: dict[str, Any], path: Path, what: str) -> np.ndarray:
@@ -383,14 +453,8 @@ def _roots(doc: dict[str, Any], path: Path) -> list[Any]:
     return [i for i in range(len(nodes)) if i not in children]
 
 
-def read_primitives(path: str | Path, max_bytes: int | None = None) -> list[Primitive]:
-    """Every triangle primitive of the default scene, each with its node's world transform.
-
-    Without scenes, the root nodes are used; without nodes, every mesh once, untransformed.
-    """
-    path = Path(path)
-    doc, bin_chunk = read_document(path, max_bytes)
-    buffers = Buffers(doc, bin_chunk, path, max_bytes)
+def _placements(doc: dict[str, Any], path: Path) -> list[tuple[int, np.ndarray]]:
+    """(mesh index, world matrix) of every mesh instance the default scene places."""
     placed: list[tuple[int, np.ndarray]] = []
     if not _list(doc, "nodes") and not _list(doc, "scenes"):
         placed = [(i, np.eye(4)) for i in range(len(_list(doc, "meshes")))]
@@ -412,6 +476,18 @@ def read_primitives(path: str | Path, max_bytes: int | None = None) -> list[Prim
             if not isinstance(children, list):
                 raise InputError(f"node {i}: children must be a list", path)
             stack.extend((c, world, (*above, i)) for c in reversed(children))
+    return placed
+
+
+def read_primitives(path: str | Path, max_bytes: int | None = None) -> list[Primitive]:
+    """Every triangle primitive of the default scene, each with its node's world transform.
+
+    Without scenes, the root nodes are used; without nodes, every mesh once, untransformed.
+    """
+    path = Path(path)
+    doc, bin_chunk = read_document(path, max_bytes)
+    buffers = Buffers(doc, bin_chunk, path, max_bytes)
+    placed = _placements(doc, path)
     out = []
     for mesh_i, world in placed:
         mesh = _item(doc, "meshes", mesh_i, path, "a node")
@@ -428,7 +504,9 @@ def read_primitives(path: str | Path, max_bytes: int | None = None) -> list[Prim
 def read_glb(path: str | Path) -> Mesh:
     """Read the one mesh primitive of a .glb/.gltf: positions, normals, tangents, uvs, indices.
 
-    Node transforms are ignored; uvs come back with v flipped to the bottom-left origin.
+    The node's transform is applied when the mesh is placed once (a quantized glb keeps its
+    dequantization there); uvs come back with KHR_texture_transform applied and v flipped to
+    the bottom-left origin; integer normals and tangents are renormalised.
     """
     path = Path(path)
     doc, bin_chunk = read_document(path)
@@ -439,14 +517,25 @@ def read_glb(path: str | Path) -> Mesh:
     mode = prims[0].get("mode", TRIANGLES) if isinstance(prims[0], dict) else None
     if mode != TRIANGLES:
         raise InputError(f"primitive mode {mode} is not TRIANGLES", path)
-    prim = _primitive(doc, 0, 0, Buffers(doc, bin_chunk, path), path, np.eye(4))
+    worlds = [w for m, w in _placements(doc, path) if m == 0]
+    world = worlds[0] if len(worlds) == 1 else np.eye(4)  # placed once: a quantized glb's dequantization
+    prim = _primitive(doc, 0, 0, Buffers(doc, bin_chunk, path), path, world)
     assert prim is not None
+    positions, normals, tangents = prim.positions, prim.normals, prim.tangents
+    if not np.array_equal(world, np.eye(4)):
+        m3 = world[:3, :3]
+        positions = positions @ m3.T + world[:3, 3]
+        if normals is not None:  # normals by the inverse transpose (the cofactor, up to scale)
+            normals = _unit_xyz(normals @ np.linalg.inv(m3))
+        if tangents is not None:
+            tangents = _unit_xyz(np.column_stack([tangents[:, :3] @ m3.T, tangents[:, 3]]))
+    faces = prim.faces if np.linalg.det(world[:3, :3]) >= 0 else prim.faces[:, [0, 2, 1]]  # mirrored
     return Mesh(
-        positions=prim.positions,
-        indices=prim.faces,
-        normals=prim.normals,
+        positions=positions,
+        indices=faces,
+        normals=normals,
         uvs=prim.uvs,
-        tangents=prim.tangents,
+        tangents=tangents,
         name=meshes[0].get("name") or "mesh",
     )
 

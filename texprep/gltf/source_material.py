@@ -78,7 +78,11 @@ def _read(model: Path, doc: dict[str, Any], bin_chunk, workdir: Path, own_uvs: b
     if slots and not own_uvs:
         note = f"material of {model.name} dropped: its textures need the file's own UVs; use --method as-is to keep it"
         return SourceMaterial(None, True, note)
-    bad = [s for s, info in slots.items() if info.get("texCoord", 0) != 0 or "KHR_texture_transform" in info.get("extensions", {})]
+    # one KHR_texture_transform shared by every slot is applied to the UVs by the reader (gltf/read.py)
+    moves = {json.dumps((info.get("extensions") or {}).get("KHR_texture_transform"), sort_keys=True)
+             for info in slots.values()}
+    bad = [s for s, info in slots.items() if info.get("texCoord", 0) != 0
+           or (len(moves) > 1 and "KHR_texture_transform" in (info.get("extensions") or {}))]
     if bad:
         note = f"material of {model.name} dropped: {', '.join(bad)} reads a second UV set or a texture transform"
         return SourceMaterial(None, True, note)

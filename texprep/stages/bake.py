@@ -218,19 +218,59 @@ class TexturesOptions:
 
 @register("textures", TexturesOptions)
 def textures(asset: Asset | None, options: TexturesOptions, ctx: RunContext) -> Asset:
-    """Resize (longest side <= max_size) and re-encode the maps the glb embeds."""
+    """Resize (longest side <= max_size) and re-encode the maps the glb embeds; a map the ingest
+    only re-encoded (same pixels as its one source file) is embedded as that smaller file."""
     need_mesh(asset, "textures")
     pack = asset.material
-    if pack is None or "gltf_material" in pack.manifest or (options.max_size is None and options.format is None):
+    if pack is None or "gltf_material" in pack.manifest:
         return asset
     folder = ctx.cache_root() / "textures"
     maps = dict(pack.maps)
     for role in GLB_ROLES:
         tmap = pack.get(role)
         if tmap is not None and tmap.path is not None:
-            maps[role] = _reencode(tmap, options, folder)
+            new = _reencode(tmap, options, folder)
+            ours = pack.root is not None and Path(pack.root).resolve().is_relative_to(ctx.cache_root().resolve())
+            # only a manifest this run's cache wrote may point outside the pack (docs/safety.md)
+            maps[role] = _source_file(pack, tmap, folder) if new is tmap and options.format is None and ours else new
     return asset.replace(material=MaterialPack(pack.name, maps, pack.resolution, pack.tile_size_m,
                                                pack.manifest, pack.root))
+
+
+def _source_file(pack: MaterialPack, tmap: TextureMap, folder: Path) -> TextureMap:
+    """``tmap`` as its pack's source file when that is a smaller PNG/JPEG with the very same
+    pixels (ingest wrote a JPEG normal map as PNG, unchanged): fewer bytes, nothing lost.
+
+    The verdict is kept in ``folder`` under both files' sha256, so a warm run decodes nothing.
+    """
+    import hashlib
+
+    from texprep.ingest import imageio
+
+    entry = (pack.manifest.get("maps") or {}).get(tmap.role) or {}
+    sources = entry.get("sources") or []
+    src = pack.manifest.get("source") or {}
+    if len(sources) != 1 or src.get("kind") != "dir" or not src.get("path") or not sources[0].get("sha256"):
+        return tmap
+    one = sources[0]
+    path = Path(src["path"]) / str(one.get("file"))
+    try:
+        if (one.get("format") not in ("jpeg", "png") or (one.get("width"), one.get("height")) != (tmap.width, tmap.height)
+                or path.stat().st_size >= tmap.path.stat().st_size):
+            return tmap
+        if hashlib.sha256(path.read_bytes()).hexdigest() != one["sha256"]:
+            return tmap  # the source changed since the ingest: the ingested copy is the truth
+        verdict = folder / f"same-pixels-{tmap.sha256}-{one['sha256']}" if tmap.sha256 else None
+        if verdict is None or not verdict.exists():
+            if not np.array_equal(imageio.read(path, channels=tmap.channels)[0], imageio.read(tmap.path)[0]):
+                return tmap
+            if verdict is not None:
+                folder.mkdir(parents=True, exist_ok=True)
+                verdict.touch()
+    except (OSError, InputError, ValueError):
+        return tmap  # anything unexpected: keep the ingested map
+    return TextureMap(tmap.role, path, tmap.width, tmap.height, tmap.channels, tmap.bit_depth, tmap.colorspace,
+                      source=tmap.source, sha256=one["sha256"], normal_convention=tmap.normal_convention)
 
 
 def _reencode(tmap: TextureMap, options: TexturesOptions, folder: Path) -> TextureMap:

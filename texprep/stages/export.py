@@ -14,11 +14,17 @@ from texprep.types import Asset
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """``name``: a file-name template such as "{model}_{method}.glb" (None: the run's template)."""
+    """``name``: a file-name template such as "{model}_{method}.glb" (None: the run's template).
+
+    ``quantize``: KHR_mesh_quantization (docs/gltf.md); the errors it adds go to meta.
+    """
 
     name: str | None = None
+    quantize: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.quantize, bool):
+            raise InputError(f"quantize must be true or false, got {self.quantize!r}")
         if self.name is not None:
             template_fields(self.name)
             if not self.name.lower().endswith(".glb"):
@@ -35,9 +41,13 @@ def _outputs(options: ExportOptions, ctx: RunContext) -> tuple[Path, ...]:
 @register("export.glb", ExportOptions, outputs=_outputs)
 def export_glb(asset: Asset | None, options: ExportOptions, ctx: RunContext) -> Asset:
     """Gather + encode the asset and write it atomically (texprep.gltf.write_glb)."""
-    from texprep.gltf import write_glb
+    from texprep.gltf import gather, write_model
 
     need_mesh(asset, "export.glb")
     (path,) = _outputs(options, ctx)
-    write_glb(asset, path, command="export.glb")  # the stamp names the stage, whichever road ran it
-    return asset.replace(meta={"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path)})
+    model = gather(asset, options.quantize)
+    write_model(model, path, command="export.glb")  # the stamp names the stage, whichever road ran it
+    meta = {"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path)}
+    if options.quantize:
+        meta["quantization"] = model.stats.get("quantization")
+    return asset.replace(meta=meta)
