@@ -5,7 +5,7 @@ Each measurement runs in a fresh child process (wall time best of --repeat, peak
 1. Geometry to about 1M faces (3 levels, 1.28M): ours = subdivide (numpy Loop or midpoint) +
    displace + normals + MikkTSpace tangents; peers = pymeshlab's Loop / midpoint subdivision
    alone (positions only, no UVs). Also our subdivision alone, the like-for-like comparison.
-2. The job as a user sees it: `texprep bake max-planck.obj --pack metal_plate --method box
+2. The job as a user sees it: `texprep bake max-planck.obj --pack metal_plate --method atlas
    --subdivide auto --max-faces 480000`, the whole command in a fresh process (start-up
    included), with the pack cache cold (a new $XDG_CACHE_HOME: the pack is ingested) and warm
    (the ingested pack reused), quantized (the default) and --no-quantize. Then the same job in
@@ -45,7 +45,7 @@ def _ours(model: str, pack: str, scheme: str, geometry_only: bool, repeat: int, 
 
     ctx = RunContext(cache_dir=Path(tempfile.mkdtemp()), isolate=False)
     head = registry.run([registry.make("load", path=model), registry.make("material.ingest", pack=pack),
-                         registry.make("uv.xatlas")], None, ctx)
+                         registry.make("uv.atlas")], None, ctx)
     rest = [registry.make("subdivide", level=3, scheme=scheme)]
     if not geometry_only:
         rest += [registry.make("displace"), registry.make("tangents")]
@@ -79,7 +79,7 @@ def _meshlab(model: str, scheme: str, repeat: int, q) -> None:
     q.put({"s": t, "mb": _rss_mb() - base, "faces": out["f"]})
 
 
-JOB_ARGS = ["--method", "box", "--subdivide", "auto", "--max-faces", "480000"]
+JOB_ARGS = ["--method", "atlas", "--subdivide", "auto", "--max-faces", "480000"]
 
 
 def _job_cli(model: str, pack: str, cache: Path, quantize: bool, repeat: int) -> tuple[float, float, dict]:
@@ -110,7 +110,7 @@ def _job_stages(model: str, pack: str, cache: str, repeat: int, q) -> None:
     for _ in range(repeat):
         marks: list = []
         t0 = time.perf_counter()
-        bake_file(model, out, pack=pack, method="box", subdivide={"level": "auto", "max_faces": 480000},
+        bake_file(model, out, pack=pack, method="atlas", subdivide={"level": "auto", "max_faces": 480000},
                   overwrite=True, progress=lambda msg, marks=marks: marks.append((msg, time.perf_counter())))
         end = time.perf_counter()
         stages = {"(before load)": marks[0][1] - t0}
@@ -161,7 +161,7 @@ def main() -> None:
               f"{s['bytes'] / 1e6:5.1f} MB = {s['bytes'] / (BLENDER_MB * 1e6):.3f} of Blender's file, "
               f"{per_tri_bytes:.3f} of its bytes per triangle (target <= 0.333)")
     print(f"  {s['triangles']:,} tris, {s['vertices']:,} vertices, level {s['level']}; "
-          f"L2 stretch: unwrap (box charts, before displacement) {s['l2_stretch']['unwrap']:.4f}, "
+          f"L2 stretch: unwrap (atlas charts, before displacement) {s['l2_stretch']['unwrap']:.4f}, "
           f"displaced surface {s['l2_stretch']['displaced']:.4f}; bake RMS {s['bake_error']['rms_fraction']:.2%} / "
           f"max {s['bake_error']['max_fraction']:.1%} of amplitude")
     _, _, sq = _job_cli(model, pack, warm, True, 1)

@@ -34,7 +34,7 @@ def bake(
     mesh: Mesh | Asset,
     pack: str | Path | None = None,
     *,
-    method: str = "xatlas",
+    method: str = "atlas",
     level: int | str = "auto",
     scheme: str = "midpoint",
     max_faces: int | None = None,
@@ -58,7 +58,7 @@ def bake(
         return registry.run(stages, asset, run_ctx)
 
 
-def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None = None, method: str = "xatlas",
+def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None = None, method: str = "atlas",
                 subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
                 max_texture: int | None = 2048, texture_format: str | None = None,
                 texture_quality: int = 90, quantize: bool = True) -> list[registry.Stage]:
@@ -110,7 +110,7 @@ def bake_file(
     out: str | Path,
     *,
     pack: str | Path | None = None,
-    method: str = "xatlas",
+    method: str = "atlas",
     subdivide: dict[str, Any] | None = None,
     displace: dict[str, Any] | None = None,
     max_texture: int | None = 2048,

@@ -40,7 +40,7 @@ def _level(text: str) -> int | str:
 def bake(
     model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
     pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested); omitted: a glTF model's own material."),
-    method: str = typer.Option("xatlas", "--method", "-m", help="auto | spherical | cylindrical | box | xatlas | as-is."),
+    method: str = typer.Option("atlas", "--method", "-m", help="auto | spherical | cylindrical | box | atlas | xatlas | as-is."),
     subdivide: str = typer.Option("auto", "--subdivide", help="auto (from texel density) or a number of levels (x4 faces each)."),
     scheme: str = typer.Option("midpoint", "--scheme", help="midpoint (flat) | loop (smooth)."),
     max_faces: int | None = typer.Option(None, "--max-faces", help="Cap for auto (default 1000000); an error if a number level exceeds it."),
