@@ -70,11 +70,12 @@ def merge_charts(
     sums = chart_sums(cm, live, label[live], k, FaceStretch(*(a[live] for a in fs)))
     fs = FaceStretch(*(a.copy() for a in fs))
     rejected = np.zeros(0, dtype=np.int64)  # pair keys lo * k + hi of failed unions
+    moments = _moments(cm, label, cuv, k) if min_fill > 0 else None
     for _ in range(max_rounds):
-        pairs = _pairs(cm, label, cuv, sums, k, min_fill)
+        pairs = _pairs(cm, label, cuv, sums, k, min_fill, moments)
         if pairs is None:
             break
-        key, keep, absorb, rot, zm, wm, prio = pairs
+        key, keep, absorb, rot, zm, wm, prio, union_m = pairs
         allowed = ~np.isin(key, rejected) & np.isfinite(prio)
         sel = _matching(keep[allowed], absorb[allowed], prio[allowed], k)
         if not len(sel):
@@ -84,11 +85,21 @@ def merge_charts(
         label, cuv, fs, sums, newid, ok = _glue(cm, corners, label, cuv, fs, sums, k, keep,
                                                 absorb, rot, zm, wm, max_l2, max_linf)
         rejected = _remap(np.r_[rejected, key[sel][~ok]], k, newid)
+        if moments is not None:  # a union's moments are its parts' moved by the rigid fit
+            alive = np.ones(k, dtype=bool)
+            alive[absorb[ok]] = False
+            moments = tuple(_updated(m, keep[ok], u[sel][ok])[alive] for m, u in zip(moments, union_m, strict=True))
         k = len(sums.area)
     return label, cuv
 
 
-def _pairs(cm, label, cuv, sums: ChartSums, k, min_fill: float = 0.0):
+def _updated(values: np.ndarray, idx: np.ndarray, new: np.ndarray) -> np.ndarray:
+    out = values.copy()
+    out[idx] = new
+    return out
+
+
+def _pairs(cm, label, cuv, sums: ChartSums, k, min_fill: float = 0.0, moments=None):
     """Per neighbouring pair: key, kept/absorbed chart, rigid fit absorb -> keep, priority."""
     la, lb = label[cm.f1], label[cm.f2]
     cross = (la != lb) & (la >= 0) & (lb >= 0)
@@ -126,9 +137,10 @@ def _pairs(cm, label, cuv, sums: ChartSums, k, min_fill: float = 0.0):
     prio = -shared / np.maximum(np.minimum(perim[keep], perim[absorb]), 1e-300)
     # fill: area / the rectangle of the same second moments (1 for a rectangle); an L or a C
     # packs badly, so a union must fill at least min_fill or fill no less than its parts
+    union_m = None
     if min_fill > 0:
         t = cw - rot * cz  # z' = rot z + t maps the absorbed chart onto the kept one
-        m0, m1, m2, mq = _moments(cm, label, cuv, k)
+        m0, m1, m2, mq = moments
         a0, a1, a2, aq = m0[absorb], m1[absorb], m2[absorb], mq[absorb]
         u0 = m0[keep] + a0
         u1 = m1[keep] + rot * a1 + t * a0
@@ -137,7 +149,8 @@ def _pairs(cm, label, cuv, sums: ChartSums, k, min_fill: float = 0.0):
         f_union = _fill(u0, u1, u2, uq)
         f_parts = np.minimum(_fill(m0[keep], m1[keep], m2[keep], mq[keep]), _fill(a0, a1, a2, aq))
         prio = np.where((f_union >= min_fill) | (f_union >= f_parts), prio, np.inf)
-    return key, keep, absorb, rot, cz, cw, prio
+        union_m = (u0, u1, u2, uq)
+    return key, keep, absorb, rot, cz, cw, prio, union_m
 
 
 def _moments(cm, label, cuv, k):
@@ -238,7 +251,9 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     # the glued pieces must not overlap: no boundary of one may cross the other's
     in_union = np.flatnonzero((cand >= 0) & _mask(keep[ok], k + 1)[np.where(cand >= 0, cand, k)])
     h, a, b, va, vb = boundary_segments(cm, cand, in_union, new)
-    cross = crossings(cand[h // 3], is_abs[label[h // 3]].astype(np.int64), a, b, va, vb, k)
+    group, side = cand[h // 3], is_abs[label[h // 3]].astype(np.int64)
+    near = _near_other_side(group, side, a, b, k)
+    cross = crossings(group[near], side[near], a[near], b[near], va[near], vb[near], k)
     ok &= cross[keep] == 0
     # nor fold over each other around a glued vertex (wedges sharing it: more than a full turn)
     angle = uv_corner_angles(new[corner // 3])[np.arange(len(corner)), corner % 3]
@@ -268,6 +283,19 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     label = np.where(label >= 0, compact[np.maximum(label, 0)], -1)
     sums = ChartSums(*(fields[n][alive] for n in ChartSums._fields))
     return label, cuv, fs, sums, compact[merged_into], ok
+
+
+def _near_other_side(group, side, a, b, k) -> np.ndarray:
+    """Segments whose box meets the box of the other part's boundary (only those can cross)."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    box_lo = np.full((k, 2, 2), np.inf)
+    box_hi = np.full((k, 2, 2), -np.inf)
+    for d in range(2):
+        np.minimum.at(box_lo[:, :, d], (group, side), lo[:, d])
+        np.maximum.at(box_hi[:, :, d], (group, side), hi[:, d])
+    other = 1 - side
+    olo, ohi = box_lo[group, other], box_hi[group, other]
+    return np.all((lo <= ohi) & (hi >= olo), axis=1)
 
 
 def _to(values: np.ndarray, src: np.ndarray, dst: np.ndarray) -> np.ndarray:

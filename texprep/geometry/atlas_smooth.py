@@ -68,12 +68,11 @@ def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
     good = (fs.uv_area > 0) & (fs.inv_smin <= max_linf) & (fs.energy <= max_l2 ** 2 * area)
     # UV angle around each of its vertices in B must stay within a full turn
     angles = uv_corner_angles(new)
+    table = _ChartVertices(cm, label, cuv)
     key_b = b_chart[:, None].astype(np.int64) * len(cm.P) + cm.tri[f]
-    turn = _chart_vertex_turn(cm, label, cuv, key_b)
-    good &= np.all(turn + angles <= FULL_TURN, axis=1)
+    good &= np.all(table.turn(key_b) + angles <= FULL_TURN, axis=1)
     # A keeps its middle vertex's other faces connected: f must be A's only face there
-    mid = cm.tri[f, e1]
-    good &= _count_in_chart(cm, label, a_chart, mid) == 1
+    good &= table.count(a_chart.astype(np.int64) * len(cm.P) + cm.tri[f, e1]) == 1
     f, new, a_chart, b_chart = f[good], new[good], a_chart[good], b_chart[good]
     # one pass moves faces that share no vertex (deterministic order: face id)
     used = np.zeros(len(cm.P), dtype=bool)
@@ -123,23 +122,23 @@ def _edge_lengths(cm: ChartMesh) -> np.ndarray:
     return cm._half_edge_lengths
 
 
-def _chart_vertex_turn(cm, label, cuv, keys: np.ndarray) -> np.ndarray:
-    """UV angle summed over each (chart, vertex) of ``keys`` (any shape) in its chart now."""
-    live = np.flatnonzero(label >= 0)
-    all_keys = (label[live][:, None].astype(np.int64) * len(cm.P) + cm.tri[live]).ravel()
-    angles = uv_corner_angles(cuv[live]).ravel()
-    uniq, inv = np.unique(all_keys, return_inverse=True)
-    total = np.bincount(inv, angles, len(uniq))
-    pos = np.searchsorted(uniq, keys)
-    pos = np.minimum(pos, len(uniq) - 1)
-    return np.where(uniq[pos] == keys, total[pos], 0.0)
+class _ChartVertices:
+    """Per (chart, vertex): the UV angle summed over the chart's corners there, and their count."""
 
+    def __init__(self, cm, label, cuv):
+        live = np.flatnonzero(label >= 0)
+        keys = (label[live][:, None].astype(np.int64) * len(cm.P) + cm.tri[live]).ravel()
+        self.uniq, inv, self.n = np.unique(keys, return_inverse=True, return_counts=True)
+        self.total = np.bincount(inv, uv_corner_angles(cuv[live]).ravel(), len(self.uniq))
 
-def _count_in_chart(cm, label, chart: np.ndarray, vert: np.ndarray) -> np.ndarray:
-    """How many faces of ``chart`` use ``vert`` (pairwise arrays)."""
-    live = np.flatnonzero(label >= 0)
-    keys = (label[live][:, None].astype(np.int64) * len(cm.P) + cm.tri[live]).ravel()
-    uniq, count = np.unique(keys, return_counts=True)
-    q = chart.astype(np.int64) * len(cm.P) + vert
-    pos = np.minimum(np.searchsorted(uniq, q), len(uniq) - 1)
-    return np.where(uniq[pos] == q, count[pos], 0)
+    def _find(self, keys):
+        pos = np.minimum(np.searchsorted(self.uniq, keys), len(self.uniq) - 1)
+        return pos, self.uniq[pos] == keys
+
+    def turn(self, keys):
+        pos, hit = self._find(keys)
+        return np.where(hit, self.total[pos], 0.0)
+
+    def count(self, keys):
+        pos, hit = self._find(keys)
+        return np.where(hit, self.n[pos], 0)
