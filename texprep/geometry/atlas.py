@@ -172,6 +172,40 @@ def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, pack_kw
     }  # fmt: skip
 
 
+def _exact_placement(ours: np.ndarray, packed: np.ndarray, indices: np.ndarray, chart: np.ndarray) -> np.ndarray:
+    """Our float64 charts moved where the packer put them (its float32 UVs bend slivers).
+
+    Per chart, the least-squares similarity w = a z + t, or w = a conj(z) + t where the packer
+    transposed the chart (complex a: rotation and the one scale), applied to our UVs z.
+    """
+    n_charts = int(chart.max()) + 1
+    vchart = np.zeros(len(ours), dtype=np.int64)
+    vchart[indices.ravel()] = np.repeat(chart, 3)
+    z = ours[:, 0] + 1j * ours[:, 1]
+    w = packed[:, 0] + 1j * packed[:, 1]
+    cnt = np.maximum(np.bincount(vchart, minlength=n_charts), 1)
+
+    def mean(x):
+        return (np.bincount(vchart, x.real, n_charts) + 1j * np.bincount(vchart, x.imag, n_charts)) / cnt
+
+    zm, wm = mean(z), mean(w)
+    zc, wc = z - zm[vchart], w - wm[vchart]
+    den = np.maximum(np.bincount(vchart, np.abs(zc) ** 2, n_charts), 1e-300)
+    best = None
+    for zz in (zc, np.conj(zc)):  # the packer may also transpose a chart (a mirror)
+        num = mean(np.conj(zz) * wc) * cnt
+        a = num / den
+        res = np.bincount(vchart, np.abs(a[vchart] * zz - wc) ** 2, n_charts)
+        fit = a[vchart] * zz + wm[vchart]
+        if best is None:
+            best, best_res = fit, res
+        else:
+            use = (res < best_res)[vchart]
+            best = np.where(use, fit, best)
+    out = best
+    return np.stack([out.real, out.imag], 1)
+
+
 def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bool, label: str, timeout):
     from texprep.isolate import run_isolated
 
@@ -202,6 +236,7 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
         raise TexprepError(f"{label}: xatlas's packing returned faces that do not match its input")
     side = max(raw["width"], raw["height"])
     uv = raw["uv"].astype(np.float64) * (raw["width"], raw["height"]) / side
+    uv = _exact_placement(layout.uv[vm], uv, indices, layout.chart_ids)
     packed = {
         "atlas_width": raw["width"], "atlas_height": raw["height"],
         "texels_per_unit": raw["texels_per_unit"] * world,
