@@ -7,7 +7,10 @@ a fresh child process (so peak RSS is its own): time is the best of ``--repeat``
 file (warm page cache), memory is the child's peak RSS above its RSS after imports, against the
 size of the arrays it returns. Then the start-up of ``texprep --help`` and the whole
 ``texprep unwrap --method spherical`` of the 1.1M OBJ (wall time and peak RSS) and each of its
-steps (load, uv.spherical, tangents, export.glb, the summary's measure) timed on its own.
+steps (load, uv.spherical, tangents, export.glb, the summary's measure) timed on its own, and
+the part after the load as the command runs it against the summary's measure in a thread beside
+tangents and export.glb; ``texprep unwrap --help`` and the unwrap of a 730-triangle model give
+the start-up of the command and of all its imports.
 Goals (issue 12, docs/loading.md): OBJ <= 1.0 s, PLY <= 0.3 s, glb <= 0.2 s, memory <= 3x the
 arrays; start-up <= 0.4 s; the unwrap <= 2 s and 1 GB.
 
@@ -115,6 +118,7 @@ def build_big(folder: str | Path) -> dict[str, Path]:
 # the unwrap's steps one by one in a child, no profiler: prints {step: best s}
 STEPS = r"""
 import json, sys, time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from texprep import registry
@@ -134,6 +138,23 @@ for _ in range(repeat):
     t = time.perf_counter()
     _measure_written(asset, opts, 1.0)
     best["measure (summary)"] = min(best.get("measure (summary)", 1e9), time.perf_counter() - t)
+# after the load, unwrap_file's order (every stage, then the measure) against the measure in a
+# thread beside tangents and export.glb (measured, not taken: docs/loading.md), alternating
+loaded = registry.run(unwrap_stages(model, out, opts)[:1], None, ctx)
+rest = unwrap_stages(model, out, opts)[1:]
+split = 1 + next(i for i, s in enumerate(rest) if s.name.startswith("uv."))
+for _ in range(repeat):
+    t = time.perf_counter()
+    done = registry.run(rest, loaded, ctx)
+    _measure_written(done, opts, 1.0)
+    best["after load, serial"] = min(best.get("after load, serial", 1e9), time.perf_counter() - t)
+    t = time.perf_counter()
+    uv = registry.run(rest[:split], loaded, ctx)
+    with ThreadPoolExecutor(1) as pool:
+        job = pool.submit(_measure_written, uv, opts, 1.0)
+        registry.run(rest[split:], uv, ctx)
+        job.result()
+    best["after load, threaded"] = min(best.get("after load, threaded", 1e9), time.perf_counter() - t)
 print(json.dumps(best))
 """
 
@@ -197,6 +218,12 @@ def main() -> None:
         bare_s, _ = timed_command([PY, "-c", "import numpy"], args.repeat)
         print(f"texprep --help: {help_s:.3f} s (python -c 'import numpy': {bare_s:.3f} s, "
               f"ratio {help_s / bare_s:.2f}x)")
+        cmd_s, _ = timed_command([TEXPREP, "unwrap", "--help"], args.repeat)
+        tiny = DATA / "gazebo.obj"  # 730 triangles: the command is its start-up and imports
+        tiny_s, _ = timed_command([TEXPREP, "unwrap", str(tiny), "--method", "spherical", "-o",
+                                   str(Path(tmp) / "tiny.glb"), "--overwrite"], args.repeat)
+        print(f"texprep unwrap --help: {cmd_s:.3f} s; texprep unwrap of {tiny.name} (730 tris, "
+              f"every import of the command): {tiny_s:.3f} s")
         glb = Path(tmp) / "unwrap-out.glb"
         unwrap_s, unwrap_mb = timed_command(
             [TEXPREP, "unwrap", str(big["obj"]), "--method", "spherical", "-o", str(glb),
@@ -205,6 +232,10 @@ def main() -> None:
               f"peak {unwrap_mb:.0f} MB")
         # its steps, best of --repeat each; the ratio is each step's share of the whole command
         steps = steps_in_child(big["obj"], glb, args.repeat)
+        serial, threaded = steps.pop("after load, serial"), steps.pop("after load, threaded")
+        print(f"  after the load: every stage then the measure (unwrap_file) {serial:.2f} s, the "
+              f"measure in a thread beside tangents and export.glb {threaded:.2f} s, "
+              f"ratio {serial / threaded:.2f}x")
         for name, sec in steps.items():
             print(f"  step {name:<20}{sec:>6.2f} s  {sec / unwrap_s:>5.0%} of the command")
         rest = unwrap_s - sum(steps.values())

@@ -45,12 +45,16 @@ FEATURES = {
     "v/vt and v//vn mixed": GRID + UVS + NORMALS + "f 1/1 2/2 5/5\nf 1//1 5//2 4//1\n",
     "negative": GRID + _faces(lambda i: str(i - 10), tris=True),
     "pentagon + triangle": GRID + "f 1 2 3 6 5\nf 4 5 8\n",
+    "triangles, quads, a hexagon with vt": GRID + UVS + "f 1/1 2/2 5/5\nf 2/2 3/3 6/6 5/5\n"
+    "f 4/4 5/5 6/6 9/9 8/8 7/7\n",
     "groups, materials": "mtllib a.mtl b.mtl\n" + GRID + "o left\nusemtl red\n"
     + _faces(str, QUADS[:2], tris=True) + "g right\nusemtl blue # a comment\n"
     + _faces(str, QUADS[2:], tris=True),
     "comments, continuation, crlf, tabs": ("# header\n" + GRID + "f 1 2 \\\n 5 # tail\n"
                                            "f\t2 3 6\r\nf 4 5 8\nf 5 6 9\n"),
     "indented": GRID.replace("\nv", "\n  v") + _faces(str, tris=True),
+    "vertex colours, vt with w": GRID.replace("\n", " 0.5 0.25 1\n") + UVS.replace("\n", " 0\n")
+    + _faces(lambda i: f"{i}/{i}", tris=True),
 }
 
 MALFORMED = {
@@ -66,6 +70,14 @@ MALFORMED = {
     "four fields": (GRID + UVS + NORMALS + "f 1/1/1/1 2/2/2/2 3/3/3/3\n", "more than 3 fields"),
     "bad number": (GRID + "v 1 2 nope\n" + _faces(str, tris=True), "bad number 'nope'"),
     "no faces": (GRID, "no faces"),
+    # shapes the fast face check must refuse (left to the general path's error)
+    "v//vn with an empty vn": (GRID + NORMALS + "f 1//1 2// 3//2\n", "bad index '2//'"),
+    "v/vt/vn with an empty vt": (GRID + UVS + NORMALS + "f 1/1/1 2//2 3/3/3\nf 1/1/1 2/2/2/ 3/3/3\n",
+                                 "more than 3 fields"),
+    "a plus sign": (GRID + _faces(str, tris=True) + "f 1 2 +x\n", "bad index '+x'"),
+    "a number of dots": (GRID + "v 1 2 .\n" + _faces(str, tris=True), "bad number '.'"),
+    "two corners among polygons": (GRID + "f 1 2 3 4\nf 5 6\n" + _faces(str, tris=True),
+                                   "a face needs at least 3 corners"),
 }
 
 
@@ -146,11 +158,44 @@ def test_feature_file_same_on_both_paths_and_as_trimesh(tmp_path, name):
     np.testing.assert_allclose(got, want, atol=1e-5)
 
 
+def _irregular_numbers(text: str) -> str:
+    """``text`` with a doubled space in its first v, vt and vn lines: the general float path."""
+    for word in ("v", "vt", "vn"):
+        text = re.sub(rf"(?m)^{word} ", f"{word}  ", text, count=1)
+    return text
+
+
+@pytest.mark.parametrize("name", sorted(FEATURES))
+def test_number_blocks_same_on_both_paths(tmp_path, name):
+    text = FEATURES[name]
+    a, b = tmp_path / "a.obj", tmp_path / "b.obj"
+    a.write_text(text)
+    b.write_text(_irregular_numbers(text))
+    assert a.read_bytes() != b.read_bytes()
+    _same(read_obj(a), read_obj(b))
+
+
+def test_mixed_forms_and_extra_numbers(tmp_path):
+    """Corners of two forms, a w after x y z and a third vt number: the general paths, same mesh."""
+    extra = GRID.replace("\n", " 1\n") + UVS.replace("\n", " 0\n") + NORMALS
+    plain = GRID + UVS + NORMALS
+    faces = "f 1/1/1 2//2 5/5/1\nf 1/1/1 5/5/2 4/4/1\n"  # one corner without vt: vt dropped
+    a, b = tmp_path / "a.obj", tmp_path / "b.obj"
+    a.write_text(extra + faces)
+    b.write_text(plain + faces.replace("2//2", "2/2/2"))
+    ma, mb = read_obj(a), read_obj(b)
+    assert ma.uvs is None and mb.uvs is not None
+    np.testing.assert_array_equal(ma.faces, mb.faces)
+    np.testing.assert_array_equal(ma.positions, mb.positions)
+    np.testing.assert_array_equal(ma.normals, mb.normals)
+
+
 def test_regular_files_take_the_fast_path(tmp_path):
     for name in ("triangles", "quads", "v/vt", "v//vn", "v/vt/vn quads", "groups, materials"):
         assert _fast_path_taken(tmp_path / "m.obj", FEATURES[name].encode()), name
-    mixed = FEATURES["pentagon + triangle"].encode()
-    assert not _fast_path_taken(tmp_path / "m.obj", mixed)
+    assert _fast_path_taken(tmp_path / "m.obj", FEATURES["pentagon + triangle"].encode())
+    for name in ("v/vt and v//vn mixed", "comments, continuation, crlf, tabs"):
+        assert not _fast_path_taken(tmp_path / "m.obj", FEATURES[name].encode()), name
 
 
 def test_group_and_material_names_kept(tmp_path):
@@ -185,6 +230,10 @@ def test_real_files_same_on_both_paths(data_dir, tmp_path):
         data = path.read_bytes()
         fast += _fast_path_taken(path, data)
         other = tmp_path / path.name
-        other.write_bytes(_irregular(data.decode("utf-8", "replace")).encode())
-        _same(read_obj(path), read_obj(other))
+        text = data.decode("utf-8", "replace")
+        ours = read_obj(path)
+        other.write_bytes(_irregular(text).encode())
+        _same(ours, read_obj(other))
+        other.write_bytes(_irregular_numbers(text).encode())  # the general float path
+        _same(ours, read_obj(other))
     assert fast >= 5  # most real files are regular

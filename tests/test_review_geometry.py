@@ -127,17 +127,21 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=120)
 
 
-def test_cli_auto_passes_xatlas_options_and_other_methods_reject_them(tmp_path):
+def test_cli_auto_passes_packing_options_and_other_methods_reject_them(tmp_path):
     src = tmp_path / "ico.obj"
     trimesh.creation.icosphere(subdivisions=1).export(src)
     out = tmp_path / "ico.glb"
-    # was: auto silently ran xatlas with its defaults
+    # was: auto silently ran its chart method with its defaults
     res = _cli(src, "-m", "auto", "--padding", "3", "--resolution", "256", "-o", out, "--json")
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["uv_stats"]["auto"]["errors"] == {}
-    assert summary["method"] == "xatlas"  # lowest L2 on a sphere
+    assert summary["method"] == "atlas"  # lowest L2 on a sphere
     assert summary["uv_stats"]["options"]["padding"] == 3
+    # auto compares atlas, not xatlas: an xatlas-only option would be ignored, so it is refused
+    refused = tmp_path / "refused.glb"
+    res = _cli(src, "-m", "auto", "--xatlas-opt", "max_iterations=2", "-o", refused)
+    assert res.returncode == 2 and "xatlas options" in res.stderr and not refused.exists()
     out.unlink()
     # was: --padding silently ignored for box
     res = _cli(src, "-m", "box", "--padding", "3", "-o", out)

@@ -80,7 +80,7 @@ def test_the_runner_runs_stages_in_order_and_checks_result():
         ({"repeat": -2}, "repeat"),
         ({"axis": "w"}, "axis"),
         ({"caps": True, "method": "box"}, "caps"),
-        ({"uv_space": "atlas"}, "uv_space 'atlas' needs the xatlas method"),
+        ({"uv_space": "atlas"}, "uv_space 'atlas' needs a chart method"),
         ({"method": "box", "repeat": 3}, "repeat applies"),
         ({"method": "xatlas", "axis": "z"}, "axis applies"),
         ({"method": "box", "center": (0, 0, 0)}, "center applies"),

@@ -121,7 +121,9 @@ def _options(method, tile_size, repeat, axis, center, caps, resolution, padding,
     from texprep.geometry.unwrap import UnwrapOptions
 
     xopts = aopts = None
-    if method == "atlas" or atlas_opt:  # packing flags go to the atlas method's packer
+    if method in ("atlas", "auto") and (max_chart_area or xatlas_opt):
+        raise InputError("xatlas options apply to the xatlas method only, not " + method)
+    if method in ("atlas", "auto") or atlas_opt:  # packing flags go to the atlas method's packer
         from texprep.geometry.atlas import AtlasOptions
 
         packing = {"resolution": resolution, "texels_per_unit": texels_per_unit}

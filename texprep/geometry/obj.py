@@ -7,10 +7,10 @@ bad number, or a face with fewer than 3 corners is an InputError naming the line
 
 Parsing is numpy over whole blocks of same-kind lines (not a Python loop per line): the
 corners of polygons are fan-triangulated, and a corner is one output vertex per distinct
-(v, vt, vn) triple, so UV and normal seams stay split as trimesh splits them. Face blocks
-whose lines all have one shape (what exporters write) take a fast path checked on the
-positions of spaces and slashes alone; any other block takes the general path, which words
-every error (docs/loading.md; tests/test_readers_obj.py runs both on the same files).
+(v, vt, vn) triple, so UV and normal seams stay split as trimesh splits them. Blocks whose
+lines all have one shape (what exporters write) take a fast path checked on the text without
+its numbers (one bytes.translate); any other block takes the general path, which words every
+error (docs/loading.md; tests/test_readers_obj.py runs both on the same files).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from texprep.errors import InputError
 _WS = bytes.maketrans(b"\t\r\v\f", b"    ")  # all whitespace becomes one kind of space
 _CONTINUATION = re.compile(rb"\\ *\n")
 _KINDS = {b"v": 0, b"vt": 1, b"vn": 2, b"f": 3}
+_NUMBER = b"0123456789.eE+-"  # the characters of a number as np.fromstring reads it
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,22 @@ class _Parser:
         lines, text = self.block(k)
         if not len(lines):
             return lines, np.zeros((0, keep))
+        word = (b"v", b"vt", b"vn")[k]
+        # the usual block, the first line's count c of numbers on every line after one space
+        # each (c > 3 for v: colours): its text without the numbers' characters is c spaces
+        # (and the blanked keyword) a line, so no per-line counts are needed
+        n, c = len(lines), len(text[: text.find(b"\n")].split())
+        if c >= least and text.translate(None, _NUMBER) == (b" " * (len(word) + c) + b"\n") * n:
+            try:
+                flat = np.fromstring(text, sep=" ")
+            except ValueError:
+                flat = np.zeros(0)
+            if len(flat) == c * n:  # no empty token: each line has c
+                if c == keep:
+                    return lines, flat.reshape(-1, keep)
+                out = np.zeros((n, keep))  # the first ``keep``; missing ones are 0
+                out[:, : min(c, keep)] = flat.reshape(-1, c)[:, :keep]
+                return lines, out
         counts = self.token_counts(text, len(lines))
         short = np.flatnonzero(counts < least)
         if len(short):
@@ -194,27 +211,34 @@ class _Parser:
         if not len(lines):
             raise InputError(f"no faces ('f' lines) among {len(pos)} vertices", self.path)
         line_end = np.cumsum(self.ends[lines] - self.starts[lines] + 1) - 1  # newlines in text
-        parsed = _uniform_faces(text, line_end)
+        held = [text]
         del text
+        parsed = _uniform_faces(held.pop(), line_end)  # its only holder: freed before the ints
         if parsed is None:
             parsed = self.general_faces(self.block(3)[1], lines)
         k, corner_line, ints, per, has_vt, has_vn = parsed
-        uniform = all(bool((a == a[0]).all()) for a in (per, k, has_vt, has_vn))
+        # one corner form (the fields are strided views) and / or one polygon size (a fixed fan)
+        uniform = all(bool((a == a[0]).all()) for a in (per, has_vt, has_vn))
+        same_k = bool((k == k[0]).all())
         table = first = None
+        lo = hi = [None] * 3
         if uniform:  # every corner has the same fields: strided views, no gathers
             table = ints.reshape(-1, int(per[0]))
-            fields = [table[:, 0], table[:, 1] if has_vt[0] else None, table[:, -1] if has_vn[0] else None]
+            lo, hi = table.min(axis=0), table.max(axis=0)  # one pass for every field's range
+            col = [0, 1 if has_vt[0] else None, -1 if has_vn[0] else None]
+            fields = [None if c is None else table[:, c] for c in col]
+            lo, hi = ([None if c is None else b[c] for c in col] for b in (lo, hi))
         else:
             first = np.concatenate([[0], np.cumsum(per)[:-1]])
             fields = [ints[first], None, None]
-        v_idx = self.resolve(fields[0], 0, corner_line, lines, len(pos), "v")
+        v_idx = self.resolve(fields[0], 0, corner_line, lines, len(pos), "v", (lo[0], hi[0]))
         # every vt / vn index is checked; they are used only if every corner has one
         vt_idx = vn_idx = None
         if uniform:
             if fields[1] is not None:
-                vt_idx = self.resolve(fields[1], 1, corner_line, lines, len(vt), "vt")
+                vt_idx = self.resolve(fields[1], 1, corner_line, lines, len(vt), "vt", (lo[1], hi[1]))
             if fields[2] is not None:
-                vn_idx = self.resolve(fields[2], 2, corner_line, lines, len(vn), "vn")
+                vn_idx = self.resolve(fields[2], 2, corner_line, lines, len(vn), "vn", (lo[2], hi[2]))
         else:
             if has_vt.any():
                 sel = np.flatnonzero(has_vt)
@@ -225,14 +249,16 @@ class _Parser:
                 got = self.resolve(ints[first[sel] + per[sel] - 1], 2, corner_line[sel], lines, len(vn), "vn")
                 vn_idx = got if len(sel) == len(corner_line) else None
         # checked: free the parsed fields before the gathers
-        del parsed, ints, per, corner_line, has_vt, has_vn, fields, table, first
+        del parsed, ints, per, corner_line, has_vt, has_vn, fields, table, first, lo, hi
         # fan triangulation: corners (0, i, i+1) of each polygon
         n_tri = k - 2
-        if uniform:
+        if same_k:
             kk = int(k[0])
             face_of = np.repeat(np.arange(len(k)), kk - 2) if kk > 3 else np.arange(len(k))
             fan = np.array([[0, i, i + 1] for i in range(1, kk - 1)])  # (kk - 2, 3)
-            tri_corners = ((np.arange(len(k)) * kk)[:, None, None] + fan).reshape(-1, 3)
+            tri_corners = None  # triangles only: corners 3t, 3t + 1, 3t + 2 (no gather)
+            if kk > 3:
+                tri_corners = ((np.arange(len(k)) * kk)[:, None, None] + fan).reshape(-1, 3)
         else:
             face_of = np.repeat(np.arange(len(k)), n_tri)
             corner0 = np.concatenate([[0], np.cumsum(k)[:-1]])
@@ -244,7 +270,7 @@ class _Parser:
             used = np.zeros(len(pos), bool)
             used[v_idx] = True
             positions, uvs, normals = pos[used], None, None
-            tris = (np.cumsum(used) - 1)[v_idx[tri_corners]]
+            tris = (np.cumsum(used) - 1)[_corners(v_idx, tri_corners)]
         else:
             corner_vertex, inverse = _distinct_corners(v_idx, vt_idx, vn_idx, len(pos))
             has_uv, has_normal = vt_idx is not None, vn_idx is not None
@@ -252,7 +278,7 @@ class _Parser:
             positions = pos[corner_vertex[:, 0]]
             uvs = vt[corner_vertex[:, 1]] if has_uv else None
             normals = vn[corner_vertex[:, 2]] if has_normal else None
-            tris = inverse[tri_corners]
+            tris = _corners(inverse, tri_corners)
         tri_line = lines[face_of]
         mats, face_mat, groups, face_group, libs = self.names(tri_line)
         return ObjMesh(
@@ -311,10 +337,14 @@ class _Parser:
         lines: np.ndarray,
         total: int,
         word: str,
+        bounds: tuple = (None, None),
     ) -> np.ndarray:
-        """1-based / negative OBJ indices -> 0-based, checked (InputError naming the line)."""
-        if len(idx) and 0 < idx.min() and idx.max() <= total:  # the usual case, in two passes
-            return idx - 1
+        """1-based / negative OBJ indices -> 0-based, checked (InputError naming the line);
+        ``bounds`` is (min, max) of ``idx`` when the caller has it."""
+        if len(idx):
+            lo, hi = (idx.min(), idx.max()) if bounds[0] is None else bounds
+            if 0 < lo and hi <= total:  # the usual case
+                return idx - 1
         before = None
         if (idx < 0).any():  # relative: -1 is the last one defined above the face's line
             before = np.cumsum(self.kind == k)[lines][corner_line]
@@ -364,57 +394,57 @@ class _Parser:
 _F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
 
 
-def _uniform_faces(text: bytes, nl: np.ndarray):
-    """The general_faces tuple when every f line is ``f c c ...`` with the same number of corners,
-    all of the first corner's form (v, v/vt, v//vn, v/vt/vn), single spaces; else None.
+_DIGITS = b"0123456789-"
 
-    Checked on the positions of spaces and slashes alone (a few passes over the bytes, the rest
-    on small per-line arrays), so a file that is not that regular takes the general path, which
-    words every error.
+
+def _uniform_faces(text: bytes, nl: np.ndarray):
+    """The general_faces tuple when every f line is ``f c c ...`` (at least 3 corners), every
+    corner of the first one's form (v, v/vt, v//vn, v/vt/vn), single spaces; else None.
+
+    Checked on the text without its digits and minus signs: each line must be ``f`` and its
+    corners' shapes (``f // // //``): the first line's on every line (one comparison), else
+    any number of them (polygons of mixed sizes, counted from the line lengths). With as many
+    ints as such lines hold, every field has one. A file that is not that regular takes the
+    general path, which words every error; both parse the same tokens with one np.fromstring.
     """
-    a = np.frombuffer(text, np.uint8)
     n = len(nl)
     head = text[2 : nl[0]].split()  # text is the f lines as written, from 'f '
-    if len(head) < 3 or text.count(b"f") != n:
+    if len(head) < 3:
         return None
-    n_corner, n_slash, dbl = len(head), head[0].count(b"/"), b"//" in head[0]
+    n_slash, dbl = head[0].count(b"/"), b"//" in head[0]
     if n_slash > 2:
         return None
-    sp = np.flatnonzero(a == 32)
-    if len(sp) != n * n_corner:
-        return None
-    sl = np.flatnonzero(a == 47) if n_slash else np.zeros(0, np.int64)
-    if len(sl) != n * n_corner * n_slash:
-        return None
-    sp = sp.reshape(n, n_corner)
-    line_start = np.concatenate([[0], nl[:-1] + 1])
-    # 'f', one space; corners end at the next space or the newline
-    if not (sp[:, 0] == line_start + 1).all():
-        return None
-    bounds = np.column_stack([sp, nl])  # (n, corners + 1)
-    if (np.diff(bounds, axis=1) < 2).any():
-        return None
-    if n_slash:
-        sl = sl.reshape(n, n_corner, n_slash)
-        if ((sl[:, :, 0] - bounds[:, :-1]) < 2).any() or ((bounds[:, 1:] - sl[:, :, -1]) < 2).any():
+    shape = b" " + b"/" * n_slash  # what is left of a corner: its space and slashes
+    left = text.translate(None, _DIGITS)
+    if left == (b"f" + shape * len(head) + b"\n") * n:
+        k = np.full(n, len(head), np.int64)
+    elif left.replace(shape, b"") == b"f\n" * n:  # 'f', whole corner shapes, a newline
+        ends = np.flatnonzero(np.frombuffer(left, np.uint8) == 10)
+        k = (np.diff(ends, prepend=-1) - 2) // len(shape)  # line = 'f' + k shapes + newline
+        if (k < 3).any():
             return None
-        if n_slash == 2:
-            gap = sl[:, :, 1] - sl[:, :, 0]
-            if ((gap == 1) != dbl).any() or (gap < 1).any():
-                return None
+        del ends
+    else:
+        return None
+    del left
+    total = int(k.sum())
+    # 'a/b/c' has at most 3 fields; '//' in every corner rules out 'a/b/c' among 'a//c' ones
+    if dbl and text.count(b"//") != total:
+        return None
     per_corner = 1 + n_slash - dbl
-    del a, sp, sl, bounds  # the position arrays are as big as the ints: free them first
+    spaced = text.translate(_F_SLASH_TO_SPACE)
+    del text  # 70 MB for the 1.1M bunny: not held while the ints are parsed
     try:
-        ints = np.fromstring(text.translate(_F_SLASH_TO_SPACE), sep=" ", dtype=np.int64)
+        ints = np.fromstring(spaced, sep=" ", dtype=np.int64)
     except ValueError:
         return None
-    if len(ints) != n * n_corner * per_corner:
+    del spaced
+    if len(ints) != total * per_corner:  # a corner short of a field: an empty one
         return None
-    k = np.full(n, n_corner, np.int64)
-    corner_line = np.repeat(np.arange(n), n_corner)
-    per = np.full(n * n_corner, per_corner, np.int64)
-    has_vt = np.full(n * n_corner, n_slash >= 1 and not dbl)
-    has_vn = np.full(n * n_corner, n_slash == 2)
+    corner_line = np.repeat(np.arange(n), k)
+    per = np.full(total, per_corner, np.int64)
+    has_vt = np.full(total, n_slash >= 1 and not dbl)
+    has_vn = np.full(total, n_slash == 2)
     return k, corner_line, ints, per, has_vt, has_vn
 
 
@@ -449,6 +479,11 @@ def _indented(data: bytes, starts: np.ndarray, ends: np.ndarray, buf: np.ndarray
     if len(lines) > _FEW:
         return True
     return any(data[starts[i] : ends[i]].strip() for i in lines)
+
+
+def _corners(per_corner: np.ndarray, tri_corners: np.ndarray | None) -> np.ndarray:
+    """(T, 3) values of each triangle's corners; None: the corners are already in triangles."""
+    return per_corner.reshape(-1, 3) if tri_corners is None else per_corner[tri_corners]
 
 
 def _per_token(marks: np.ndarray, tok: np.ndarray) -> np.ndarray:
