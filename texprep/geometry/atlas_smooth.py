@@ -3,8 +3,8 @@
 A face f of chart A whose two edges border chart B has all three vertices in B already, so B
 can take it at the UVs it gives those vertices: the border loses those two edges and gains f's
 third one. A move is made when it shortens the border, the face lies unflipped in B within the
-stretch bound, no vertex of it gets more than a full turn of UV angle in B, and A does not lose
-its last face or get pinched at f's middle vertex. Moves of one pass share no vertex.
+stretch bound, no vertex of it gets more than a full turn of UV angle in B, B's boundary does not
+cross itself after it, and A does not lose its last face or get pinched at f's middle vertex. Moves of one pass share no vertex.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf
-from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, uv_corner_angles
+from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, boundary_segments, uv_corner_angles
+from texprep.geometry.atlas_overlap import crossings
 
 
 def smooth_borders(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray, *, max_linf: float,
@@ -92,6 +93,7 @@ def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
     # both charts of a move must stay within the bounds (A can get worse by losing a good face)
     for _ in range(4):
         bad = _over_bounds(cm, label, cuv, max_l2, max_linf)
+        bad |= _self_crossing(cm, label, cuv, np.unique(b_chart[pick]), len(bad))
         undo = bad[a_chart[pick]] | bad[b_chart[pick]]
         undo &= label[f[pick]] == b_chart[pick]  # not undone yet
         if not undo.any():
@@ -99,6 +101,15 @@ def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
         label[f[pick[undo]]] = old_label[undo]
         cuv[f[pick[undo]]] = old_uv[undo]
     return int(np.sum(label[f[pick]] == b_chart[pick]))
+
+
+def _self_crossing(cm, label, cuv, charts: np.ndarray, k: int) -> np.ndarray:
+    """Charts (of ``charts``) whose boundary now crosses itself: a taken ear reached over."""
+    mine = np.zeros(k + 1, dtype=bool)
+    mine[charts] = True
+    faces = np.flatnonzero(mine[np.where(label >= 0, label, k)])
+    h, a, b, va, vb = boundary_segments(cm, label, faces, cuv)
+    return crossings(label[h // 3], np.arange(len(h)), a, b, va, vb, k) > 0
 
 
 def _over_bounds(cm, label, cuv, max_l2, max_linf) -> np.ndarray:
