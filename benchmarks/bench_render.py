@@ -6,7 +6,9 @@ usage: python benchmarks/bench_render.py [--size 1024] [--repeat 5] [--env ENV.h
    UVs and tangents) after warm-up, against its peer in the same run: a plain 16-point-light
    GGX shader (inline below) drawing the same buffers at the same size (target <= 0.25 s); the
    peer draws every face and shades every fragment; texprep culls the back faces of closed
-   meshes and shades deferred, once per pixel after the MSAA resolve (docs/render.md).
+   meshes and shades deferred, once per pixel after the MSAA resolve (docs/render.md). The
+   same frame with a 1024² PBR pack (albedo, normal, ARM maps) is timed too, and one frame's
+   passes, each ended by glFinish (clear, G-buffer, resolve, lighting, readback).
 2. The IBL precompute of a 1k HDR (target <= 5 s), then the cached load.
 3. A batch: 3 models x 3 methods x 2 views, pbr at 512² (target <= 60 s).
 Best-of-repeat wall clock; the load average is printed with the figures.
@@ -123,11 +125,27 @@ def main() -> None:
 
         single = best_of(lambda: render(mesh, env, replace(opts, samples=0), ibl=ibl), a.repeat)
         print(f"  the same frame without MSAA: {single:.3f} s (4x MSAA costs {ours / single:.2f}x on this driver)")
+        with tempfile.TemporaryDirectory() as work:
+            from texprep.ingest import ingest_pack
+            from texprep.samples.packs import write_sample_pack
+            from texprep.types import Asset
+
+            raw = write_sample_pack(Path(work) / "raw", normal="dx", size=1024)
+            textured = Asset(mesh, ingest_pack(raw, Path(work) / "pack", tile_size_m=0.5))
+            render(textured, env, opts, ibl=ibl)  # warm-up: this variant's shader, the map uploads
+            maps = best_of(lambda: render(textured, env, opts, ibl=ibl), a.repeat)
+        print(f"  the same frame with a 1024² albedo/normal/ARM pack: {maps:.3f} s")
+        passes: dict[str, float] = {}
+        t0 = time.perf_counter()
+        render(mesh, env, opts, ibl=ibl, timings=passes)
+        whole = time.perf_counter() - t0
+        print("  one frame's passes (each ended by glFinish): " + ", ".join(f"{k} {v * 1000:.1f}" for k, v in passes.items())
+              + f", Python around them {(whole - sum(passes.values())) * 1000:.1f} ms")
         peer = peer_frame(mesh, a.size)
         peer()
         theirs = best_of(peer, a.repeat)
-        print(f"PBR frame {a.size}² 4xMSAA, {mesh.n_faces} triangles: {ours:.3f} s; plain 16-light GGX peer "
-              f"{theirs:.3f} s; ratio {ours / theirs:.2f} (target 0.25 s)")
+        print(f"PBR frame {a.size}² 4xMSAA, {mesh.n_faces} triangles: {ours:.3f} s (with maps {maps:.3f} s); "
+              f"plain 16-light GGX peer {theirs:.3f} s; ratio {ours / theirs:.2f} (target 0.25 s)")
         t0 = time.perf_counter()
         n = 0
         for model in (bust(), capsule(), torus()):

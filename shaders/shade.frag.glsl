@@ -1,15 +1,16 @@
 #version 330
-// deferred pbr, pass 2: light the resolved G-buffer once per pixel; an edge pixel's attributes
-// are coverage-weighted sums (divided out here) and its colour is blended over the background
+// deferred pbr, pass 2: light the resolved G-buffer (gbuffer.frag) once per pixel; an edge
+// pixel's attributes are coverage-weighted sums (divided out here) and its colour is blended
+// over the background. Variants (texprep.render.gl.program defines): EMISSION (the emissive
+// target was drawn), BACKGROUND (the environment behind the model, else black)
 in vec2 v_ndc;
 uniform mat4 inv_vp;
 uniform vec3 cam_pos;
 uniform sampler2D g_albedo;
 uniform sampler2D g_normal;
+uniform sampler2D g_material;
 uniform sampler2D g_emissive;
-uniform sampler2D g_ao;
 uniform sampler2D env_map;
-uniform bool background;
 uniform float exposure;
 uniform int tonemap;
 uniform float specular_f;  // scales F: 0 turns the surface into a pure Lambertian (furnace)
@@ -74,16 +75,23 @@ void main() {
     vec4 far = inv_vp * vec4(v_ndc, 1.0, 1.0);
     vec4 near = inv_vp * vec4(v_ndc, -1.0, 1.0);
     vec3 d = normalize(far.xyz / far.w - near.xyz / near.w);
-    vec3 bg = background ? display(textureLod(env_map, equirect_uv(d), 0.0).rgb, exposure, tonemap) : vec3(0.0);
     float cov = a.a;
+    vec3 bg = vec3(0.0);
+#ifdef BACKGROUND
+    if (cov < 1.0) bg = display(textureLod(env_map, equirect_uv(d), 0.0).rgb, exposure, tonemap);
+#endif
     if (cov <= 0.0) {
         frag = vec4(bg, 1.0);
         return;
     }
-    vec4 nr = texelFetch(g_normal, px, 0) / cov;
-    vec4 em = texelFetch(g_emissive, px, 0) / cov;
-    float ao = texelFetch(g_ao, px, 0).r / cov;
-    vec3 n = length(nr.xyz) > 1e-6 ? normalize(nr.xyz) : -d;
-    vec3 c = display(pbr(a.rgb / cov, n, -d, nr.a, em.a, ao, em.rgb), exposure, tonemap);
+    vec3 albedo = a.rgb / cov;
+    vec3 m = texelFetch(g_material, px, 0).rgb / cov;  // roughness, metalness, AO
+    vec3 emissive = vec3(0.0);
+#ifdef EMISSION
+    emissive = texelFetch(g_emissive, px, 0).rgb / cov;
+#endif
+    vec3 nr = texelFetch(g_normal, px, 0).xyz;
+    vec3 n = length(nr) > 1e-6 ? normalize(nr) : -d;  // opposite normals may cancel
+    vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive), exposure, tonemap);
     frag = vec4(mix(bg, c, min(cov, 1.0)), 1.0);  // as an MSAA resolve of the display colours
 }

@@ -69,6 +69,11 @@ def _obj_without_uvs(path):
     (["--mode", "checker"], "no UVs"),
     (["--env", "MISSING"], "no such environment"),
     (["--env", "BROKEN"], "broken.hdr"),
+    (["--elevation", "95"], "--elevation lie in [-90, 90]"),
+    (["--distance", "0.5"], "--distance must exceed 1"),
+    (["--light-dir", "1,x,0"], "--light-dir must be three numbers"),
+    (["--light-dir", "0,0,0"], "not all 0"),
+    (["--light-intensity", "-1"], "--light-intensity must be a number >= 0"),
 ])
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, words):
     model = _obj_without_uvs(tmp_path / "tri.obj")
@@ -125,3 +130,37 @@ def test_a_gltf_material_is_packed_into_arm_and_keeps_its_emissive(data_dir, tmp
     assert np.array_equal(arm[..., 1:3], mr[..., 1:3])  # G roughness, B metalness as glTF has them
     assert np.array_equal(arm[..., 0], occ[..., 0])  # R = the occlusion map
     assert maps["emissive_map"][1] and maps["albedo_map"][1] and not maps["arm_map"][1]  # sRGB flags
+
+
+def test_orbit_flags_place_the_camera(data_dir, tmp_path):
+    # --azimuth/--elevation are the named views' numbers: 180, 0 is "back"; --distance moves away
+    box = data_dir / "gltf-reference" / "BoxTextured.glb"
+    runner = CliRunner()
+    shots = {}
+    for name, args in {"back": ["--view", "back"], "orbit": ["--azimuth", "180", "--elevation", "0"],
+                       "far": ["--view", "back", "--distance", "6"]}.items():
+        res = runner.invoke(app, ["render", str(box), "--mode", "normals", "--size", "96", "-o", str(tmp_path / f"{name}.png"),
+                                  "--json", *args])
+        assert res.exit_code == 0, res.output
+        shots[name] = (np.asarray(Image.open(tmp_path / f"{name}.png")), json.loads(res.stdout)["camera"])
+    assert np.array_equal(shots["back"][0], shots["orbit"][0])
+    assert shots["orbit"][1]["azimuth"] == 180.0 and shots["far"][1]["distance"] == 6.0
+    grey = np.array([128, 128, 128])
+    near, far = ((np.abs(img.astype(int) - grey).max(axis=2) > 12).mean() for img in (shots["back"][0], shots["far"][0]))
+    assert far < 0.6 * near  # the box covers less of the frame from further away
+
+
+def test_light_flags_move_the_sun(data_dir, tmp_path):
+    # three-quarter view of a box: its +z face is on the left of the frame, +x on the right;
+    # a sun travelling along -x lights the right face, one along -z the left face
+    box = data_dir / "gltf-reference" / "BoxTextured.glb"
+    runner = CliRunner()
+    halves = {}
+    for name, d in {"from_x": "-1,0,0", "from_z": "0,0,-1"}.items():
+        out = tmp_path / f"{name}.png"
+        res = runner.invoke(app, ["render", str(box), "--size", "96", "-o", str(out), f"--light-dir={d}",
+                                  "--light-intensity", "6"])
+        assert res.exit_code == 0, res.output
+        img = np.asarray(Image.open(out)).astype(float).mean(axis=2)[30:66]
+        halves[name] = img[:, 20:44].mean(), img[:, 52:76].mean()  # left face, right face
+    assert halves["from_x"][1] - halves["from_z"][1] > 20 and halves["from_z"][0] - halves["from_x"][0] > 20

@@ -57,3 +57,19 @@ def test_each_primitive_is_drawn_with_its_material(truck, tmp_path):
     plain = render(asset.replace(material=None, meta={PARTS_KEY: None}), env, opts).image
     assert _saturated(own) > 0.01  # the logo covers a good part of the truck's side
     assert _saturated(plain) < _saturated(own) / 4
+
+
+def test_a_normal_map_without_tangent_gets_mikktspace_tangents(data_dir, tmp_path):
+    # Poly Haven's crowbar has a normal map and no TANGENT: glTF says clients compute them
+    crowbar = data_dir / "models" / "polyhaven" / "crowbar_01" / "crowbar_01_1k.gltf"
+    asset = load_asset(crowbar, tmp_path)
+    assert asset.mesh.tangents is None and asset.material.get("normal") is not None
+    opts = RenderOptions(mode="normals", size=256, camera=Camera.view("front"), background=False)
+    mapped = render(asset, None, opts).image.astype(int)
+    smooth = render(asset.replace(material=None), None, opts).image.astype(int)
+    covered = smooth.sum(axis=2) > 0
+    assert covered.mean() > 0.02
+    # the map's (subtle) detail bends the normals on a good part of the thin bar, not everywhere;
+    # without tangents the map is not applied and the two pictures are identical
+    moved = np.abs(mapped - smooth).max(axis=2)[covered] > 2
+    assert 0.15 < moved.mean() < 0.9

@@ -63,3 +63,55 @@ def test_render_stage_sheet_marks_a_failed_frame_and_completes(tmp_path):
     assert normals.std() > 10  # a picture
     assert ((failed[..., 0] - failed[..., 1]) > 100).any()  # the red cross of a failed cell
     assert asset.meta["screen_metrics"] == {}  # no UVs: nothing measured
+
+
+TRUCK_RECIPE = """
+name = "truck"
+output = "out"
+template = "{model}.glb"
+
+[inputs]
+model = ["%s"]
+
+[[stage]]
+use = "load"
+
+[[stage]]
+use = "render"
+views = ["three-quarter"]
+modes = ["pbr"]
+size = 128
+file = "{model}_{{view}}_{{mode}}.png"
+"""
+
+
+def _saturated(image: np.ndarray) -> float:
+    """Share of pixels whose channels spread over more than 80 of 255 (the truck's blue-green logo)."""
+    px = image.reshape(-1, 3).astype(int)
+    return float(((px.max(1) - px.min(1)) > 80).mean())
+
+
+def test_recipe_render_stage_draws_each_primitive_with_its_material_as_the_cli_does(data_dir, tmp_path):
+    # one code path (texprep.render.job.with_file_materials): the recipe's frame is the command's
+    from typer.testing import CliRunner
+
+    from texprep.cli import app
+
+    truck = data_dir / "gltf-reference" / "CesiumMilkTruck.glb"
+    recipe = tmp_path / "truck.toml"
+    recipe.write_text(TRUCK_RECIPE % truck)
+    runner = CliRunner()
+    res = runner.invoke(app, ["run", str(recipe), "-o", str(tmp_path / "out"), "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    staged = np.asarray(Image.open(tmp_path / "out" / "CesiumMilkTruck_three-quarter_pbr.png"))
+    res = runner.invoke(app, ["render", str(truck), "--size", "128", "-o", str(tmp_path / "cli.png")])
+    assert res.exit_code == 0, res.output
+    assert np.array_equal(staged, np.asarray(Image.open(tmp_path / "cli.png")))
+    assert _saturated(staged) > 0.01  # the logo: the body's texture is drawn
+    # the same stage over the mesh alone (the file's materials left out) has no logo
+    plain = registry.run([registry.make("load", path=truck)], None, RunContext(out_dir=tmp_path))
+    from texprep.render.env import sky_environment
+    from texprep.render.scene import RenderOptions, render
+
+    bare = render(plain, sky_environment(), RenderOptions(size=128)).image
+    assert _saturated(bare) < _saturated(staged) / 4

@@ -32,6 +32,8 @@ class Camera:
     def __post_init__(self) -> None:
         if not 1.0 <= self.fov <= 150.0:
             raise InputError(f"fov must lie in [1, 150] degrees, got {self.fov}")
+        if not (math.isfinite(self.azimuth) and -90.0 <= self.elevation <= 90.0):
+            raise InputError(f"azimuth must be finite and elevation lie in [-90, 90] degrees, got {self.azimuth}, {self.elevation}")
         if self.distance is not None and not self.distance > 1.0:
             raise InputError(f"distance must exceed 1 (the asset's radius), got {self.distance}")
 

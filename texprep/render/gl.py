@@ -52,9 +52,15 @@ def shader_source(name: str) -> str:
 
 
 @functools.cache
-def program(vertex: str, fragment: str) -> Any:
-    """A compiled program of two shader files (cached per context)."""
-    return context().program(vertex_shader=shader_source(vertex), fragment_shader=shader_source(fragment))
+def program(vertex: str, fragment: str, defines: tuple[str, ...] = ()) -> Any:
+    """A compiled program of two shader files (cached per context); ``defines`` are #define'd in
+    the fragment shader: a variant without the branches it does not take (llvmpipe evaluates
+    both sides of a uniform branch, texture reads included)."""
+    frag = shader_source(fragment)
+    if defines:
+        first, _, rest = frag.partition("\n")
+        frag = "\n".join([first, *(f"#define {d} 1" for d in sorted(defines)), rest])
+    return context().program(vertex_shader=shader_source(vertex), fragment_shader=frag)
 
 
 @functools.cache

@@ -12,26 +12,45 @@ from texprep.errors import InputError
 from texprep.render.camera import Camera
 from texprep.render.env import Environment, load_environment, sky_environment
 from texprep.render.scene import Frame, RenderOptions, render
+from texprep.render.sheet import PNG_LEVEL
 from texprep.types import Asset
 
 
 def load_asset(model: str | Path, workdir: str | Path) -> Asset:
-    """A model file's mesh, with its own glTF material (maps copied into ``workdir``)."""
+    """A model file's mesh, with its own glTF materials (maps copied into ``workdir``)."""
     from texprep.geometry.io import load_mesh
+
+    return with_file_materials(Asset(load_mesh(model), meta={"model": str(model)}), workdir)
+
+
+def with_file_materials(asset: Asset, workdir: str | Path) -> Asset:
+    """``asset`` with its model file's own glTF materials, as ``texprep render`` draws the file:
+    each primitive with its own material for a multi-material glTF, else the file's one material
+    (maps copied into ``workdir``, which must outlive the frames). Unchanged when the model is not
+    a glTF, a material is attached already (a pack), or a projection replaced the file's UVs."""
     from texprep.gltf.source_material import read_source_material
     from texprep.render.materials import PARTS_KEY, primitive_materials
 
-    mesh = load_mesh(model)
+    model = asset.meta.get("model")
+    if model is None or Path(model).suffix.lower() not in (".gltf", ".glb") or not Path(model).is_file():
+        return asset
+    if asset.material is not None or asset.meta.get(PARTS_KEY):
+        return asset
+    if asset.uv_layout is not None and asset.uv_layout.method != "as-is":
+        return asset  # new UVs: the file's textures no longer fit them
+    mesh = asset.mesh
     found_parts = primitive_materials(model, workdir)
     if found_parts is not None:  # several materials: each primitive drawn with its own
         parts, uvs = found_parts
+        if sum(p.n_faces for p in parts) != mesh.n_faces:
+            return asset  # not the file's faces any more
         if mesh.uvs is None and len(uvs) == mesh.n_vertices:  # textured parts beside untextured ones
             mesh = mesh.replace(uvs=uvs)
         first = next((p.material for p in parts if p.material is not None), None)
-        return Asset(mesh, first, meta={"model": str(model), PARTS_KEY: parts})
+        return asset.replace(mesh=mesh, material=first, meta={PARTS_KEY: parts})
     found = read_source_material(model, workdir, own_uvs=True)
     pack = found.pack if found is not None else None
-    return Asset(mesh, pack, meta={"model": str(model)})
+    return asset.replace(material=pack) if pack is not None else asset
 
 
 def environment(env: str | Path | None) -> Environment:
@@ -46,7 +65,7 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     from texprep.atomic import atomic_path
 
     with atomic_path(path) as tmp:
-        Image.fromarray(np.asarray(image)).save(tmp, format="PNG")
+        Image.fromarray(np.asarray(image)).save(tmp, format="PNG", compress_level=PNG_LEVEL)
     return Path(path)
 
 
@@ -117,6 +136,7 @@ def render_file(model: str | Path, output: str | Path, options: RenderOptions, *
         targets.append(webp)
     summary: dict[str, Any] = {"outputs": [str(t) for t in targets], "mode": options.mode, "size": options.size,
                                "camera": {"azimuth": options.camera.azimuth, "elevation": options.camera.elevation,
+                                          "distance": float(np.linalg.norm(options.camera.eye())),
                                           "fov": options.camera.fov},
                                "environment": environ.name if environ is not None else None, "renderer": gl.renderer()}
     if figures is not None:

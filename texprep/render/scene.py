@@ -11,7 +11,7 @@ import numpy as np
 
 from texprep.errors import InputError
 from texprep.render.camera import Camera, fit_unit_sphere
-from texprep.render.env import Environment, Lighting, env_texture, lighting
+from texprep.render.env import Environment, Lighting, lighting
 from texprep.types import Asset, MaterialPack, Mesh
 
 # user modes -> shader mode; stretch / angle / area are per-face heat maps (shader mode 4),
@@ -29,6 +29,15 @@ class Light:
     direction: tuple[float, float, float] = (-0.5, -1.0, -0.4)
     color: tuple[float, float, float] = (1.0, 0.97, 0.92)
     intensity: float = 2.0
+
+    def __post_init__(self) -> None:
+        d, c = np.asarray(self.direction, float), np.asarray(self.color, float)
+        if d.shape != (3,) or not np.isfinite(d).all() or not np.linalg.norm(d) > 0:
+            raise InputError(f"light_dir must be three numbers, not all 0, got {self.direction}")
+        if c.shape != (3,) or not np.isfinite(c).all() or (c < 0).any():
+            raise InputError(f"light_color must be three numbers >= 0, got {self.color}")
+        if not (np.isfinite(self.intensity) and self.intensity >= 0):
+            raise InputError(f"light_intensity must be a number >= 0, got {self.intensity}")
 
 
 @dataclass(frozen=True)
@@ -217,8 +226,10 @@ class Frame:
 
 
 def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions = RenderOptions(), *,
-           ibl: Lighting | None = None, cache_dir=None, face_colors: np.ndarray | None = None) -> Frame:
-    """Draw ``target`` as ``options`` say; ``face_colors`` (F, 3) in [0, 1] for mode "faces"."""
+           ibl: Lighting | None = None, cache_dir=None, face_colors: np.ndarray | None = None,
+           timings: dict | None = None) -> Frame:
+    """Draw ``target`` as ``options`` say; ``face_colors`` (F, 3) in [0, 1] for mode "faces";
+    ``timings`` receives the seconds of each pbr pass (texprep.render.deferred.render_pbr)."""
     import moderngl
 
     from texprep.render import gl
@@ -235,57 +246,111 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
         raise InputError("mode faces needs one colour per face", mesh.name)
     if options.mode == "pbr" and env is None:
         raise InputError("a pbr render needs an environment")
-    prep = prepare(mesh)
     ctx = gl.context()
     light = (ibl or _lighting(env, cache_dir)) if options.mode == "pbr" else None  # its own passes first
+    if options.mode in ("pbr", "normals"):
+        asset = with_tangents(asset)
+        mesh = asset.mesh
+    prep, vbo, ibo = mesh_buffers(mesh)
     size = options.size
     view, proj = options.camera.matrices()
     vp = (proj @ view).astype(np.float32)
-    samples = 0 if options.mode == "pbr" else options.samples  # pbr multisamples its G-buffer instead
-    fbo, attachments = _fbo(ctx, size, samples)
-    resolved, res_att = _fbo(ctx, size, 0) if samples > 1 else (fbo, [])
-    owned = list(attachments) + list(res_att)
-    textures = []
+    frame_objects: list = []  # made for this frame only (the per-face colours, the vertex array)
     try:
         if options.mode == "pbr":  # deferred: lit once per pixel after the MSAA resolve
-            data = _render_pbr(ctx, asset, env, options, light, prep, vp, fbo, textures, owned)
-            return _finish(data, options)
+            from texprep.render.deferred import render_pbr
+
+            return _finish(render_pbr(asset, env, options, light, vp, vbo, ibo, timings), options)
+        fbo, resolved = _targets(size, options.samples)
         fbo.use()
         # no background: black; the views sit on grey (pbr draws the environment in shade.frag)
         bg = (0.5, 0.5, 0.5) if options.background else (0, 0, 0)
         fbo.clear(*bg, 1.0, depth=1.0)
         prog = gl.program("mesh.vert", "surface.frag")
         ctx.enable(moderngl.DEPTH_TEST)
-        if closed_outward(mesh):  # back faces hidden anyway: do not shade them
-            ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = "back"
-        else:
-            ctx.disable(moderngl.CULL_FACE)
-        _bind_surface(ctx, prog, asset, options, face_colors, textures)
+        cull(ctx, mesh)
+        bind_surface(ctx, prog, asset, options, face_colors, frame_objects)
         prog["mvp"].write(vp.T.tobytes())
         prog["cam_pos"].value = tuple(float(c) for c in options.camera.eye())
         prog["mode"].value = MODES[options.mode]
-        vbo = ctx.buffer(prep.vertices.tobytes())
-        ibo = ctx.buffer(prep.indices.tobytes())
         vao = ctx.vertex_array(prog, [(vbo, vertex_layout(prog), *vertex_names(prog))], index_buffer=ibo, index_element_size=4)
+        frame_objects.append(vao)
         vao.render(moderngl.TRIANGLES)
         if options.mode == "seams":
             _draw_seams(ctx, prog, mesh, prep, vbo)
         if resolved is not fbo:
             ctx.copy_framebuffer(resolved, fbo)
         data = np.frombuffer(resolved.read(components=3), dtype=np.uint8).reshape(size, size, 3)[::-1].copy()
-        for o in (vao, vbo, ibo):
-            o.release()
     finally:
         ctx.disable(moderngl.CULL_FACE)
-        for t in textures:
-            t.release()
-        fbo.release()
-        if resolved is not fbo:
-            resolved.release()
-        for a in owned:
-            a.release()
+        for o in frame_objects:
+            o.release()
+        from texprep.render import resources
+
+        resources.trim()
     return _finish(data, options)
+
+
+def with_tangents(asset: Asset) -> Asset:
+    """``asset`` with MikkTSpace tangents when a normal map comes without them (glTF: clients
+    SHOULD compute them; the Poly Haven models ship none), kept while the mesh lives."""
+    from texprep.render import resources
+
+    mesh = asset.mesh
+    if mesh.tangents is not None or mesh.uvs is None:
+        return asset
+    if not any(m is not None and m.get("normal") is not None for _, _, m in draw_parts(asset)):
+        return asset
+
+    def build():
+        from texprep.geometry.io import smooth_normals
+        from texprep.geometry.tangents import compute_tangents
+
+        normals = mesh.normals if mesh.normals is not None else smooth_normals(mesh.positions, mesh.indices)
+        return compute_tangents(mesh.replace(normals=normals)), [], 0
+
+    return asset.replace(mesh=resources.cached("tangents", (mesh,), build))
+
+
+def cull(ctx, mesh: Mesh) -> None:
+    """Cull back faces of a closed, outward mesh (they are hidden anyway: do not shade them)."""
+    import moderngl
+
+    if closed_outward(mesh):
+        ctx.enable(moderngl.CULL_FACE)
+        ctx.cull_face = "back"
+    else:
+        ctx.disable(moderngl.CULL_FACE)
+
+
+def mesh_buffers(mesh: Mesh) -> tuple[Prepared, object, object]:
+    """``prepare(mesh)`` and its vertex and index buffers, kept while the mesh lives."""
+    from texprep.render import gl, resources
+
+    def build():
+        prep = prepare(mesh)
+        ctx = gl.context()
+        vbo, ibo = ctx.buffer(prep.vertices.tobytes()), ctx.buffer(prep.indices.tobytes())
+        return (prep, vbo, ibo), [vbo, ibo], prep.vertices.nbytes + prep.indices.nbytes
+
+    return resources.cached("mesh", (mesh,), build)
+
+
+def _targets(size: int, samples: int):
+    """The colour + depth framebuffer of the surface views and its resolved copy (kept between frames)."""
+    from texprep.render import gl, resources
+
+    ctx = gl.context()
+    samples = min(samples, ctx.max_samples) if samples > 1 else 0
+
+    def build():
+        fbo, att = _fbo(ctx, size, samples)
+        if not samples:
+            return (fbo, fbo), [fbo, *att], size * size * 8
+        res, res_att = _fbo(ctx, size, 0)
+        return (fbo, res), [fbo, res, *att, *res_att], size * size * 8 * (samples + 1)
+
+    return resources.cached("targets", (resources.PROCESS,), build, size, samples)
 
 
 def _finish(data: np.ndarray, options: RenderOptions) -> Frame:
@@ -297,7 +362,7 @@ def _finish(data: np.ndarray, options: RenderOptions) -> Frame:
     return Frame(data, options.mode, options.camera)
 
 
-def _parts(asset: Asset) -> list[tuple[int, int, MaterialPack | None]]:
+def draw_parts(asset: Asset) -> list[tuple[int, int, MaterialPack | None]]:
     """(first face, faces, material) draws: a glTF's primitives each with its own, else one."""
     from texprep.render.materials import PARTS_KEY
 
@@ -305,76 +370,6 @@ def _parts(asset: Asset) -> list[tuple[int, int, MaterialPack | None]]:
     if parts and sum(p.n_faces for p in parts) == asset.mesh.n_faces:  # still the loaded mesh
         return [(p.first_face, p.n_faces, p.material) for p in parts]
     return [(0, asset.mesh.n_faces, asset.material)]
-
-
-_GBUFFER = (("g_albedo", 4), ("g_normal", 4), ("g_emissive", 4), ("g_ao", 1))  # shaders/gbuffer.frag
-
-
-def _render_pbr(ctx, asset: Asset, env: Environment, options: RenderOptions, light: Lighting, prep: Prepared, vp: np.ndarray,
-                out, textures: list, owned: list) -> np.ndarray:
-    """Deferred pbr: the material into a multisampled G-buffer, resolved, then lit per pixel into ``out``."""
-    import moderngl
-
-    from texprep.render import gl
-
-    size, samples = options.size, min(options.samples, ctx.max_samples) if options.samples > 1 else 0
-    flat = [ctx.texture((size, size), c, dtype="f2") for _, c in _GBUFFER]  # what the lighting pass reads
-    textures.extend(flat)
-    if samples:
-        ms = [ctx.renderbuffer((size, size), c, samples=samples, dtype="f2") for _, c in _GBUFFER]
-        owned.extend(ms)
-    else:
-        ms = flat
-    depth = ctx.depth_renderbuffer((size, size), samples=samples)
-    owned.append(depth)
-    gfbo = ctx.framebuffer(color_attachments=ms, depth_attachment=depth)
-    owned.append(gfbo)
-    if samples:
-        gres = ctx.framebuffer(color_attachments=flat)
-        owned.append(gres)
-    gfbo.use()
-    gfbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-    ctx.enable(moderngl.DEPTH_TEST)
-    if closed_outward(asset.mesh):  # back faces hidden anyway: do not shade them
-        ctx.enable(moderngl.CULL_FACE)
-        ctx.cull_face = "back"
-    else:
-        ctx.disable(moderngl.CULL_FACE)
-    gprog = gl.program("mesh.vert", "gbuffer.frag")
-    gprog["mvp"].write(vp.T.tobytes())
-    vbo = ctx.buffer(prep.vertices.tobytes())
-    ibo = ctx.buffer(prep.indices.tobytes())
-    owned.extend([vbo, ibo])
-    vao = ctx.vertex_array(gprog, [(vbo, vertex_layout(gprog), *vertex_names(gprog))], index_buffer=ibo,
-                           index_element_size=4)
-    owned.append(vao)
-    for first, count, material in _parts(asset):
-        _bind_surface(ctx, gprog, asset.replace(material=material), options, None, textures)
-        vao.render(moderngl.TRIANGLES, vertices=count * 3, first=first * 3)
-    ctx.disable(moderngl.CULL_FACE)  # the context is shared: the quad below is never culled
-    ctx.disable(moderngl.DEPTH_TEST)
-    if samples:
-        ctx.copy_framebuffer(gres, gfbo)  # the MSAA resolve of every target
-    shade = gl.program("quad.vert", "shade.frag")
-    unit = _bind_lighting(ctx, shade, options, light, textures, 0)
-    env_tex = env_texture(env.pixels, mipmaps=False) if options.background else None
-    for (name, _), tex in zip(_GBUFFER, flat, strict=True):
-        tex.use(unit)
-        _set(shade, name, unit)
-        unit += 1
-    if env_tex is not None:
-        textures.append(env_tex)
-        env_tex.use(unit)
-        _set(shade, "env_map", unit)
-    _set(shade, "background", bool(options.background))
-    view, proj = options.camera.matrices()
-    shade["inv_vp"].write(np.linalg.inv(proj @ view).astype(np.float32).T.tobytes())
-    _set(shade, "cam_pos", tuple(float(c) for c in options.camera.eye()))
-    out.use()
-    quad = ctx.vertex_array(shade, [(gl.quad(), "2f", "in_pos")])
-    owned.append(quad)
-    quad.render()
-    return np.frombuffer(out.read(components=3), dtype=np.uint8).reshape(size, size, 3)[::-1].copy()
 
 
 _ATTRS = (("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f"), ("in_tangent", "4f"))
@@ -389,42 +384,79 @@ def vertex_layout(prog) -> str:
     return " ".join(fmt if n in prog else f"{fmt[0]}x4" for n, fmt in _ATTRS)
 
 
-def _set(prog, name, value) -> None:
+def set_uniform(prog, name, value) -> None:
     if name in prog:
         prog[name].value = value
 
 
-def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, face_colors, textures) -> int:
+def material_textures(pack: MaterialPack | None) -> dict:
+    """uniform -> GL texture of ``pack``'s maps, uploaded (with mipmaps) once while the pack lives."""
+    from texprep.render import gl, resources
+
+    if pack is None:
+        return {}
+
+    def build():
+        ctx = gl.context()
+        tex = {name: _texture(ctx, px, srgb) for name, (px, srgb) in _material_maps(pack).items()}
+        nbytes = sum(t.width * t.height * t.components * 4 // 3 for t in tex.values())
+        return tex, list(tex.values()), nbytes
+
+    return resources.cached("material", (pack,), build)
+
+
+def gltf_fields(material: MaterialPack | None) -> dict:
+    """The glTF material fields a source material keeps (factors), {} for a texprep pack."""
+    from texprep.gltf.source_material import MANIFEST_KEY
+
+    fields = (material.manifest.get(MANIFEST_KEY, {}) if material is not None else {}) or {}
+    return fields if isinstance(fields, dict) else {}
+
+
+def emissive_factor(material: MaterialPack | None) -> tuple[float, float, float]:
+    """glTF's emissiveFactor (default 0: a map without a factor is not drawn, as in glTF)."""
+    return tuple(float(c) for c in gltf_fields(material).get("emissiveFactor", (0.0, 0.0, 0.0)))
+
+
+def map_defines(asset: Asset) -> tuple[str, ...]:
+    """The gbuffer.frag variant of ``asset``'s material: which maps it reads."""
+    maps = material_textures(asset.material)
+    out = [d for d, name in (("ALBEDO_MAP", "albedo_map"), ("ARM_MAP", "arm_map")) if name in maps]
+    if "normal_map" in maps and asset.mesh.tangents is not None:
+        out.append("NORMAL_MAP")
+    if "emissive_map" in maps and any(emissive_factor(asset.material)):
+        out.append("EMISSIVE_MAP")
+    return tuple(out)
+
+
+def bind_surface(ctx, prog, asset: Asset, o: RenderOptions, face_colors, textures) -> int:
     import moderngl
 
     unit = 0
-    maps = _material_maps(asset.material) if o.mode in ("pbr", "normals") else {}
+    maps = material_textures(asset.material) if o.mode in ("pbr", "normals") else {}
     for name in ("albedo_map", "normal_map", "arm_map", "emissive_map"):
         have = name in maps
-        _set(prog, "has_" + name[:-4], have)
+        set_uniform(prog, "has_" + name[:-4], have)
         if have:
-            tex = _texture(ctx, maps[name][0], maps[name][1])
-            textures.append(tex)
-            tex.use(unit)
-            _set(prog, name, unit)
+            maps[name].use(unit)
+            set_uniform(prog, name, unit)
             unit += 1
     if asset.mesh.tangents is None:
-        _set(prog, "has_normal", False)
-    from texprep.gltf.source_material import MANIFEST_KEY
-
-    fields = (asset.material.manifest.get(MANIFEST_KEY, {}) if asset.material is not None else {}) or {}
-    pbr = fields.get("pbr", {}) if isinstance(fields, dict) else {}
-    # glTF's default emissive factor is 0; a map without a factor is not drawn, as in glTF
-    _set(prog, "emissive_f", tuple(float(c) for c in fields.get("emissiveFactor", (0.0, 0.0, 0.0))))
+        set_uniform(prog, "has_normal", False)
+    fields = gltf_fields(asset.material)
+    pbr = fields.get("pbr", {})
+    emissive = emissive_factor(asset.material)
+    set_uniform(prog, "emissive_f", emissive)
+    set_uniform(prog, "has_emissive", "emissive_map" in maps and any(emissive))
     base = tuple(np.multiply(o.base_color, pbr.get("baseColorFactor", (1, 1, 1, 1))))
-    _set(prog, "base_color", tuple(float(c) for c in base))
-    _set(prog, "metallic_f", float(o.metallic * pbr.get("metallicFactor", 1.0)))
-    _set(prog, "roughness_f", float(o.roughness * pbr.get("roughnessFactor", 1.0)))
-    _set(prog, "occlusion_f", float(o.occlusion))
-    _set(prog, "normal_scale", 1.0)
-    _set(prog, "checker_cells", float(o.checker_cells))
+    set_uniform(prog, "base_color", tuple(float(c) for c in base))
+    set_uniform(prog, "metallic_f", float(o.metallic * pbr.get("metallicFactor", 1.0)))
+    set_uniform(prog, "roughness_f", float(o.roughness * pbr.get("roughnessFactor", 1.0)))
+    set_uniform(prog, "occlusion_f", float(o.occlusion))
+    set_uniform(prog, "normal_scale", 1.0)
+    set_uniform(prog, "checker_cells", float(o.checker_cells))
     res = asset.material.resolution[1] if asset.material is not None and asset.material.resolution[1] else 1024
-    _set(prog, "texture_res", float(res))
+    set_uniform(prog, "texture_res", float(res))
     if MODES[o.mode] == 4:
         w = 2048
         n = len(face_colors)
@@ -435,31 +467,28 @@ def _bind_surface(ctx, prog, asset: Asset, o: RenderOptions, face_colors, textur
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         textures.append(tex)
         tex.use(unit)
-        _set(prog, "face_colors", unit)
-        _set(prog, "face_width", w)
+        set_uniform(prog, "face_colors", unit)
+        set_uniform(prog, "face_width", w)
         unit += 1
     return unit
 
 
-def _bind_lighting(ctx, prog, o: RenderOptions, light: Lighting, textures: list, unit: int) -> int:
+def bind_lighting(prog, o: RenderOptions, light: Lighting, unit: int) -> int:
     """The image-based lighting, the sun and the display settings; returns the next free texture unit."""
-    _set(prog, "specular_f", float(o.specular))
-    _set(prog, "exposure", float(o.exposure))
-    _set(prog, "tonemap", int(o.tonemap))
+    set_uniform(prog, "specular_f", float(o.specular))
+    set_uniform(prog, "exposure", float(o.exposure))
+    set_uniform(prog, "tonemap", int(o.tonemap))
     d = np.asarray(o.light.direction, float)
-    _set(prog, "light_dir", tuple(d / np.linalg.norm(d)))
-    _set(prog, "light_color", tuple(float(c) * o.light.intensity for c in o.light.color))
+    set_uniform(prog, "light_dir", tuple(d / np.linalg.norm(d)))
+    set_uniform(prog, "light_color", tuple(float(c) * o.light.intensity for c in o.light.color))
     if "sh" in prog:
         prog["sh"].write(np.ascontiguousarray(light.sh, np.float32).tobytes())
-    spec = _spec_texture(ctx, light)
-    textures.append(spec)
+    spec, lut = lighting_textures(light)
     spec.use(unit)
-    _set(prog, "specular_map", unit)
-    _set(prog, "spec_max_lod", float(len(light.specular) - 1))
-    lut = _lut_texture(ctx, light)
-    textures.append(lut)
+    set_uniform(prog, "specular_map", unit)
+    set_uniform(prog, "spec_max_lod", float(len(light.specular) - 1))
     lut.use(unit + 1)
-    _set(prog, "brdf_lut", unit + 1)
+    set_uniform(prog, "brdf_lut", unit + 1)
     return unit + 2
 
 
@@ -480,6 +509,19 @@ def _lighting(env: Environment, cache_dir) -> Lighting:
     light = lighting(env, cache_dir)
     _LIGHT[key] = (weakref.ref(env), light)
     return light
+
+
+def lighting_textures(light: Lighting) -> tuple[object, object]:
+    """The prefiltered specular chain and the BRDF table as textures, uploaded once per Lighting."""
+    from texprep.render import gl, resources
+
+    def build():
+        ctx = gl.context()
+        spec, lut = _spec_texture(ctx, light), _lut_texture(ctx, light)
+        nbytes = sum(level.size * 4 for level in light.specular) + light.lut.size * 4
+        return (spec, lut), [spec, lut], nbytes
+
+    return resources.cached("lighting", (light,), build)
 
 
 def _lut_texture(ctx, light: Lighting):
@@ -520,7 +562,7 @@ def _draw_seams(ctx, prog, mesh: Mesh, prep: Prepared, vbo) -> None:
     vao = ctx.vertex_array(prog, [(vbo, vertex_layout(prog), *vertex_names(prog))], index_buffer=ibo,
                            index_element_size=4)
     prog["mode"].value = 6
-    _set(prog, "flat_color", (0.95, 0.1, 0.1))
+    set_uniform(prog, "flat_color", (0.95, 0.1, 0.1))
     ctx.depth_func = "<="  # lines lie on their faces: equal depth still passes
     vao.render(moderngl.LINES)
     ctx.depth_func = "<"

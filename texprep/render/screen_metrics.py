@@ -15,7 +15,7 @@ import numpy as np
 
 from texprep.errors import InputError
 from texprep.render.camera import Camera
-from texprep.render.scene import prepare, vertex_layout, vertex_names
+from texprep.render.scene import mesh_buffers, vertex_layout, vertex_names
 from texprep.types import Mesh
 
 
@@ -39,16 +39,14 @@ def sample(mesh: Mesh, camera: Camera, size: int = 512) -> ScreenSample:
 
     if mesh.uvs is None:
         raise InputError("the model has no UVs to measure", mesh.name)
-    prep = prepare(mesh)
     ctx = gl.context()
+    prep, vbo, ibo = mesh_buffers(mesh)  # shared with the frames of the same mesh
     view, proj = camera.matrices()
     prog = gl.program("mesh.vert", "measure.frag")
     prog["mvp"].write((proj @ view).astype(np.float32).T.tobytes())
     targets = [ctx.texture((size, size), 4, dtype="f4") for _ in range(3)]
     depth = ctx.depth_renderbuffer((size, size))
     fbo = ctx.framebuffer(color_attachments=targets, depth_attachment=depth)
-    vbo = ctx.buffer(prep.vertices.tobytes())
-    ibo = ctx.buffer(prep.indices.tobytes())
     vao = ctx.vertex_array(prog, [(vbo, vertex_layout(prog), *vertex_names(prog))], index_buffer=ibo, index_element_size=4)
     try:
         fbo.use()
@@ -59,7 +57,7 @@ def sample(mesh: Mesh, camera: Camera, size: int = 512) -> ScreenSample:
         uv, dx, dy = (np.frombuffer(fbo.read(components=4, dtype="f4", attachment=i), np.float32).reshape(-1, 4)
                       for i in range(3))
     finally:
-        for o in (vao, vbo, ibo, fbo, depth, *targets):
+        for o in (vao, fbo, depth, *targets):
             o.release()
     covered = dx[:, 3] > 0.5
     ju = uv[covered].astype(np.float64).reshape(-1, 2, 2)  # [dudx dvdx dudy dvdy]

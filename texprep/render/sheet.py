@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 LABEL = 18  # pixels of the label strips
+PNG_LEVEL = 1  # zlib level of written PNGs: ~3x faster to encode than Pillow's 6, ~17 % larger
 
 
 def contact_sheet(cells: Mapping[tuple[str, str], np.ndarray | str], rows: Sequence[str], cols: Sequence[str],
@@ -159,7 +160,7 @@ def batch_sheets(plan, records: Sequence[Mapping], ctx, *, overwrite: bool = Fal
                     cells = {(r, v): pic for (m, r, v), pic in g["cells"].items() if m == mode}
                     name = f"{model}_{mode}.png"
                     sheet = contact_sheet(cells, g["rows"], g["views"], g["tile"], f"{model} - {mode}")
-                    Image.fromarray(sheet).save(tmp / name, format="PNG")
+                    Image.fromarray(sheet).save(tmp / name, format="PNG", compress_level=PNG_LEVEL)
                     written[f"{folder}/{name}"] = str(target / name)
             write_record(tmp, "sheets")  # proves the folder ours to the next run
     return written

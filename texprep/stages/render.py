@@ -4,7 +4,9 @@
 screen-space distortion of each view goes into ``meta["screen_metrics"][view]``. A failed
 frame (a checker view of a model without UVs) is an InputError naming the model; with
 ``sheet`` (a .png template) the frames go onto one labelled contact sheet instead (modes as
-rows, views as columns) and a failed frame is a marked cell, the rest completes.
+rows, views as columns) and a failed frame is a marked cell, the rest completes. A glTF model
+still on its own UVs is drawn with its own materials, per primitive, as ``texprep render``
+draws it (texprep.render.job.with_file_materials).
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from texprep.types import Asset
 
 @dataclass(frozen=True)
 class RenderStageOptions:
-    """``views`` (named views), ``modes`` (pbr, checker, normals, tangents), ``size`` in pixels,
+    """``views`` (named views), ``modes`` (pbr, checker, stretch, angle, area, density, seams,
+    normals, tangents), ``size`` in pixels,
     ``env`` (an .hdr/.exr, None = the generated sky), ``file`` (a .png template)."""
 
     views: tuple[str, ...] = ("three-quarter",)
@@ -43,8 +46,9 @@ class RenderStageOptions:
             if v not in VIEWS:
                 raise InputError(f"views: unknown view {v!r}; choose from {', '.join(VIEWS)}")
         for m in self.modes:
-            if m not in MODES or m == "faces":
-                raise InputError(f"modes: unknown mode {m!r}; choose from pbr, checker, normals, tangents")
+            if m not in MODES or m == "faces":  # faces needs colours the stage has none of
+                names = ", ".join(k for k in MODES if k != "faces")
+                raise InputError(f"modes: unknown mode {m!r}; choose from {names}")
         RenderOptions(size=self.size)  # checks size
         template_fields(self.file)
         if not self.file.endswith(".png"):
@@ -69,8 +73,10 @@ def _outputs(options: RenderStageOptions, ctx: RunContext) -> tuple[Path, ...]:
 @register("render", RenderStageOptions, outputs=_outputs)
 def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunContext) -> Asset:
     """Render PNG previews (views x modes) and measure distortion on screen."""
+    import tempfile
+
     from texprep.render.camera import Camera
-    from texprep.render.job import environment, screen_figures, write_png
+    from texprep.render.job import environment, screen_figures, with_file_materials, write_png
     from texprep.render.scene import RenderOptions, render
 
     need_mesh(asset, "render")
@@ -79,24 +85,27 @@ def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunConte
     outputs = list(asset.meta.get("outputs", ()))
     figures = {}
     cells: dict[tuple[str, str], object] = {}
-    for v in options.views:
-        cam = Camera.view(v)
-        for m in options.modes:
-            try:
-                frame = render(asset, env, RenderOptions(mode=m, size=options.size, camera=cam), cache_dir=cache)
-            except InputError as exc:
+    with tempfile.TemporaryDirectory(prefix="texprep-render-") as work:
+        # what `texprep render` draws: a glTF model keeps its own (per-primitive) materials
+        shown = with_file_materials(asset, work)
+        for v in options.views:
+            cam = Camera.view(v)
+            for m in options.modes:
+                try:
+                    frame = render(shown, env, RenderOptions(mode=m, size=options.size, camera=cam), cache_dir=cache)
+                except InputError as exc:
+                    if options.sheet is None:
+                        raise
+                    cells[(m, v)] = exc.message  # marked on the sheet; the other frames go on
+                    continue
                 if options.sheet is None:
-                    raise
-                cells[(m, v)] = exc.message  # marked on the sheet; the other frames go on
-                continue
-            if options.sheet is None:
-                path = ctx.output_path(options.file, view=v, mode=m)
-                write_png(path, frame.image)
-                outputs.append(str(path))
-            else:
-                cells[(m, v)] = frame.image
-        if options.metrics and asset.mesh.uvs is not None:
-            figures[v] = screen_figures(asset, cam, options.size)
+                    path = ctx.output_path(options.file, view=v, mode=m)
+                    write_png(path, frame.image)
+                    outputs.append(str(path))
+                else:
+                    cells[(m, v)] = frame.image
+            if options.metrics and asset.mesh.uvs is not None:  # the pipeline's UVs, not filled-in ones
+                figures[v] = screen_figures(asset, cam, options.size)
     if options.sheet is not None:
         from texprep.render.sheet import contact_sheet
 
