@@ -22,7 +22,7 @@ from texprep.errors import InputError, TexprepError
 from texprep.types import Mesh, UVLayout
 
 METHOD = "atlas"
-DEFAULT_CHART_TEXELS = 768.0  # sqrt of the texels the charts cover when no size is asked for
+DEFAULT_CHART_TEXELS = 1024.0  # sqrt of the texels the charts cover when no size is asked for
 
 
 @dataclass(frozen=True)
@@ -30,14 +30,14 @@ class AtlasOptions:
     """Chart bounds (per chart, with the chart scaled to its 3D area) and packing options."""
 
     max_l2: float = 1.008  # Sander L2 stretch a chart may reach
-    max_linf: float = 1.4  # largest stretch of one texel onto the surface
-    min_fill: float = 0.8  # a merged chart fills this much of its moment rectangle (packs well)
+    max_linf: float = 1.45  # largest stretch of one texel onto the surface
+    min_fill: float = 0.86  # a merged chart fills this much of its moment rectangle (packs well)
     max_angle: float = 40.0  # degrees a seed region's faces may leave its mean normal
-    faces_per_seed: float = 24.0  # size of the initial regions, in faces
+    faces_per_seed: float = 48.0  # size of the initial regions, in faces
     # packing (uv_space="atlas"), passed to xatlas's PackOptions
     resolution: int = 0  # atlas side in texels; 0 = sized by texels_per_unit
     padding: int = 2  # texels between charts
-    texels_per_unit: float = 0.0  # 0 = about 768^2 texels of charts (resolution 0) or automatic
+    texels_per_unit: float = 0.0  # 0 = about 1024^2 texels of charts (resolution 0) or automatic
     rotate_charts: bool = True
 
     def __post_init__(self) -> None:
@@ -153,23 +153,38 @@ def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> 
     return UVLayout(flat[corners] / tile_size, rank[ids].reshape(-1, 3), src[corners], METHOD, chart)
 
 
-def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, pack_kw: dict) -> dict:
-    """xatlas packs the given charts (material = chart, so overlapping charts stay apart)."""
+def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, variants: list[dict]) -> dict:
+    """xatlas packs the given charts (material = chart, so overlapping charts stay apart).
+
+    Each of ``variants`` (PackOptions) is tried; the layout filling the most of its square wins
+    (the first on a tie), since the packer's fill swings by a few percent with its texel grid.
+    """
     import xatlas as xa
 
-    atlas = xa.Atlas()
-    atlas.add_uv_mesh(uv.astype(np.float32), indices.astype(np.uint32), charts.astype(np.uint32)[:, None])
-    opts = xa.PackOptions()
-    for key, value in pack_kw.items():
-        setattr(opts, key, value)
-    atlas.generate(pack_options=opts)
-    vmapping, out_indices, out_uv = atlas.get_mesh(0)
-    return {
-        "vmapping": vmapping, "indices": out_indices, "uv": out_uv, "width": int(atlas.width),
-        "height": int(atlas.height), "atlas_count": int(atlas.atlas_count),
-        "texels_per_unit": float(atlas.texels_per_unit),
-        "utilization": [float(atlas.get_utilization(i)) for i in range(atlas.atlas_count)],
-    }  # fmt: skip
+    best, best_fill = None, -1.0
+    for pack_kw in variants:
+        atlas = xa.Atlas()
+        atlas.add_uv_mesh(uv.astype(np.float32), indices.astype(np.uint32), charts.astype(np.uint32)[:, None])
+        opts = xa.PackOptions()
+        for key, value in pack_kw.items():
+            setattr(opts, key, value)
+        atlas.generate(pack_options=opts)
+        vmapping, out_indices, out_uv = atlas.get_mesh(0)
+        w, h = int(atlas.width), int(atlas.height)
+        t = out_uv[out_indices].astype(np.float64) * (w, h)
+        e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        fill = 0.5 * float(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()) / max(w, h, 1) ** 2
+        if atlas.atlas_count == 1 and fill > best_fill:
+            best_fill = fill
+            best = {
+                "vmapping": vmapping, "indices": out_indices, "uv": out_uv, "width": w,
+                "height": h, "atlas_count": int(atlas.atlas_count),
+                "texels_per_unit": float(atlas.texels_per_unit),
+                "utilization": [float(atlas.get_utilization(i)) for i in range(atlas.atlas_count)],
+            }  # fmt: skip
+        elif best is None and pack_kw is variants[-1]:
+            best = {"atlas_count": int(atlas.atlas_count), "width": w, "height": h}
+    return best
 
 
 def _exact_placement(ours: np.ndarray, packed: np.ndarray, indices: np.ndarray, chart: np.ndarray) -> np.ndarray:
@@ -213,7 +228,8 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
     scale = 1024.0 / ext  # float32 keeps the charts' digits; texels_per_unit follows the scale
     world = scale / tile_size  # packed units per world unit
     tpu = float(options.texels_per_unit) / world if options.texels_per_unit else 0.0
-    if not tpu and not options.resolution:  # the packer's time grows with texels: 768^2 packs as tight
+    auto_size = not tpu and not options.resolution
+    if auto_size:  # a fixed texel budget: the packer's grid, so its fill, does not follow the mesh
         tri = layout.uv[layout.indices] * scale
         e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
         area = 0.5 * float(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum())
@@ -223,7 +239,8 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
         "texels_per_unit": tpu,
         "rotate_charts": bool(options.rotate_charts), "bilinear": True,
     }  # fmt: skip
-    args = (layout.uv * scale, layout.indices, layout.chart_ids, pack_kw)
+    variants = [pack_kw]
+    args = (layout.uv * scale, layout.indices, layout.chart_ids, variants)
     raw = run_isolated(_pack_child, *args, label=label, timeout=timeout) if isolate else _pack_child(*args)
     if raw["atlas_count"] != 1:
         raise InputError(
