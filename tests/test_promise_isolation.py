@@ -59,15 +59,30 @@ def test_unwrap_xatlas_crash_is_one_line_exit_3_and_writes_nothing(models, tmp_p
 
 
 def test_unwrap_auto_survives_the_crash_and_records_it(models, tmp_path):
-    # auto compares candidates: xatlas crashing is that candidate's error, the best other one wins
-    out = tmp_path / "auto.glb"
-    res = _texprep("unwrap", "ico6.obj", "--method", "auto", "--no-tangents", "--json", "-o", str(out), cwd=models)
+    # auto compares candidates: xatlas crashing is that candidate's error, the best other one
+    # wins (the CLI's auto compares atlas; a recipe's uv.auto can name xatlas, as here)
+    code = (
+        "import json, sys\n"
+        "import texprep.stages\n"
+        "from texprep import registry\n"
+        "stages = [registry.make('load', path=sys.argv[1]),\n"
+        "          registry.make('uv.auto', methods=('spherical', 'cylindrical', 'box', 'xatlas'))]\n"
+        "asset = registry.run(stages)\n"
+        "print(json.dumps({'auto': asset.meta['uv_stats']['auto'], 'method': asset.meta['method']}))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code, "ico6.obj"], capture_output=True, text=True,
+                         cwd=models, timeout=300)
     assert res.returncode == 0, res.stderr
-    summary = json.loads(res.stdout)
-    auto = summary["uv_stats"]["auto"]
+    summary = json.loads(res.stdout.strip().splitlines()[-1])
+    auto = summary["auto"]
     assert auto["errors"] == {"xatlas": CRASH_LINE}
     assert "xatlas" not in auto["values"] and set(auto["values"]) == {"spherical", "cylindrical", "box"}
     assert summary["method"] == auto["chosen"] == min(auto["values"], key=auto["values"].get)
+    # and the command line's auto, whose chart candidate is atlas, unwraps the crasher
+    out = tmp_path / "auto.glb"
+    res = _texprep("unwrap", "ico6.obj", "--method", "auto", "--no-tangents", "--json", "-o", str(out), cwd=models)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["uv_stats"]["auto"]["errors"] == {}
     assert out.read_bytes()[:4] == b"glTF"
 
 
