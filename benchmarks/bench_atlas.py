@@ -1,6 +1,7 @@
 """Chart unwrap benchmark: texprep's ``atlas`` method against raw xatlas defaults, one run.
 
 Run: .venv/bin/python benchmarks/bench_atlas.py [--data DIR] [--big FILE] [--skip-xatlas-over N]
+     [--only NAME] [--repeat N]
 
 For spot, max-planck, stanford-bunny, igea and a 1M-triangle bunny (``--big``, e.g. the file
 ``benchmarks/bench_io.py --keep DIR`` writes) it prints faces, raw xatlas seconds, atlas
@@ -87,21 +88,29 @@ def main() -> None:
     ap.add_argument("--big", help="a 1M-triangle mesh (bench_io.py --keep DIR writes bunny-1m.ply)")
     ap.add_argument("--skip-xatlas-over", type=int, default=300_000)
     ap.add_argument("--timeout", type=float, default=600.0)
+    ap.add_argument("--only", help="only the meshes whose file name contains this")
+    ap.add_argument("--repeat", type=int, default=1, help="best seconds of N runs each (xatlas and atlas alternate)")
     args = ap.parse_args()
     models = Path(args.data) / "models"
     files = [models / "spot" / "spot_triangulated.obj", models / "max-planck.obj",
              models / "stanford-bunny.obj", models / "igea.ply"]
     if args.big:
         files.append(Path(args.big))
+    if args.only:
+        files = [f for f in files if args.only in f.name]
     print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
     head = f"{'mesh':<24}{'faces':>9} {'xatlas s':>9} {'atlas s':>8} {'ratio':>6}  {'L2 x/a':>15} {'Linf x/a':>13} {'charts x/a':>11} {'seam x/a':>15} {'pack x/a':>11} {'MB x/a':>11}"
     print(head)
     for f in files:
-        a = run(str(f), "atlas", args.timeout)
         from texprep.geometry.io import load_mesh
 
-        n = a["faces"] if a else load_mesh(f).n_faces
-        x = run(str(f), "xatlas", args.timeout) if n <= args.skip_xatlas_over else None
+        n = load_mesh(f).n_faces
+        a = x = None
+        for _ in range(args.repeat):  # alternate, so load drifts hit both alike
+            ra = run(str(f), "atlas", args.timeout)
+            rx = run(str(f), "xatlas", args.timeout) if n <= args.skip_xatlas_over else None
+            a = ra if a is None or (ra and ra["seconds"] < a["seconds"]) else a
+            x = rx if x is None or (rx and rx["seconds"] < x["seconds"]) else x
         skipped = "skip" if n > args.skip_xatlas_over else "t/o"
 
         def pair(key, fmt, x=x, a=a, skipped=skipped):

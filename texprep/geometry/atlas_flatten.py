@@ -145,5 +145,6 @@ def l2_linf(s: ChartSums) -> tuple[np.ndarray, np.ndarray]:
     Scaling UVs by c = sqrt(A3 / |A_uv|) multiplies every singular value by c.
     """
     c2 = s.area / np.maximum(np.abs(s.uv_area), 1e-300)
-    l2 = np.sqrt(s.energy / np.maximum(s.area, 1e-300) / c2)
+    c2 = np.where(s.area > 0, c2, 1.0)  # an empty chart (no area) measures 1: nothing to stretch
+    l2 = np.sqrt(np.where(s.area > 0, s.energy / np.maximum(s.area, 1e-300), 1.0) / c2)
     return l2, s.inv_smin / np.sqrt(c2)

@@ -72,6 +72,7 @@ def initial_charts(
     src = np.full(cm.nf, -1, dtype=np.int64)
     cuv = np.zeros((cm.nf, 3, 2))
     solved = np.zeros(cm.nf, dtype=bool)  # face's chart unchanged since it was flattened
+    flagged = np.zeros(cm.nf, dtype=bool)  # face's chart failed its last check
     for _ in range(max_rounds):
         new = _partition(graph, seeds, cm.nf)
         lost = good & (new < 0)
@@ -88,12 +89,13 @@ def initial_charts(
         faces = np.flatnonzero(dirty)
         cuv[faces] = lscm(cm, faces, src)
         solved[faces] = True
-        extra = _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf)  # changed only
+        extra, bad = _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf)  # changed only
+        flagged[faces] = False
+        flagged[bad] = True
         if not len(extra):
             break
         seeds = np.union1d(seeds, extra)
-    live = np.flatnonzero(src >= 0)
-    still = _bad_chart_seeds(cm, src, cuv, live, cos_max, max_l2, max_linf, last=True)
+    still = np.flatnonzero(flagged & (src >= 0))
     if len(still):  # what seeding could not fix becomes one chart per face: merging regrows it
         src[still] = still
         cuv[still] = _face_layout(cm, still)
@@ -116,9 +118,9 @@ def _component_seeds(graph, lost: np.ndarray) -> np.ndarray:
     return faces[order[first]]
 
 
-def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf, last=False) -> np.ndarray:
+def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf):
     """A new seed at the worst face of every chart of ``faces`` (whole charts) that bends too
-    far or flattens badly; with ``last``, the faces of those charts instead."""
+    far or flattens badly, and the faces of every bad chart (fixable by a seed or not)."""
     seeds, lab = np.unique(src[faces], return_inverse=True)
     k = len(seeds)
     n = np.zeros((k, 3))
@@ -150,10 +152,9 @@ def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf, last=False)
     worst = order[first]
     bad |= align[worst] < cos_max
     bad &= n_faces > 1  # a single face is as flat as it gets
-    if last:
-        return faces[np.isin(lab, np.flatnonzero(bad))]  # faces of charts still bad
+    bad_faces = faces[bad[lab]]
     bad &= np.isfinite(align[worst])
-    return faces[worst[bad]]
+    return faces[worst[bad]], bad_faces
 
 
 def _face_layout(cm: ChartMesh, faces: np.ndarray) -> np.ndarray:

@@ -17,16 +17,19 @@ from texprep.geometry.atlas_overlap import crossings
 
 
 def smooth_borders(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray, *, max_linf: float,
-                   max_l2: float, passes: int = 8) -> tuple[np.ndarray, np.ndarray]:
+                   max_l2: float, passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    from texprep.geometry.atlas_merge import _VertexCorners
+
     label, cuv = label.copy(), cuv.copy()
+    corners = _VertexCorners(cm)
     for _ in range(passes):
-        moved = _one_pass(cm, label, cuv, max_linf, max_l2)
+        moved = _one_pass(cm, label, cuv, max_linf, max_l2, corners)
         if not moved:
             break
     return label, cuv
 
 
-def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
+def _one_pass(cm, label, cuv, max_linf, max_l2, corners) -> int:
     nf = cm.nf
     tw = cm.twin
     other = np.where(tw >= 0, label[np.maximum(tw, 0) // 3], -1).reshape(nf, 3)
@@ -69,11 +72,11 @@ def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
     good = (fs.uv_area > 0) & (fs.inv_smin <= max_linf) & (fs.energy <= max_l2 ** 2 * area)
     # UV angle around each of its vertices in B must stay within a full turn
     angles = uv_corner_angles(new)
-    table = _ChartVertices(cm, label, cuv)
-    key_b = b_chart[:, None].astype(np.int64) * len(cm.P) + cm.tri[f]
-    good &= np.all(table.turn(key_b) + angles <= FULL_TURN, axis=1)
+    turn, _ = _chart_vertex(cm, corners, label, cuv, np.repeat(b_chart, 3), cm.tri[f].ravel())
+    good &= np.all(turn.reshape(-1, 3) + angles <= FULL_TURN, axis=1)
     # A keeps its middle vertex's other faces connected: f must be A's only face there
-    good &= table.count(a_chart.astype(np.int64) * len(cm.P) + cm.tri[f, e1]) == 1
+    _, count = _chart_vertex(cm, corners, label, cuv, a_chart, cm.tri[f, e1])
+    good &= count == 1
     f, new, a_chart, b_chart = f[good], new[good], a_chart[good], b_chart[good]
     # one pass moves faces that share no vertex (deterministic order: face id)
     used = np.zeros(len(cm.P), dtype=bool)
@@ -92,7 +95,7 @@ def _one_pass(cm, label, cuv, max_linf, max_l2) -> int:
     cuv[f[pick]] = new[pick]
     # both charts of a move must stay within the bounds (A can get worse by losing a good face)
     for _ in range(4):
-        bad = _over_bounds(cm, label, cuv, max_l2, max_linf)
+        bad = _over_bounds(cm, label, cuv, max_l2, max_linf, np.r_[a_chart[pick], b_chart[pick]])
         bad |= _self_crossing(cm, label, cuv, np.unique(b_chart[pick]), len(bad))
         undo = bad[a_chart[pick]] | bad[b_chart[pick]]
         undo &= label[f[pick]] == b_chart[pick]  # not undone yet
@@ -112,12 +115,26 @@ def _self_crossing(cm, label, cuv, charts: np.ndarray, k: int) -> np.ndarray:
     return crossings(label[h // 3], np.arange(len(h)), a, b, va, vb, k) > 0
 
 
-def _over_bounds(cm, label, cuv, max_l2, max_linf) -> np.ndarray:
-    live = np.flatnonzero(label >= 0)
+def _over_bounds(cm, label, cuv, max_l2, max_linf, charts: np.ndarray) -> np.ndarray:
+    """Per chart id: True where one of ``charts`` now breaks a bound or has a flip."""
     k = int(label.max()) + 1
-    sums = chart_sums(cm, live, label[live], k, face_stretch(cm, live, cuv[live]))
+    mine = np.zeros(k + 1, dtype=bool)
+    mine[charts] = True
+    faces = np.flatnonzero(mine[np.where(label >= 0, label, k)])
+    sums = chart_sums(cm, faces, label[faces], k, face_stretch(cm, faces, cuv[faces]))
     l2, linf = l2_linf(sums)
-    return (l2 > max_l2) | (linf > max_linf) | (sums.flips > 0)
+    return ((l2 > max_l2) | (linf > max_linf) | (sums.flips > 0)) & mine[:k]
+
+
+def _chart_vertex(cm, corners, label, cuv, chart: np.ndarray, vert: np.ndarray):
+    """UV angle summed over ``chart``'s corners at ``vert`` (pairwise), and how many they are."""
+    row, corner = corners.expand(vert)
+    mine = label[corner // 3] == chart[row]
+    row, corner = row[mine], corner[mine]
+    angle = uv_corner_angles(cuv[corner // 3])[np.arange(len(corner)), corner % 3]
+    return np.bincount(row, angle, len(vert)), np.bincount(row, minlength=len(vert))
+
+
 
 
 def _next(h: np.ndarray) -> np.ndarray:
@@ -133,23 +150,3 @@ def _edge_lengths(cm: ChartMesh) -> np.ndarray:
     return cm._half_edge_lengths
 
 
-class _ChartVertices:
-    """Per (chart, vertex): the UV angle summed over the chart's corners there, and their count."""
-
-    def __init__(self, cm, label, cuv):
-        live = np.flatnonzero(label >= 0)
-        keys = (label[live][:, None].astype(np.int64) * len(cm.P) + cm.tri[live]).ravel()
-        self.uniq, inv, self.n = np.unique(keys, return_inverse=True, return_counts=True)
-        self.total = np.bincount(inv, uv_corner_angles(cuv[live]).ravel(), len(self.uniq))
-
-    def _find(self, keys):
-        pos = np.minimum(np.searchsorted(self.uniq, keys), len(self.uniq) - 1)
-        return pos, self.uniq[pos] == keys
-
-    def turn(self, keys):
-        pos, hit = self._find(keys)
-        return np.where(hit, self.total[pos], 0.0)
-
-    def count(self, keys):
-        pos, hit = self._find(keys)
-        return np.where(hit, self.n[pos], 0)
