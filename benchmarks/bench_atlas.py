@@ -9,7 +9,8 @@ seconds, their ratio, L2, L-infinity, charts, seam length, packing efficiency an
 Both methods are measured the same way (texprep.metrics.distortion on the packed atlas, mesh
 centred and scaled to 64 units so xatlas's absolute epsilons fit). Each run is a fresh child
 process; peak memory is its VmHWM. Raw xatlas is skipped above ``--skip-xatlas-over`` faces
-(default 300k: it needs well over 10 minutes there).
+(default 300k: measured 200-350 s on the 268k igea, and its time grows faster than linearly, so
+the 1.1M mesh would pass 10 minutes; not measured).
 """
 
 from __future__ import annotations

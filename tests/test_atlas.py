@@ -139,3 +139,20 @@ def test_cli_unwrap_atlas_writes_a_valid_glb(data_dir, tmp_path):
     assert summary["method"] == "atlas" and summary["metrics"]["flipped_faces"] == 0
     (rep,) = validate_many([out])
     assert problems(rep) == []
+
+
+def test_two_thread_lscm_is_the_same_solve_every_time(data_dir, monkeypatch):
+    """Above SPLIT_FACES the charts are solved as two halves in two threads: same bytes each
+    run, and the same solution as one system."""
+    import texprep.geometry.atlas_flatten as flat
+    from texprep.geometry.atlas_seeds import _graph, _grid_seeds, _partition
+
+    mesh = load_mesh(data_dir / "models" / "max-planck.obj")
+    cm = ChartMesh(mesh.positions, mesh.indices)
+    label = _partition(_graph(cm), _grid_seeds(cm, 48), cm.nf)
+    faces = np.flatnonzero(label >= 0)
+    whole = flat._lscm(cm, faces, label)
+    monkeypatch.setattr(flat, "SPLIT_FACES", 1000)
+    one, two = flat.lscm(cm, faces, label), flat.lscm(cm, faces, label)
+    assert one.tobytes() == two.tobytes()
+    assert np.abs(one - whole).max() <= 1e-9 * np.abs(whole).max()

@@ -153,38 +153,23 @@ def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> 
     return UVLayout(flat[corners] / tile_size, rank[ids].reshape(-1, 3), src[corners], METHOD, chart)
 
 
-def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, variants: list[dict]) -> dict:
-    """xatlas packs the given charts (material = chart, so overlapping charts stay apart).
-
-    Each of ``variants`` (PackOptions) is tried; the layout filling the most of its square wins
-    (the first on a tie), since the packer's fill swings by a few percent with its texel grid.
-    """
+def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, pack_kw: dict) -> dict:
+    """xatlas packs the given charts (material = chart, so overlapping charts stay apart)."""
     import xatlas as xa
 
-    best, best_fill = None, -1.0
-    for pack_kw in variants:
-        atlas = xa.Atlas()
-        atlas.add_uv_mesh(uv.astype(np.float32), indices.astype(np.uint32), charts.astype(np.uint32)[:, None])
-        opts = xa.PackOptions()
-        for key, value in pack_kw.items():
-            setattr(opts, key, value)
-        atlas.generate(pack_options=opts)
-        vmapping, out_indices, out_uv = atlas.get_mesh(0)
-        w, h = int(atlas.width), int(atlas.height)
-        t = out_uv[out_indices].astype(np.float64) * (w, h)
-        e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-        fill = 0.5 * float(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()) / max(w, h, 1) ** 2
-        if atlas.atlas_count == 1 and fill > best_fill:
-            best_fill = fill
-            best = {
-                "vmapping": vmapping, "indices": out_indices, "uv": out_uv, "width": w,
-                "height": h, "atlas_count": int(atlas.atlas_count),
-                "texels_per_unit": float(atlas.texels_per_unit),
-                "utilization": [float(atlas.get_utilization(i)) for i in range(atlas.atlas_count)],
-            }  # fmt: skip
-        elif best is None and pack_kw is variants[-1]:
-            best = {"atlas_count": int(atlas.atlas_count), "width": w, "height": h}
-    return best
+    atlas = xa.Atlas()
+    atlas.add_uv_mesh(uv.astype(np.float32), indices.astype(np.uint32), charts.astype(np.uint32)[:, None])
+    opts = xa.PackOptions()
+    for key, value in pack_kw.items():
+        setattr(opts, key, value)
+    atlas.generate(pack_options=opts)
+    vmapping, out_indices, out_uv = atlas.get_mesh(0)
+    return {
+        "vmapping": vmapping, "indices": out_indices, "uv": out_uv, "width": int(atlas.width),
+        "height": int(atlas.height), "atlas_count": int(atlas.atlas_count),
+        "texels_per_unit": float(atlas.texels_per_unit),
+        "utilization": [float(atlas.get_utilization(i)) for i in range(atlas.atlas_count)],
+    }  # fmt: skip
 
 
 def _exact_placement(ours: np.ndarray, packed: np.ndarray, indices: np.ndarray, chart: np.ndarray) -> np.ndarray:
@@ -206,18 +191,13 @@ def _exact_placement(ours: np.ndarray, packed: np.ndarray, indices: np.ndarray, 
     zm, wm = mean(z), mean(w)
     zc, wc = z - zm[vchart], w - wm[vchart]
     den = np.maximum(np.bincount(vchart, np.abs(zc) ** 2, n_charts), 1e-300)
-    best = None
+    fits = []
     for zz in (zc, np.conj(zc)):  # the packer may also transpose a chart (a mirror)
-        num = mean(np.conj(zz) * wc) * cnt
-        a = num / den
-        res = np.bincount(vchart, np.abs(a[vchart] * zz - wc) ** 2, n_charts)
-        fit = a[vchart] * zz + wm[vchart]
-        if best is None:
-            best, best_res = fit, res
-        else:
-            use = (res < best_res)[vchart]
-            best = np.where(use, fit, best)
-    out = best
+        a = mean(np.conj(zz) * wc) * cnt / den
+        fit = a[vchart] * zz
+        fits.append((fit + wm[vchart], np.bincount(vchart, np.abs(fit - wc) ** 2, n_charts)))
+    (same, same_res), (mirror, mirror_res) = fits
+    out = np.where((mirror_res < same_res)[vchart], mirror, same)
     return np.stack([out.real, out.imag], 1)
 
 
@@ -228,8 +208,7 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
     scale = 1024.0 / ext  # float32 keeps the charts' digits; texels_per_unit follows the scale
     world = scale / tile_size  # packed units per world unit
     tpu = float(options.texels_per_unit) / world if options.texels_per_unit else 0.0
-    auto_size = not tpu and not options.resolution
-    if auto_size:  # a fixed texel budget: the packer's grid, so its fill, does not follow the mesh
+    if not tpu and not options.resolution:  # a fixed texel budget: the packer's grid, so its fill, does not follow the mesh
         tri = layout.uv[layout.indices] * scale
         e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
         area = 0.5 * float(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum())
@@ -239,8 +218,7 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
         "texels_per_unit": tpu,
         "rotate_charts": bool(options.rotate_charts), "bilinear": True,
     }  # fmt: skip
-    variants = [pack_kw]
-    args = (layout.uv * scale, layout.indices, layout.chart_ids, variants)
+    args = (layout.uv * scale, layout.indices, layout.chart_ids, pack_kw)
     raw = run_isolated(_pack_child, *args, label=label, timeout=timeout) if isolate else _pack_child(*args)
     if raw["atlas_count"] != 1:
         raise InputError(

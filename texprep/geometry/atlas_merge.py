@@ -14,7 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from texprep.geometry.atlas_flatten import ChartSums, FaceStretch, chart_sums, face_stretch, l2_linf
-from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, boundary_segments, uv_corner_angles
+from texprep.geometry.atlas_mesh import (
+    FULL_TURN,
+    ChartMesh,
+    VertexCorners,
+    boundary_segments,
+    uv_corner_angles,
+)
 from texprep.geometry.atlas_overlap import crossings
 
 
@@ -33,23 +39,6 @@ def normalise(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray) -> np.ndarray:
     return out
 
 
-class _VertexCorners:
-    """Corners (3 f + j) of each welded vertex, as CSR."""
-
-    def __init__(self, cm: ChartMesh):
-        flat = cm.tri.reshape(-1)
-        self.order = np.argsort(flat, kind="stable")
-        self.start = np.searchsorted(flat[self.order], np.arange(len(cm.P) + 1))
-
-    def expand(self, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(row, corner) for every corner of every entry of ``verts``."""
-        lo, hi = self.start[verts], self.start[verts + 1]
-        count = hi - lo
-        row = np.repeat(np.arange(len(verts)), count)
-        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        return row, self.order[lo[row] + offset]
-
-
 def merge_charts(
     cm: ChartMesh,
     label: np.ndarray,
@@ -63,7 +52,7 @@ def merge_charts(
     """Merged chart ids (compact, -1 kept) and corner UVs; the inputs are not modified."""
     label = label.copy()
     cuv = normalise(cm, label, cuv)
-    corners = _VertexCorners(cm)
+    corners = VertexCorners(cm)
     live = np.flatnonzero(label >= 0)
     k = int(label.max()) + 1 if len(live) else 0
     fs = face_stretch(cm, np.arange(cm.nf), cuv)

@@ -19,7 +19,7 @@ class ChartMesh:
       face's own orthonormal frame (x along corner 0 -> 1), so J = [gx.u, gy.u; gx.v, gy.v].
     - dual edges ``f1``, ``f2`` (faces), ``elen`` (edge length) and the four corners
       ``c1a, c1b`` (in f1) and ``c2a, c2b`` (in f2) holding the edge's two end vertices.
-    - ``twin`` per half-edge 3 f + e (corner e -> e + 1): the opposite half-edge, or -1.
+    - ``half_edge_len`` and ``twin`` per half-edge 3 f + e (corner e -> e + 1): the opposite half-edge, or -1.
     - ``boundary_len`` per face: length of its edges that join no other face (cuts included).
     """
 
@@ -76,12 +76,30 @@ class ChartMesh:
         self.c2a = 3 * self.f2 + (h2 % 3 + 1) % 3  # h2 runs b -> a, so a is its next corner
         self.c2b = h2
         hl = np.linalg.norm(self.P[a] - self.P[b], axis=1)
+        self.half_edge_len = hl  # length of half-edge 3 f + e
         self.elen = hl[h1]
         self.twin = np.full(3 * nf, -1, dtype=np.int64)  # the other half of a chartable edge
         self.twin[h1], self.twin[h2] = h2, h1
         paired = np.zeros(3 * nf, dtype=bool)
         paired[h1] = paired[h2] = True
         self.boundary_len = np.bincount(np.flatnonzero(~paired) // 3, hl[~paired], nf)
+
+
+class VertexCorners:
+    """Corners (3 f + j) of each welded vertex, as CSR."""
+
+    def __init__(self, cm: ChartMesh):
+        flat = cm.tri.reshape(-1)
+        self.order = np.argsort(flat, kind="stable")
+        self.start = np.searchsorted(flat[self.order], np.arange(len(cm.P) + 1))
+
+    def expand(self, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(row, corner) for every corner of every entry of ``verts``."""
+        lo, hi = self.start[verts], self.start[verts + 1]
+        count = hi - lo
+        row = np.repeat(np.arange(len(verts)), count)
+        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        return row, self.order[lo[row] + offset]
 
 
 def boundary_segments(cm: ChartMesh, chart: np.ndarray, faces: np.ndarray, cuv: np.ndarray):

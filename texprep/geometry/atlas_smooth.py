@@ -12,16 +12,20 @@ from __future__ import annotations
 import numpy as np
 
 from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf
-from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, boundary_segments, uv_corner_angles
+from texprep.geometry.atlas_mesh import (
+    FULL_TURN,
+    ChartMesh,
+    VertexCorners,
+    boundary_segments,
+    uv_corner_angles,
+)
 from texprep.geometry.atlas_overlap import crossings
 
 
 def smooth_borders(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray, *, max_linf: float,
                    max_l2: float, passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    from texprep.geometry.atlas_merge import _VertexCorners
-
     label, cuv = label.copy(), cuv.copy()
-    corners = _VertexCorners(cm)
+    corners = VertexCorners(cm)
     for _ in range(passes):
         moved = _one_pass(cm, label, cuv, max_linf, max_l2, corners)
         if not moved:
@@ -53,7 +57,7 @@ def _one_pass(cm, label, cuv, max_linf, max_l2, corners) -> int:
     third = other[f, e2]
     keeps_a = (third == a_chart) | (size[a_chart] == 1)
     # shorter border: lose edges e and e+1, gain e+2 (unless it borders B's twin or nothing)
-    hl = _edge_lengths(cm)
+    hl = cm.half_edge_len
     gain = np.where(third >= 0, hl[3 * f + e2], 0.0)
     shorter = hl[3 * f + e] + hl[3 * f + e1] > gain * (1 + 1e-9)
     f, e, e1, e2, a_chart, b_chart = (x[keeps_a & shorter] for x in (f, e, e1, e2, a_chart, b_chart))
@@ -135,18 +139,5 @@ def _chart_vertex(cm, corners, label, cuv, chart: np.ndarray, vert: np.ndarray):
     return np.bincount(row, angle, len(vert)), np.bincount(row, minlength=len(vert))
 
 
-
-
 def _next(h: np.ndarray) -> np.ndarray:
     return h - h % 3 + (h % 3 + 1) % 3
-
-
-def _edge_lengths(cm: ChartMesh) -> np.ndarray:
-    if getattr(cm, "_half_edge_lengths", None) is not None:
-        return cm._half_edge_lengths
-    a = cm.tri.reshape(-1)
-    b = cm.tri[:, [1, 2, 0]].reshape(-1)
-    cm._half_edge_lengths = np.linalg.norm(cm.P[a] - cm.P[b], axis=1)
-    return cm._half_edge_lengths
-
-
