@@ -17,10 +17,10 @@ from typing import Any
 from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.unwrap import AS_IS, UnwrapOptions
+from texprep.geometry.unwrap import UnwrapOptions
 from texprep.select import uv_stage
 from texprep.types import Asset, Mesh
-from texprep.unwrap_job import literal
+from texprep.unwrap_job import literal, model_stages
 
 
 def geometry_stages(subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
@@ -63,13 +63,7 @@ def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None =
                 max_texture: int | None = 2048, texture_format: str | None = None,
                 texture_quality: int = 90, quantize: bool = True) -> list[registry.Stage]:
     """The stage list of ``texprep bake`` (options checked now, before any I/O)."""
-    model = Path(model)
-    stages = [registry.make("load", path=model)]
-    if pack is not None:
-        stages.append(registry.make("material.ingest", pack=Path(pack)))
-    elif model.suffix.lower() in (".gltf", ".glb"):
-        stages.append(registry.make("material.source", own_uvs=method == AS_IS))
-    stages.append(uv_stage(UnwrapOptions(method=method), tile_size_given=False))
+    stages = model_stages(model, UnwrapOptions(method=method), pack=pack, tile_size_given=False)
     stages += geometry_stages(subdivide, displace)
     stages.append(registry.make("textures", max_size=max_texture, format=texture_format, quality=texture_quality))
     stages.append(registry.make("export.glb", name=literal(Path(out).name), quantize=quantize))

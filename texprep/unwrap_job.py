@@ -63,16 +63,24 @@ def unwrap_stages(
     tangents: bool = True,
 ) -> list[registry.Stage]:
     """The stage list of ``texprep unwrap``: load, material, uv.METHOD, tangents, export.glb."""
+    stages = model_stages(model, options, pack=pack, tile_size_given=tile_size_given)
+    if tangents:
+        stages.append(registry.make("tangents"))
+    stages.append(registry.make("export.glb", name=literal(Path(out).name)))
+    return stages
+
+
+def model_stages(model: str | Path, options: UnwrapOptions, *, pack: str | Path | None = None,
+                 tile_size_given: bool = True) -> list[registry.Stage]:
+    """load, the material (the pack's, or a glTF's own where its UVs allow), uv.METHOD: the head
+    every job that unwraps a model file shares (unwrap, bake)."""
     model = Path(model)
     stages = [registry.make("load", path=model)]
     if pack is not None:
         stages.append(registry.make("material.ingest", pack=Path(pack)))
-    elif model.suffix.lower() in (".gltf", ".glb"):  # keep the file's own material where its UVs allow
+    elif model.suffix.lower() in (".gltf", ".glb"):
         stages.append(registry.make("material.source", own_uvs=options.method == AS_IS))
     stages.append(uv_stage(options, tile_size_given=tile_size_given))
-    if tangents:
-        stages.append(registry.make("tangents"))
-    stages.append(registry.make("export.glb", name=literal(Path(out).name)))
     return stages
 
 
