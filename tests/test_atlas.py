@@ -127,6 +127,10 @@ def test_bad_input_is_one_clear_error():
             AtlasOptions(**kw)
     with pytest.raises(InputError, match="unknown atlas option"):
         AtlasOptions.from_kwargs(max_stretch=2)
+    # a texel density whose atlas xatlas's packer cannot hold: refused up front, not a crash
+    big = Mesh(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), name="tri")
+    with pytest.raises(InputError, match="texels_per_unit"):
+        atlas_layout(big, uv_space="atlas", options=AtlasOptions(texels_per_unit=1e6))
 
 
 def test_cli_unwrap_atlas_writes_a_valid_glb(data_dir, tmp_path):

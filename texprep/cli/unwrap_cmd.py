@@ -11,7 +11,7 @@ from texprep.cli.flags import flag_errors
 from texprep.errors import InputError
 
 # library parameter -> this command's flag (library errors name parameters; docs/stages.md)
-FLAGS = {"tile_size": "--tile-size", "repeat": "--repeat", "axis": "--axis", "center": "--center",
+FLAGS = {"tile_size": "--tile-size", "texels_per_unit": "--texels-per-unit", "repeat": "--repeat", "axis": "--axis", "center": "--center",
          "caps": "--caps", "uv_space": "--uv-space", "xatlas options": "xatlas options (--resolution, "
          "--padding, --texels-per-unit, --max-chart-area, --xatlas-opt)",
          "atlas options": "atlas options (--resolution, --padding, --texels-per-unit, --atlas-opt)",

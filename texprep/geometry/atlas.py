@@ -104,6 +104,8 @@ def atlas_layout(
     if mesh.n_faces == 0:
         raise InputError(f"mesh '{mesh.name}' has no faces to unwrap")
     label = label or f"{METHOD} on '{mesh.name}'"
+    if uv_space == "atlas" and options.texels_per_unit:
+        _check_atlas_side(mesh, options.texels_per_unit)  # before the work, not as a packer crash
     positions = mesh.positions
     centre = 0.5 * (positions.min(axis=0) + positions.max(axis=0))
     cm = ChartMesh(positions - centre, mesh.indices)  # centred: the solves keep their digits
@@ -133,6 +135,20 @@ def atlas_layout(
         stats.update(packed)
     return UVLayout(layout.uv, layout.indices, layout.vmapping, METHOD, layout.chart_ids,
                     {**layout.stats, **stats})
+
+
+def _check_atlas_side(mesh: Mesh, texels_per_unit: float) -> None:
+    """The charts packed edge to edge must fit xatlas's largest atlas (its bitmaps, else a crash)."""
+    from texprep.geometry.validate import face_areas
+    from texprep.geometry.xatlas_unwrap import MAX_ATLAS_SIDE
+
+    area = float(face_areas(mesh.positions, mesh.indices).sum())
+    side = texels_per_unit * math.sqrt(area)
+    if side > MAX_ATLAS_SIDE:
+        raise InputError(
+            f"texels_per_unit {texels_per_unit:g} needs about {side:.0f}^2 texels for a surface of "
+            f"{area:.4g} units^2 (limit {MAX_ATLAS_SIDE}^2); lower texels_per_unit"
+        )
 
 
 def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> UVLayout:
