@@ -140,7 +140,10 @@ def _pool_round(
         futures: dict[Future, int] = {}
         with main_hidden(), single_threaded_workers():  # workers start inside submit()
             for index, cell in cells:
-                futures[pool.submit(pool_task, index, shippable(cell), ctx)] = index
+                try:
+                    futures[pool.submit(pool_task, index, shippable(cell), ctx)] = index
+                except BrokenProcessPool:  # a worker died while we were still submitting
+                    lost.add(index)
         todo = set(futures)
         while todo:
             done, todo = wait(todo, return_when=FIRST_COMPLETED)
