@@ -186,3 +186,16 @@ def test_weld_merges_only_vertices_that_agree_in_every_written_attribute(data_di
     assert out.n_vertices == n + 1
     for attr in ("positions", "normals", "uvs"):  # every corner keeps its values
         assert np.array_equal(getattr(out, attr)[out.indices], getattr(mesh, attr)[mesh.indices]), attr
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (2, 7), (37, 53), (64, 64)])
+def test_height_sampling_wraps_like_scipy_on_any_size_and_far_tiles(shape):
+    from texprep.geometry.displace import HeightMap, sample
+
+    rng = np.random.default_rng(sum(shape))
+    pixels = rng.random(shape)
+    uv = rng.random((5000, 2)) * 40 - 20  # twenty tiles either way
+    uv[:4] = [[0.0, 0.0], [1.0, 1.0], [-1e-12, 2.0], [0.999999999, -0.0]]  # on and beside the edges
+    hgt, wid = shape
+    want = map_coordinates(pixels, [(1.0 - uv[:, 1]) * hgt - 0.5, uv[:, 0] * wid - 0.5], order=1, mode="grid-wrap")
+    assert np.abs(sample(HeightMap(pixels, 16), uv) - want).max() < 1e-9

@@ -131,3 +131,40 @@ def test_works_from_a_script_without_main_guard(tmp_path):
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "5"
+
+
+def _modules_loaded(names: list[str]) -> dict:
+    return {n: n in sys.modules for n in names}
+
+
+def test_a_child_started_ahead_has_imported_its_module_before_the_call():
+    from texprep.isolate import Child
+
+    with Child("xml.dom.minidom") as child:  # a module nothing else in the child imports
+        got = child.call(_modules_loaded, ["xml.dom.minidom", "wave"], label="ahead")
+    assert got == {"xml.dom.minidom": True, "wave": False}
+    assert run_isolated(_modules_loaded, ["xml.dom.minidom"], label="plain") == {"xml.dom.minidom": False}
+
+
+def test_a_child_never_called_is_killed_and_its_folder_removed():
+    from texprep.isolate import Child
+
+    child = Child(__name__)
+    pid, tmp = child.proc.pid, child.tmp
+    assert os.path.isdir(tmp)
+    with child:
+        pass
+    assert not os.path.exists(tmp)
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)  # reaped: the guard and its worker are gone
+    with pytest.raises(RuntimeError, match="one call"):
+        child.call(_sleep, 0.0, label="late")
+
+
+def test_a_child_started_ahead_times_out_from_its_start():
+    from texprep.isolate import Child
+
+    with Child(__name__, timeout=1.0) as child:
+        time.sleep(1.2)  # the caller's work used the whole budget
+        with pytest.raises(NativeCrash, match="timed out after 1 s"):
+            child.call(_sleep, 5.0, label="late job")

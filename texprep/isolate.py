@@ -83,6 +83,9 @@ def _boot(argv: list[str]) -> None:
     that the parent died; either way the private temporary folder goes with it."""
     result_fd, parent, tmp = int(argv[0]), int(argv[1]), argv[2]
     _die_with_parent(parent, signal.SIGTERM)
+    if len(argv) > 3 and argv[3]:  # the call's module, imported while the parent still works
+        with contextlib.suppress(Exception):  # a failing import is reported by the call itself
+            importlib.import_module(argv[3])
     if not hasattr(os, "fork"):  # pragma: no cover - not POSIX: no guard
         _serve(result_fd)
         return
@@ -274,61 +277,99 @@ def run_isolated(
     ``timeout`` (seconds) bounds the child's whole run, start-up included; then it is killed.
     None means child_timeout() (30 min, or $TEXPREP_CHILD_TIMEOUT); math.inf means no limit.
     """
-    if timeout is None:
-        timeout = child_timeout()
-    if not timeout > 0:
-        raise ValueError(f"timeout must be > 0 seconds or None, got {timeout!r}")
-    deadline = None if math.isinf(timeout) else time.monotonic() + timeout
-    call = pickle.dumps(list(sys.path), protocol=_PROTOCOL) + pickle.dumps(
-        (func, args, kwargs), protocol=_PROTOCOL
-    )
-    _sweep_stale()
-    tmp = tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{os.getpid()}-")
-    lock_fd = _lock_folder(tmp)  # inherited by guard and worker: held while any of us lives
-    env = dict(os.environ, TMPDIR=tmp, TEMP=tmp, TMP=tmp)
-    read_fd, write_fd = os.pipe()
-    try:
-        proc = subprocess.Popen(
-            [sys.executable, "-c", _BOOT, str(write_fd), str(os.getpid()), tmp],
-            stdin=subprocess.PIPE,
-            stdout=2,  # the child's prints go to our stderr, never into a caller's stdout
-            pass_fds=(write_fd,) if lock_fd < 0 else (write_fd, lock_fd),
-            env=env,
-            start_new_session=True,  # its own process group: one killpg reaches the worker too
-        )
-    except BaseException:
-        os.close(read_fd)
-        if lock_fd >= 0:
-            os.close(lock_fd)
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    finally:
-        os.close(write_fd)  # the parent keeps no write end, so a dead child reads as EOF
-    feeder = threading.Thread(target=_feed, args=(proc.stdin, call), daemon=True)
-    try:
-        feeder.start()
-        data = _read_until_eof(read_fd, deadline)
-        if data is None:
-            raise NativeCrash(f"{label}: timed out after {timeout:g} s")
+    with Child(func.__module__, timeout=timeout) as child:
+        return child.call(func, *args, label=label, **kwargs)
+
+
+class Child:
+    """An isolated child started ahead of its one call, so its start-up (a fresh interpreter,
+    ``module``'s imports) overlaps the caller's work: ``with Child(mod) as c: ...; c.call(f, x)``.
+
+    The timeout runs from the start; leaving the ``with`` kills a child that was never called.
+    """
+
+    def __init__(self, module: str | None = None, *, timeout: float | None = None) -> None:
+        if timeout is None:
+            timeout = child_timeout()
+        if not timeout > 0:
+            raise ValueError(f"timeout must be > 0 seconds or None, got {timeout!r}")
+        self.timeout = timeout
+        self.deadline = None if math.isinf(timeout) else time.monotonic() + timeout
+        _sweep_stale()
+        self.tmp = tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{os.getpid()}-")
+        self.lock_fd = _lock_folder(self.tmp)  # inherited by guard and worker: held while any of us lives
+        env = dict(os.environ, TMPDIR=self.tmp, TEMP=self.tmp, TMP=self.tmp)
+        self.read_fd, write_fd = os.pipe()
+        self.proc: subprocess.Popen | None = None
+        self.called = False
         try:
-            proc.wait(_WAIT_S)
-        except subprocess.TimeoutExpired:
-            pass
+            self.proc = subprocess.Popen(
+                [sys.executable, "-c", _BOOT, str(write_fd), str(os.getpid()), self.tmp, module or ""],
+                stdin=subprocess.PIPE,
+                stdout=2,  # the child's prints go to our stderr, never into a caller's stdout
+                pass_fds=(write_fd,) if self.lock_fd < 0 else (write_fd, self.lock_fd),
+                env=env,
+                start_new_session=True,  # its own process group: one killpg reaches the worker too
+            )
+            with contextlib.suppress(BrokenPipeError, OSError):  # died at once: call() says how
+                self.proc.stdin.write(pickle.dumps(list(sys.path), protocol=_PROTOCOL))  # type: ignore[union-attr]
+                self.proc.stdin.flush()  # type: ignore[union-attr]
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            os.close(write_fd)  # the parent keeps no write end, so a dead child reads as EOF
+
+    def __enter__(self) -> Child:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def call(self, func: Callable[..., Any], *args: Any, label: str, **kwargs: Any) -> Any:
+        """``func(*args, **kwargs)`` in the child (once); its errors and crashes as in run_isolated."""
+        if self.called or self.proc is None:
+            raise RuntimeError("a Child runs one call")
+        self.called = True
+        proc = self.proc
+        call = pickle.dumps((func, args, kwargs), protocol=_PROTOCOL)
+        feeder = threading.Thread(target=_feed, args=(proc.stdin, call), daemon=True)
         try:
-            status, payload = pickle.loads(data)
-        except Exception:  # empty or cut short: the child died before it finished writing
-            raise NativeCrash(f"{label}: {_exit_reason(proc.poll())}") from None
-    finally:
-        os.close(read_fd)
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(proc.pid, signal.SIGKILL)  # guard and worker alike
-            proc.kill()
-        proc.wait()
-        feeder.join(_WAIT_S)
-        shutil.rmtree(tmp, ignore_errors=True)
-        if lock_fd >= 0:
-            os.close(lock_fd)
-    if status == "ok":
-        return payload
-    raise _rebuild(payload, label)
+            feeder.start()
+            data = _read_until_eof(self.read_fd, self.deadline)
+            if data is None:
+                raise NativeCrash(f"{label}: timed out after {self.timeout:g} s")
+            try:
+                proc.wait(_WAIT_S)
+            except subprocess.TimeoutExpired:
+                pass
+            try:
+                status, payload = pickle.loads(data)
+            except Exception:  # empty or cut short: the child died before it finished writing
+                raise NativeCrash(f"{label}: {_exit_reason(proc.poll())}") from None
+        finally:
+            self.close()
+            feeder.join(_WAIT_S)
+        if status == "ok":
+            return payload
+        raise _rebuild(payload, label)
+
+    def close(self) -> None:
+        """Kill the child's process group if it still runs; remove its folder (idempotent)."""
+        if self.read_fd >= 0:
+            os.close(self.read_fd)
+            self.read_fd = -1
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(proc.pid, signal.SIGKILL)  # guard and worker alike
+                proc.kill()
+            proc.wait()
+            if not self.called and proc.stdin is not None:
+                with contextlib.suppress(OSError):
+                    proc.stdin.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        if self.lock_fd >= 0:
+            os.close(self.lock_fd)
+            self.lock_fd = -1

@@ -91,11 +91,6 @@ def atlas_layout(
     Output vertex i copies source vertex ``vmapping[i]``: vertices are split where charts meet
     and nowhere else. ``isolate``/``timeout`` apply to the native packing of ``"atlas"``.
     """
-    from texprep.geometry.atlas_merge import merge_charts, normalise
-    from texprep.geometry.atlas_mesh import ChartMesh
-    from texprep.geometry.atlas_seeds import initial_charts
-    from texprep.geometry.atlas_smooth import smooth_borders
-
     options = options or AtlasOptions()
     if uv_space not in ("tiles", "atlas"):
         raise InputError(f"uv_space must be 'tiles' or 'atlas', got {uv_space!r}")
@@ -106,6 +101,25 @@ def atlas_layout(
     label = label or f"{METHOD} on '{mesh.name}'"
     if uv_space == "atlas" and options.texels_per_unit:
         _check_atlas_side(mesh, options.texels_per_unit)  # before the work, not as a packer crash
+    if uv_space == "atlas" and isolate:
+        from texprep.isolate import Child
+
+        # the packer's child starts now: its interpreter and imports overlap the charting
+        with Child(PACK_MODULE, timeout=timeout) as child:
+            return _charts(mesh, options, tile_size, uv_space, child, label)
+    return _charts(mesh, options, tile_size, uv_space, None, label)
+
+
+PACK_MODULE = "texprep.geometry.atlas_pack"
+
+
+def _charts(mesh: Mesh, options: AtlasOptions, tile_size: float, uv_space: str, child, label: str) -> UVLayout:
+    """atlas_layout's work; ``child`` (a started texprep.isolate.Child) packs, None: in process."""
+    from texprep.geometry.atlas_merge import merge_charts, normalise
+    from texprep.geometry.atlas_mesh import ChartMesh
+    from texprep.geometry.atlas_seeds import initial_charts
+    from texprep.geometry.atlas_smooth import smooth_borders
+
     positions = mesh.positions
     centre = 0.5 * (positions.min(axis=0) + positions.max(axis=0))
     cm = ChartMesh(positions - centre, mesh.indices)  # centred: the solves keep their digits
@@ -131,7 +145,7 @@ def atlas_layout(
         "seed_charts": n_seed, "ignored_faces": int(unused.sum()), "options": asdict(options),
     }  # fmt: skip
     if uv_space == "atlas":
-        layout, packed = _pack(layout, options, tile_size, isolate, label, timeout)
+        layout, packed = _pack(layout, options, tile_size, child, label)
         stats.update(packed)
     return UVLayout(layout.uv, layout.indices, layout.vmapping, METHOD, layout.chart_ids,
                     {**layout.stats, **stats})
@@ -169,25 +183,6 @@ def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> 
     return UVLayout(flat[corners] / tile_size, rank[ids].reshape(-1, 3), src[corners], METHOD, chart)
 
 
-def _pack_child(uv: np.ndarray, indices: np.ndarray, charts: np.ndarray, pack_kw: dict) -> dict:
-    """xatlas packs the given charts (material = chart, so overlapping charts stay apart)."""
-    import xatlas as xa
-
-    atlas = xa.Atlas()
-    atlas.add_uv_mesh(uv.astype(np.float32), indices.astype(np.uint32), charts.astype(np.uint32)[:, None])
-    opts = xa.PackOptions()
-    for key, value in pack_kw.items():
-        setattr(opts, key, value)
-    atlas.generate(pack_options=opts)
-    vmapping, out_indices, out_uv = atlas.get_mesh(0)
-    return {
-        "vmapping": vmapping, "indices": out_indices, "uv": out_uv, "width": int(atlas.width),
-        "height": int(atlas.height), "atlas_count": int(atlas.atlas_count),
-        "texels_per_unit": float(atlas.texels_per_unit),
-        "utilization": [float(atlas.get_utilization(i)) for i in range(atlas.atlas_count)],
-    }  # fmt: skip
-
-
 def _exact_placement(ours: np.ndarray, packed: np.ndarray, indices: np.ndarray, chart: np.ndarray) -> np.ndarray:
     """Our float64 charts moved where the packer put them (its float32 UVs bend slivers).
 
@@ -217,8 +212,8 @@ def _exact_placement(ours: np.ndarray, packed: np.ndarray, indices: np.ndarray, 
     return np.stack([out.real, out.imag], 1)
 
 
-def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bool, label: str, timeout):
-    from texprep.isolate import run_isolated
+def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, child, label: str):
+    from texprep.geometry.atlas_pack import pack_child
 
     ext = float(np.ptp(layout.uv, axis=0).max()) or 1.0
     scale = 1024.0 / ext  # float32 keeps the charts' digits; texels_per_unit follows the scale
@@ -235,7 +230,7 @@ def _pack(layout: UVLayout, options: AtlasOptions, tile_size: float, isolate: bo
         "rotate_charts": bool(options.rotate_charts), "bilinear": True,
     }  # fmt: skip
     args = (layout.uv * scale, layout.indices, layout.chart_ids, pack_kw)
-    raw = run_isolated(_pack_child, *args, label=label, timeout=timeout) if isolate else _pack_child(*args)
+    raw = child.call(pack_child, *args, label=label) if child is not None else pack_child(*args)
     if raw["atlas_count"] != 1:
         raise InputError(
             f"{label}: the charts need {raw['atlas_count']} atlases of {raw['width']}x{raw['height']}; "

@@ -61,12 +61,23 @@ def sample(height: HeightMap, uv: np.ndarray) -> np.ndarray:
     y = (1.0 - uv[:, 1]) * hgt - 0.5  # image rows run down, v runs up
     x0, y0 = np.floor(x), np.floor(y)
     fx, fy = x - x0, y - y0
-    xi0, yi0 = x0.astype(np.int64) % wid, y0.astype(np.int64) % hgt
-    xi1, yi1 = (xi0 + 1) % wid, (yi0 + 1) % hgt
-    p = height.pixels
-    top = p[yi0, xi0] * (1 - fx) + p[yi0, xi1] * fx
-    bottom = p[yi1, xi0] * (1 - fx) + p[yi1, xi1] * fx
+    xi0, row0 = _wrap(x0, wid), _wrap(y0, hgt) * wid
+    xi1 = xi0 + 1
+    xi1[xi1 == wid] = 0
+    row1 = row0 + wid
+    row1[row1 == hgt * wid] = 0
+    p = height.pixels.reshape(-1)  # flat takes: cheaper than 2-D fancy indexing
+    top = p.take(row0 + xi0) * (1 - fx) + p.take(row0 + xi1) * fx
+    bottom = p.take(row1 + xi0) * (1 - fx) + p.take(row1 + xi1) * fx
     return top * (1 - fy) + bottom * fy
+
+
+def _wrap(i: np.ndarray, n: int) -> np.ndarray:
+    """Integer-valued floats ``i`` modulo ``n`` as indices (float floor: no int64 division)."""
+    r = i - n * np.floor(i / n)
+    r[r >= n] -= n  # a rounded quotient is off by one at most
+    r[r < 0] += n
+    return r.astype(np.intp)
 
 
 def uv_area(uvs: np.ndarray, uv_faces: np.ndarray) -> float:
