@@ -8,7 +8,8 @@ Each measurement runs in a fresh child process (wall time best of --repeat, peak
 2. The job as a user sees it: `texprep bake max-planck.obj --pack metal_plate --method atlas
    --subdivide auto --max-faces 480000`, the whole command in a fresh process (start-up
    included), with the pack cache cold (a new $XDG_CACHE_HOME: the pack is ingested) and warm
-   (the ingested pack reused), quantized (the default) and --no-quantize. Then the same job in
+   (the ingested pack reused), quantized (the default) and --no-quantize. The command runs as
+   an installed one does: bytecode compiled first, PYTHONDONTWRITEBYTECODE dropped (timing.py). Then the same job in
    process with each stage timed (registry progress timestamps; `measure` = the unwrap's L2; `export.glb` includes the
    displaced surface's L2, measured in a thread beside it).
    Blender is not installed here: its figure (3.42 s, 480k tris, 51.8 MB, Blender 5.0, from
@@ -28,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import best_of
+from timing import best_of, installed_like_env
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -88,7 +89,7 @@ def _job_cli(model: str, pack: str, cache: Path, quantize: bool, repeat: int) ->
     out = Path(tempfile.mkdtemp()) / "mp.glb"
     best, cpu, summary = float("inf"), float("inf"), {}
     for _ in range(repeat):
-        env = {**os.environ, "XDG_CACHE_HOME": str(cache or tempfile.mkdtemp())}
+        env = {**installed_like_env(REPO / "texprep"), "XDG_CACHE_HOME": str(cache or tempfile.mkdtemp())}
         cmd = [sys.executable, "-m", "texprep", "bake", model, "--pack", pack, *JOB_ARGS, "-o", str(out),
                "--overwrite", "--json", "--quantize" if quantize else "--no-quantize"]
         r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 
@@ -14,3 +15,18 @@ def best_of(fn: Callable[[], object], repeat: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+@functools.cache  # compile once per run of a benchmark
+def installed_like_env(root) -> dict[str, str]:
+    """The environment of a command run as an installed texprep runs: bytecode compiled (pip
+    compiles a wheel's modules at install), so no run pays for compiling source; a
+    PYTHONDONTWRITEBYTECODE inherited from a sandbox would make every run compile again."""
+    import compileall
+    import os
+    import sysconfig
+
+    compileall.compile_dir(str(root), quiet=2, workers=0)
+    compileall.compile_dir(sysconfig.get_paths()["purelib"], quiet=2, workers=0)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return dict(env)

@@ -1,18 +1,16 @@
 """Stage ``material.ingest``: attach a texture pack, ingested once into the run's shared cache.
 
 A raw pack (folder or .zip) is ingested into ``cache/packs/<name>-<fingerprint>``: built in a
-temporary folder beside it and renamed in, so when parallel cells ingest the same pack the
-first rename wins and the others load its result. An already ingested folder (material.json)
-loads as it is.
+marked staging folder beside it and swapped in whole (texprep/atomic.py), so parallel cells
+that ingest the same pack each see a whole copy; the folder is then trimmed to its size bound
+(texprep/pack_cache.py). An already ingested folder (material.json) loads as it is.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import shutil
 import tempfile
 import zipfile
 from dataclasses import asdict, dataclass
@@ -85,25 +83,22 @@ def content_fingerprint(src: Path, options: IngestOptions) -> str:
 def cached_ingest(src: Path, name: str, options: IngestOptions, cache: Path) -> MaterialPack:
     """The pack ingested into ``cache/packs/<name>-<fp>``; the first of racing writers wins."""
     from texprep.ingest import MANIFEST_NAME, ingest_pack, load_pack
+    from texprep.pack_cache import limit_bytes, touch, trim
 
+    limit = limit_bytes()  # a bad $TEXPREP_CACHE_MB fails before the work
     dest = cache / "packs" / f"{_safe(name)}-{content_fingerprint(src, options)[:16]}"
     if (dest / MANIFEST_NAME).is_file():
+        touch(dest)
         return load_pack(dest)
     try:
         dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
     except OSError as exc:
         raise InputError(f"cannot create the pack cache: {exc.strerror}", dest.parent) from None
-    try:
-        ingest_pack(src, tmp / "pack", res=options.res, normal_convention=options.normal_convention,
-                    tile_size_m=options.tile_size_m)
-        try:
-            os.rename(tmp / "pack", dest)  # atomic; fails if another cell's copy is already there
-        except OSError:
-            if not (dest / MANIFEST_NAME).is_file():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    # a marked staging folder swapped in whole (texprep/atomic.py): a killed ingest's leftovers
+    # are removed by the next; a racing writer's identical copy may replace ours, never half
+    ingest_pack(src, dest, res=options.res, normal_convention=options.normal_convention,
+                tile_size_m=options.tile_size_m)
+    trim(dest.parent, keep=dest, limit=limit)
     return load_pack(dest)
 
 
