@@ -199,3 +199,18 @@ def test_height_sampling_wraps_like_scipy_on_any_size_and_far_tiles(shape):
     hgt, wid = shape
     want = map_coordinates(pixels, [(1.0 - uv[:, 1]) * hgt - 0.5, uv[:, 0] * wid - 0.5], order=1, mode="grid-wrap")
     assert np.abs(sample(HeightMap(pixels, 16), uv) - want).max() < 1e-9
+
+
+def test_rows_grouped_by_hash_are_the_bit_identical_groups_of_np_unique():
+    from texprep.geometry.subdivide import same_rows
+
+    rng = np.random.default_rng(7)
+    base = rng.random((500, 12)).astype(np.float32)
+    rows = base[rng.integers(0, 500, 3000)]
+    rows[:5, 0], rows[5:10, 0] = -0.0, 0.0  # equal as floats, not as bits: kept apart
+    rows[10:15, 1] = np.float32("nan")
+    rows = np.ascontiguousarray(rows)
+    first, inverse = same_rows(rows)
+    _, f0, i0 = np.unique(rows.view(np.dtype((np.void, 48))).ravel(), return_index=True, return_inverse=True)
+    assert np.array_equal(first[inverse], f0[i0.ravel()])  # same partition, same first copy
+    assert np.array_equal(rows[first[inverse]].view(np.uint32), rows.view(np.uint32))

@@ -169,12 +169,31 @@ def boundary_edges(faces: np.ndarray, n: int) -> int:
     return int((np.bincount(slot_edge.ravel()) == 1).sum())
 
 
+def same_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each group, group of each row) of bit-identical rows of a contiguous
+    4-byte (n, k) array: np.unique's index and inverse up to the groups' order. Rows are grouped
+    by a 64-bit hash of their words (a sort of integers, not of byte strings), then checked
+    bit for bit; any collision takes np.unique on the bytes."""
+    words = rows.view(np.uint32)
+    h = np.full(len(rows), 0xCBF29CE484222325, np.uint64)  # FNV-1a over the row's words
+    prime = np.uint64(0x100000001B3)
+    for j in range(words.shape[1]):
+        h ^= words[:, j]
+        h *= prime
+    _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    if not np.array_equal(words[first[inverse]], words):  # a collision: group by the bytes
+        view = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+        _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
+        inverse = inverse.ravel()
+    return first, inverse
+
+
 def weld_vertices(mesh: Mesh) -> Mesh:
     """Merge vertices whose written (float32) position, normal, UVs and tangent all agree."""
     cols = [mesh.positions, mesh.normals, mesh.uvs, mesh.uvs1, mesh.tangents]
     rows = np.ascontiguousarray(np.column_stack([c.astype(np.float32) for c in cols if c is not None]))
-    view = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
-    _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
+    first, inverse = same_rows(rows)
     if len(first) == mesh.n_vertices:
         return mesh
     kept = np.sort(first)  # first copies in their original order: deterministic output
