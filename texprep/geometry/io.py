@@ -103,7 +103,7 @@ def _read_bounded(path: Path, size: int) -> bytes:
 def _read_obj(path: Path, size: int) -> list[_Part]:
     from texprep.geometry.obj import read_obj
 
-    obj = read_obj(path, _read_bounded(path, size))
+    obj = read_obj(path, size=size)  # read in chunks: the whole text is never held
     return [_Part(obj.positions, obj.faces, obj.normals, obj.uvs)]
 
 

@@ -10,7 +10,9 @@ corners of polygons are fan-triangulated, and a corner is one output vertex per 
 (v, vt, vn) triple, so UV and normal seams stay split as trimesh splits them. Blocks whose
 lines all have one shape (what exporters write) take a fast path checked on the text without
 its numbers (one bytes.translate); any other block takes the general path, which words every
-error (docs/loading.md; tests/test_readers_obj.py runs both on the same files).
+error (docs/loading.md; tests/test_readers_obj.py runs both on the same files). read_obj first
+tries obj_stream.py, which reads a regular file in chunks without holding its text, with the
+same checks and assemble(); this parser reads whatever that one leaves to it.
 """
 
 from __future__ import annotations
@@ -45,14 +47,29 @@ class ObjMesh:
     mtllibs: list[str] = field(default_factory=list)
 
 
-def read_obj(path: str | Path, data: bytes | None = None) -> ObjMesh:
-    """Parse an OBJ file (or its bytes ``data``); raise InputError naming the bad line."""
+def read_obj(path: str | Path, data: bytes | None = None, *, size: int | None = None) -> ObjMesh:
+    """Parse an OBJ file (or its bytes ``data``); raise InputError naming the bad line.
+    ``size``: the file's size as checked (one that changes while it is read is refused)."""
+    from texprep.geometry.obj_stream import read_regular
+
     path = Path(path)
+    mesh = read_regular(path, data, size)  # a regular file, about 1 MB at a time
+    if mesh is not None:
+        return mesh
     if data is None:
-        data = path.read_bytes()
+        data = _read_all(path, size)
     if b"\x00" in data:
         raise InputError("not a text OBJ file (it contains binary data)", path)
     return _Parser(path, data).run()
+
+
+def _read_all(path: Path, size: int | None) -> bytes:
+    """The file's bytes, refused if its size is not the ``size`` its size check saw."""
+    with open(path, "rb") as fh:
+        data = fh.read() if size is None else fh.read(size + 1)
+    if size is not None and len(data) != size:
+        raise InputError("file changed size while it was read", path)
+    return data
 
 
 class _Parser:
@@ -219,7 +236,6 @@ class _Parser:
         k, corner_line, ints, per, has_vt, has_vn = parsed
         # one corner form (the fields are strided views) and / or one polygon size (a fixed fan)
         uniform = all(bool((a == a[0]).all()) for a in (per, has_vt, has_vn))
-        same_k = bool((k == k[0]).all())
         table = first = None
         lo = hi = [None] * 3
         if uniform:  # every corner has the same fields: strided views, no gathers
@@ -250,50 +266,9 @@ class _Parser:
                 vn_idx = got if len(sel) == len(corner_line) else None
         # checked: free the parsed fields before the gathers
         del parsed, ints, per, corner_line, has_vt, has_vn, fields, table, first, lo, hi
-        # fan triangulation: corners (0, i, i+1) of each polygon
-        n_tri = k - 2
-        if same_k:
-            kk = int(k[0])
-            face_of = np.repeat(np.arange(len(k)), kk - 2) if kk > 3 else np.arange(len(k))
-            fan = np.array([[0, i, i + 1] for i in range(1, kk - 1)])  # (kk - 2, 3)
-            tri_corners = None  # triangles only: corners 3t, 3t + 1, 3t + 2 (no gather)
-            if kk > 3:
-                tri_corners = ((np.arange(len(k)) * kk)[:, None, None] + fan).reshape(-1, 3)
-        else:
-            face_of = np.repeat(np.arange(len(k)), n_tri)
-            corner0 = np.concatenate([[0], np.cumsum(k)[:-1]])
-            step = np.arange(len(face_of)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
-            c0 = corner0[face_of]
-            tri_corners = np.stack([c0, c0 + step, c0 + step + 1], axis=1)
-        if vt_idx is None and vn_idx is None:
-            # unreferenced v lines are dropped (as trimesh does), the rest keep their order
-            used = np.zeros(len(pos), bool)
-            used[v_idx] = True
-            positions, uvs, normals = pos[used], None, None
-            tris = (np.cumsum(used) - 1)[_corners(v_idx, tri_corners)]
-        else:
-            corner_vertex, inverse = _distinct_corners(v_idx, vt_idx, vn_idx, len(pos))
-            has_uv, has_normal = vt_idx is not None, vn_idx is not None
-            del v_idx, vt_idx, vn_idx
-            positions = pos[corner_vertex[:, 0]]
-            uvs = vt[corner_vertex[:, 1]] if has_uv else None
-            normals = vn[corner_vertex[:, 2]] if has_normal else None
-            tris = _corners(inverse, tri_corners)
-        tri_line = lines[face_of]
-        mats, face_mat, groups, face_group, libs = self.names(tri_line)
-        return ObjMesh(
-            positions=positions,
-            faces=tris,
-            uvs=uvs,
-            normals=normals,
-            face_line=self.line_no(tri_line),
-            face_material=face_mat,
-            face_group=face_group,
-            materials=mats,
-            groups=groups,
-            mtllibs=libs,
-        )
-
+        idx = [v_idx, vt_idx, vn_idx]
+        del v_idx, vt_idx, vn_idx  # assemble empties idx: each is freed once used
+        return assemble(pos, vt, vn, idx, k, lines, self.names, self.line_no)
 
     def general_faces(self, text: bytes, lines: np.ndarray):
         """(corners per line, line of each corner, ints, fields per corner, has vt, has vn)."""
@@ -369,26 +344,99 @@ class _Parser:
         """Material and group per triangle from usemtl / g / o lines, and the mtllib names."""
         # only lines starting like usemtl, g, o, mtllib: blank and comment lines are skipped
         other = np.flatnonzero((self.kind < 0) & np.isin(self.c0, list(b"ugom")))
-        mats: list[str] = []
-        groups: list[str] = []
-        libs: list[str] = []
-        mat_at, mat_id, grp_at, grp_id = [], [], [], []
+        entries = []
         for line in other:
-            words = self.data[self.starts[line] : self.ends[line]].split(maxsplit=1)
-            if not words or words[0] not in (b"usemtl", b"g", b"o", b"mtllib"):
-                continue
-            name = words[1].strip().decode("utf-8", "replace") if len(words) > 1 else ""
-            if words[0] == b"mtllib":
-                libs.extend(name.split())
-                continue
-            table, at, ids = (
-                (mats, mat_at, mat_id) if words[0] == b"usemtl" else (groups, grp_at, grp_id)
-            )
-            if name not in table:
-                table.append(name)
-            at.append(line)
-            ids.append(table.index(name))
-        return mats, _state(tri_line, mat_at, mat_id), groups, _state(tri_line, grp_at, grp_id), libs
+            entry = name_entry(self.data[self.starts[line] : self.ends[line]])
+            if entry is not None:
+                entries.append((line, *entry))
+        return names_per_triangle(entries, tri_line)
+
+
+def name_entry(line: bytes) -> tuple[bytes, str] | None:
+    """(keyword, name) of a usemtl / g / o / mtllib line (comment removed), else None."""
+    words = line.split(maxsplit=1)
+    if not words or words[0] not in (b"usemtl", b"g", b"o", b"mtllib"):
+        return None
+    return words[0], words[1].strip().decode("utf-8", "replace") if len(words) > 1 else ""
+
+
+def names_per_triangle(entries: list, tri_line: np.ndarray):
+    """(materials, material per triangle, groups, group per triangle, mtllibs) from the
+    (line, keyword, name) entries in file order."""
+    mats: dict[str, int] = {}  # name -> id, in order of first use (a list search was O(n^2))
+    groups: dict[str, int] = {}
+    libs: list[str] = []
+    mat_at, mat_id, grp_at, grp_id = [], [], [], []
+    for line, word, name in entries:
+        if word == b"mtllib":
+            libs.extend(name.split())
+            continue
+        table, at, ids = (mats, mat_at, mat_id) if word == b"usemtl" else (groups, grp_at, grp_id)
+        at.append(line)
+        ids.append(table.setdefault(name, len(table)))
+    return (list(mats), _state(tri_line, mat_at, mat_id), list(groups),
+            _state(tri_line, grp_at, grp_id), libs)
+
+
+def assemble(pos, vt, vn, idx, k, lines, names, line_no) -> ObjMesh:
+    """The ObjMesh of checked 0-based corner indices ``idx`` = [v, vt or None, vn or None]
+    (emptied here, so each is freed once used): ``k`` corners on each f line (``lines``: their
+    line indices, or a function making them), fan-triangulated; ``names`` and ``line_no`` map
+    each triangle's line to its names and its 1-based file line."""
+    v_idx, vt_idx, vn_idx = idx
+    idx.clear()
+    n_tri = k - 2
+    if bool((k == k[0]).all()):
+        kk = int(k[0])
+        face_of = np.repeat(np.arange(len(k)), kk - 2) if kk > 3 else None  # None: triangles
+        fan = np.array([[0, i, i + 1] for i in range(1, kk - 1)])  # (kk - 2, 3)
+        tri_corners = None  # triangles only: corners 3t, 3t + 1, 3t + 2 (no gather)
+        if kk > 3:
+            tri_corners = ((np.arange(len(k)) * kk)[:, None, None] + fan).reshape(-1, 3)
+    else:
+        face_of = np.repeat(np.arange(len(k)), n_tri)
+        corner0 = np.concatenate([[0], np.cumsum(k)[:-1]])
+        step = np.arange(len(face_of)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+        c0 = corner0[face_of]
+        tri_corners = np.stack([c0, c0 + step, c0 + step + 1], axis=1)
+    if vt_idx is None and vn_idx is None:
+        # unreferenced v lines are dropped (as trimesh does), the rest keep their order
+        used = np.zeros(len(pos), bool)
+        used[v_idx] = True
+        positions, uvs, normals = (pos if used.all() else pos[used]), None, None
+        tris = (np.cumsum(used) - 1)[_corners(v_idx, tri_corners)]
+    else:
+        has_uv, has_normal = vt_idx is not None, vn_idx is not None
+        idx = [v_idx, vt_idx, vn_idx]
+        del v_idx, vt_idx, vn_idx  # _distinct_corners frees each once it is done with it
+        corner_vertex, inverse = _distinct_corners(idx, len(pos))
+        positions = _take(pos, corner_vertex[:, 0])
+        uvs = _take(vt, corner_vertex[:, 1]) if has_uv else None
+        normals = _take(vn, corner_vertex[:, 2]) if has_normal else None
+        del corner_vertex
+        tris = _corners(inverse, tri_corners)
+    lines = lines() if callable(lines) else lines  # made only now: not held with the corners
+    tri_line = lines if face_of is None else lines[face_of]
+    mats, face_mat, groups, face_group, libs = names(tri_line)
+    return ObjMesh(
+        positions=positions,
+        faces=tris,
+        uvs=uvs,
+        normals=normals,
+        face_line=line_no(tri_line),
+        face_material=face_mat,
+        face_group=face_group,
+        materials=mats,
+        groups=groups,
+        mtllibs=libs,
+    )
+
+
+def _take(values: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``values[rows]``; ``values`` itself (no copy) when ``rows`` is 0, 1, ..., len - 1."""
+    if len(rows) == len(values) and np.array_equal(rows, np.arange(len(values))):
+        return values
+    return values[rows]
 
 
 _F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
@@ -483,7 +531,12 @@ def _indented(data: bytes, starts: np.ndarray, ends: np.ndarray, buf: np.ndarray
 
 def _corners(per_corner: np.ndarray, tri_corners: np.ndarray | None) -> np.ndarray:
     """(T, 3) values of each triangle's corners; None: the corners are already in triangles."""
-    return per_corner.reshape(-1, 3) if tri_corners is None else per_corner[tri_corners]
+    if tri_corners is not None:
+        return per_corner[tri_corners]
+    if per_corner.base is None and per_corner.flags.c_contiguous:
+        per_corner.shape = (-1, 3)  # in place: an array of its own, which Mesh need not copy
+        return per_corner
+    return per_corner.reshape(-1, 3)
 
 
 def _per_token(marks: np.ndarray, tok: np.ndarray) -> np.ndarray:
@@ -500,39 +553,48 @@ def _token_starts(a: np.ndarray) -> np.ndarray:
 
 def _state(tri_line: np.ndarray, at: list[int], ids: list[int]) -> np.ndarray:
     """For each triangle, the id set by the last statement above its line (-1 if none)."""
-    if not at:
-        return np.full(len(tri_line), -1, np.int64)
-    if at[-1] < tri_line[0]:  # the usual case: one state set above every face
-        return np.full(len(tri_line), ids[-1], np.int64)
+    if not at or at[-1] < tri_line[0]:  # the usual case: one state above every face, or none
+        # one value for all: a read-only broadcast view (no per-triangle memory)
+        return np.broadcast_to(np.int64(ids[-1] if at else -1), (len(tri_line),))
     j = np.searchsorted(np.asarray(at), tri_line, side="right") - 1
     return np.where(j >= 0, np.asarray(ids, np.int64)[np.maximum(j, 0)], -1)
 
 
-def _distinct_corners(
-    v: np.ndarray, vt: np.ndarray | None, vn: np.ndarray | None, n_pos: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """(distinct (v, vt, vn) rows sorted by v, inverse); no sort when each v has one vt/vn."""
-    cols = [np.zeros_like(v) if a is None else a for a in (vt, vn)]
+def _distinct_corners(idx: list, n_pos: int) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct (v, vt, vn) rows sorted by v, inverse) of the columns ``idx`` = [v, vt or
+    None, vn or None], emptied as they are used; no sort when each v has one vt / vn."""
+    v = idx[0]
     used = np.zeros(n_pos, bool)
     used[v] = True
     seen = []
-    for a in cols:
+    for a in idx[1:]:
+        if a is None:
+            seen.append(np.zeros(n_pos, np.int64))
+            continue
         if a is v or np.array_equal(a, v):  # 'f 1/1/1 ...': the same index, one value per v
             seen.append(np.arange(n_pos))
             continue
         first = np.zeros(n_pos, np.int64)
         first[v] = a  # the last write wins; if any corner disagrees, v has two values
         if not (first[v] == a).all():
-            return _unique_rows(np.stack([v, *cols], axis=1))
+            key = np.stack([v, *(np.zeros_like(v) if c is None else c for c in idx[1:])], axis=1)
+            idx.clear()
+            del v, a, first, seen
+            return _unique_rows(key)
         seen.append(first)
-    # no seams: one output vertex per used v, in v order
-    idx = np.flatnonzero(used)
-    remap = np.cumsum(used) - 1
-    return np.column_stack([idx, seen[0][idx], seen[1][idx]]), remap[v]
+    idx.clear()  # no seams: one output vertex per used v, in v order
+    a = None  # the last column: freed before the inverse is made
+    keep = np.flatnonzero(used)
+    every = bool(used.all())
+    remap = None if every else np.cumsum(used) - 1
+    del used
+    rows = np.column_stack([keep, seen[0][keep], seen[1][keep]])
+    return rows, v.astype(np.int64) if every else remap[v]  # every v used: v is the inverse
 
 
 def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(distinct rows, inverse) of a non-negative int64 (C, 3) array, fast for big meshes."""
+    """(distinct rows, inverse) of a non-negative int (C, 3) array, fast for big meshes."""
+    key = key.astype(np.int64, copy=False)  # int32 columns: the packed key needs 64 bits
     span = key.max(axis=0) + 1
     if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
         flat = (key[:, 0] * span[1] + key[:, 1]) * span[2] + key[:, 2]
