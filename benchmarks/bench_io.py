@@ -7,10 +7,11 @@ a fresh child process (so peak RSS is its own): time is the best of ``--repeat``
 file (warm page cache), memory is the child's peak RSS above its RSS after imports, against the
 size of the arrays it returns. Then the start-up of ``texprep --help`` and the whole
 ``texprep unwrap --method spherical`` of the 1.1M OBJ (wall time and peak RSS) and each of its
-steps (load, uv.spherical, tangents, export.glb, the summary's measure) timed on its own, and
-the part after the load as the command runs it against the summary's measure in a thread beside
-tangents and export.glb; ``texprep unwrap --help`` and the unwrap of a 730-triangle model give
-the start-up of the command and of all its imports.
+steps (load, uv.spherical, tangents, export.glb, the summary's measure) timed on its own (with
+the command's small_pages), and the part after the load as the command runs it (the summary's
+measure in a thread beside tangents and export.glb, unwrap_job._run_and_measure) against the
+same in order; ``texprep unwrap --help`` and the unwrap of a 730-triangle model give the
+start-up of the command and of all its imports.
 Goals (issue 12, docs/loading.md): OBJ <= 1.0 s, PLY <= 0.3 s, glb <= 0.2 s, memory <= 3x the
 arrays; start-up <= 0.4 s; the unwrap <= 2 s and 1 GB.
 
@@ -121,6 +122,8 @@ import json, sys, time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
+from texprep.cli.unwrap_cmd import small_pages
+small_pages()  # as the command does (no huge pages): the steps are the command's
 from texprep import registry
 from texprep.context import RunContext
 from texprep.geometry.unwrap import UnwrapOptions
@@ -138,8 +141,8 @@ for _ in range(repeat):
     t = time.perf_counter()
     _measure_written(asset, opts, 1.0)
     best["measure (summary)"] = min(best.get("measure (summary)", 1e9), time.perf_counter() - t)
-# after the load, unwrap_file's order (every stage, then the measure) against the measure in a
-# thread beside tangents and export.glb (measured, not taken: docs/loading.md), alternating
+# after the load: in order (every stage, then the measure) against unwrap_file's order (the
+# measure in a thread beside tangents and export.glb, _run_and_measure), alternating
 loaded = registry.run(unwrap_stages(model, out, opts)[:1], None, ctx)
 rest = unwrap_stages(model, out, opts)[1:]
 split = 1 + next(i for i, s in enumerate(rest) if s.name.startswith("uv."))
@@ -233,12 +236,14 @@ def main() -> None:
         # its steps, best of --repeat each; the ratio is each step's share of the whole command
         steps = steps_in_child(big["obj"], glb, args.repeat)
         serial, threaded = steps.pop("after load, serial"), steps.pop("after load, threaded")
-        print(f"  after the load: every stage then the measure (unwrap_file) {serial:.2f} s, the "
-              f"measure in a thread beside tangents and export.glb {threaded:.2f} s, "
+        print(f"  after the load: every stage then the measure {serial:.2f} s, the measure in a "
+              f"thread beside tangents and export.glb (unwrap_file) {threaded:.2f} s, "
               f"ratio {serial / threaded:.2f}x")
         for name, sec in steps.items():
             print(f"  step {name:<20}{sec:>6.2f} s  {sec / unwrap_s:>5.0%} of the command")
-        rest = unwrap_s - sum(steps.values())
+        # the measure is hidden beside tangents and export.glb: the rest is what load and the
+        # threaded part after it leave of the command
+        rest = unwrap_s - steps["load"] - threaded
         print(f"  step {'start-up and rest':<20}{rest:>6.2f} s  {rest / unwrap_s:>5.0%} of the command")
     print(f"load average after {os.getloadavg()[0]:.2f}")
 

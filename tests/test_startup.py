@@ -76,3 +76,23 @@ def test_help_is_light(argv):
     got = _probe(*argv)
     assert got["code"] == 0
     assert got["loaded"] == [], f"texprep {' '.join(argv)} imported {got['loaded']}"
+
+
+UV_STAGE = """
+import json, sys
+import numpy as np
+from texprep.types import Mesh
+from texprep.unwrap_job import unwrap
+# an octahedron with one normal per vertex: the uv stage alone, no tangents, no measure
+pos = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+faces = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+out = unwrap(Mesh(pos, faces, normals=pos.copy()), "spherical", tangents=False)
+print(json.dumps({"seams": out.meta["seam_vertices"], "scipy": "scipy" in sys.modules}))
+"""
+
+
+def test_the_uv_stage_imports_no_scipy():
+    # scipy.sparse costs ~0.13 s: only the summary's chart count (uv_topology) needs it
+    got = subprocess.run([sys.executable, "-c", UV_STAGE], capture_output=True, text=True, timeout=120, check=True)
+    result = json.loads(got.stdout.strip().splitlines()[-1])
+    assert result["seams"] > 0 and result["scipy"] is False

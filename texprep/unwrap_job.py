@@ -7,6 +7,7 @@ tangents -> export.glb``, the same list a recipe cell with those stages runs (sa
 
 from __future__ import annotations
 
+import importlib
 import tempfile
 from collections.abc import Callable
 from dataclasses import replace
@@ -136,7 +137,7 @@ def unwrap_file(
         run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
                           overwrite=overwrite, label=base.label or model.name,
                           progress=progress or base.progress)
-        asset = registry.run(stages, None, run_ctx)
+        asset, (metrics, warning) = _run_and_measure(stages, options, run_ctx)
     material = asset.material
     notes = list(asset.meta.get("notes", ()))
     aspect = float(asset.meta.get("texel_aspect", 1.0))
@@ -145,7 +146,6 @@ def unwrap_file(
         tile = float(material.tile_size_m) if material is not None and material.tile_size_m else 1.0
     stats = dict(asset.meta["uv_stats"])
     seams = int(asset.meta["seam_vertices"])  # counted once, by project() on the layout as written
-    metrics, warning = _measure_written(asset, options, aspect)
     summary = {
         "model": str(model),
         "output": str(out),
@@ -175,6 +175,24 @@ def unwrap_file(
         + "".join(f"\n{n}" for n in notes)
     )
     return summary
+
+
+def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: RunContext):
+    """Run ``stages``; the summary's measure runs on a thread beside the stages after the uv one.
+
+    Tangents and export.glb move no corner's position or UV, and every metric and the box hint
+    depend on corner values alone (position ids are by value), so the uv stage's mesh measures
+    as the written one does (tests/test_unwrap_measure.py).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    split = 1 + max(i for i, s in enumerate(stages) if s.name.startswith("uv."))
+    with ThreadPoolExecutor(1, thread_name_prefix="texprep-measure") as pool:
+        pool.submit(importlib.import_module, "scipy.sparse.csgraph")  # ~0.13 s, beside the load
+        projected = registry.run(stages[:split], None, ctx)
+        job = pool.submit(_measure_written, projected, options, float(projected.meta.get("texel_aspect", 1.0)))
+        asset = registry.run(stages[split:], projected, ctx)
+        return asset, job.result()
 
 
 # the summary line warns above these (docs/unwrap.md, "Warnings")
@@ -224,11 +242,13 @@ def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: 
         return None
     hint = "try --method xatlas"
     if options.method not in ("box", "xatlas"):
-        from texprep.geometry.unwrap import project
+        from texprep.geometry.unwrap import project, weld_for_projection
         from texprep.metrics.distortion import measure
 
         try:
             sample, stride = _face_sample(mesh)
+            # welded first, so project has no seams to carry back (box maps faces on their own)
+            sample = weld_for_projection(sample)[0]
             lay = project(sample, replace(options.for_method("box"), texel_aspect=aspect))
             box = measure(sample.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
             if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:

@@ -11,8 +11,6 @@ fan at once, and only the other vertices go through a general connected-componen
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 
 def _nxt(s: np.ndarray) -> np.ndarray:
@@ -184,6 +182,9 @@ def _component_roots(cwf: np.ndarray, low: np.ndarray, k: np.ndarray, succ, has_
 
 def _general_roots(nodes: np.ndarray, succ: np.ndarray, n: int) -> np.ndarray:
     """Lowest corner of the component of each of nodes (sorted; closed under links)."""
+    from scipy.sparse import coo_matrix  # imported where needed: most fans never get here
+    from scipy.sparse.csgraph import connected_components
+
     loc = np.full(n, -1, np.int64)
     loc[nodes] = np.arange(len(nodes))
     s = succ[nodes]

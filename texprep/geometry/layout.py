@@ -18,10 +18,15 @@ def apply_layout(mesh: Mesh, layout: UVLayout) -> Mesh:
         raise ValueError(
             f"layout maps to source vertex {int(vm.max())}, mesh has {mesh.n_vertices}"
         )
+    positions = mesh.positions[vm]
+    normals = None if mesh.normals is None else mesh.normals[vm]
+    for fresh in (positions, normals):  # new and ours alone: Mesh keeps them without a copy
+        if fresh is not None:
+            fresh.setflags(write=False)
     return Mesh(
-        positions=mesh.positions[vm],
+        positions=positions,
         indices=layout.indices,
-        normals=None if mesh.normals is None else mesh.normals[vm],
+        normals=normals,
         uvs=layout.uv,
         tangents=None,
         name=mesh.name,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from texprep.geometry.seams import weld_changed, weld_flat
-from texprep.geometry.validate import face_cross_t
+from texprep.geometry.validate import corner_cross, face_cross_t
 from texprep.types import Mesh, UVLayout
 
 TWO_PI = 2.0 * np.pi
@@ -43,15 +43,29 @@ def revolution_axis(mesh: Mesh) -> tuple[np.ndarray, np.ndarray] | None:
     return _revolution_axis(pos_t, idx_t, face_cross_t(pos_t, idx_t))
 
 
-def _auto_axis(pos_t, idx_t, cross) -> tuple[np.ndarray, np.ndarray | None]:
-    """The axis of revolution when there is one (with a point on it), else the principal axis."""
-    found = _revolution_axis(pos_t, idx_t, cross)
+def _auto_axis(pos_t, idx_t, cross, corners=None) -> tuple[np.ndarray, np.ndarray | None]:
+    """The axis of revolution when there is one (with a point on it), else the principal axis.
+
+    ``corners``: _corners(pos_t, idx_t) when the caller has them (both fits read them).
+    """
+    corners = _corners(pos_t, idx_t) if corners is None else corners
+    found = _revolution_axis(pos_t, idx_t, cross, corners)
     if found is not None:
         return _snap(found[0]), found[1]
-    return _principal_axis(pos_t, idx_t, cross), None
+    return _principal_axis(pos_t, idx_t, cross, corners), None
 
 
-def _revolution_axis(pos_t, idx_t, cross) -> tuple[np.ndarray, np.ndarray] | None:
+def _corners(pos_t: np.ndarray, idx_t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (3, F) positions of corners 0, 1 and 2 of every face, gathered once for every fit.
+
+    Fancy indexing, not np.take: BLAS sums the fits' matmuls in an order that depends on the
+    memory layout, and fancy indexing's (F, 3) layout is the one the axes were always fitted on
+    (np.take's (3, F) rows change their last bits).
+    """
+    return tuple(pos_t[:, i] for i in idx_t)
+
+
+def _revolution_axis(pos_t, idx_t, cross, corners=None) -> tuple[np.ndarray, np.ndarray] | None:
     """Every normal line of a surface of revolution meets its axis (cap normals run parallel).
 
     With c the area centroid (on the axis by symmetry), n_f the unit normal and d_f = c_f - c
@@ -63,7 +77,8 @@ def _revolution_axis(pos_t, idx_t, cross) -> tuple[np.ndarray, np.ndarray] | Non
     if not total > 0:
         return None
     n = np.divide(cross, twice, out=np.zeros_like(cross), where=twice > 0)
-    f = (pos_t[:, idx_t[0]] + pos_t[:, idx_t[1]] + pos_t[:, idx_t[2]]) / 3.0
+    a, b, e = _corners(pos_t, idx_t) if corners is None else corners
+    f = (a + b + e) / 3.0
     c = (f @ twice) / total
     d = f - c[:, None]
     m = np.cross(n, d, axis=0)
@@ -88,13 +103,13 @@ def _transposed(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(mesh.positions.T), np.ascontiguousarray(mesh.indices.T)
 
 
-def _principal_axis(pos_t: np.ndarray, idx_t: np.ndarray, cross: np.ndarray) -> np.ndarray:
+def _principal_axis(pos_t: np.ndarray, idx_t: np.ndarray, cross: np.ndarray, corners=None) -> np.ndarray:
     """Largest-variance axis of the surface (area-weighted, exact per-triangle moments)."""
     area = 0.5 * np.sqrt((cross * cross).sum(axis=0))
     total = area.sum()
     if total <= 0:
         return np.array([0.0, 1.0, 0.0])
-    a, b, c = (pos_t[:, i] for i in idx_t)
+    a, b, c = _corners(pos_t, idx_t) if corners is None else corners
     s = a + b + c
     mean = (s @ area) / (3.0 * total)
     # E[x x^T] over a triangle = (sum_i v_i v_i^T + s s^T) / 12 with s = v0 + v1 + v2
@@ -145,11 +160,13 @@ class _Frame:
         self.counts = np.bincount(self.src, minlength=mesh.n_vertices)
         self.used = self.counts > 0
         step = max(1, -(-mesh.n_faces // SAMPLE_FACES))
-        self.sample = self.idx_t[:, ::step]
-        self.sample_cross = face_cross_t(self.pos_t, self.sample)
+        self.sample = np.ascontiguousarray(self.idx_t[:, ::step])  # contiguous: faster gathers
+        corners = _corners(self.pos_t, self.sample)
+        self.sample_cross = corner_cross(*corners)
         on_axis = None
         if isinstance(axis, str) and axis == "auto":
-            axis, on_axis = _auto_axis(self.pos_t, self.sample, self.sample_cross)
+            axis, on_axis = _auto_axis(self.pos_t, self.sample, self.sample_cross, corners)
+        del corners
         self.axis, right, front = axis_frame(axis)
         self.center = self._center(center)
         if center is None and on_axis is not None:
@@ -165,7 +182,8 @@ class _Frame:
             if not np.isfinite(c).all():
                 raise ValueError(f"center must be finite, got {center!r}")
             return c
-        p = self.pos_t[:, self.used] if self.used.any() else self.pos_t
+        # every vertex used (the usual case) or none: the whole array, no masked copy
+        p = self.pos_t if self.used.all() or not self.used.any() else self.pos_t[:, self.used]
         return 0.5 * (p.min(axis=1) + p.max(axis=1))
 
     def surface_mean(self, per_vertex: np.ndarray, weight: np.ndarray | None = None) -> float:
@@ -239,6 +257,8 @@ def _layout(fr: _Frame, uv, out, vmap, n_pole, changed, shifted, method, chart, 
         "n_source_vertices": int(len(fr.used)),
         **extra,
     }
+    for fresh in (uv, vmap, chart):  # ours alone: read-only, UVLayout keeps them without a copy
+        fresh.setflags(write=False)
     return UVLayout(uv, out.reshape(3, -1).T, vmap, method, chart, stats)
 
 

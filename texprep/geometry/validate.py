@@ -76,15 +76,38 @@ def check_unwrappable(mesh: Mesh, path: str | Path | None = None) -> None:
     where = path if path is not None else mesh.name
     if mesh.n_faces == 0:
         raise InputError("mesh has no faces: nothing to unwrap", where)
-    if _degenerate(mesh.positions, mesh.indices).all():
+    if not _any_usable(mesh.positions, mesh.indices):
         raise InputError(
             f"all {mesh.n_faces} faces are degenerate (zero area): nothing to unwrap", where
         )
 
 
-def _degenerate(pos: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Per face: a repeated index, or zero area relative to the bounding box."""
-    diag2 = float(np.sum(np.ptp(pos, axis=0) ** 2)) if len(pos) else 0.0
+# _any_usable looks at this many faces first, then 8 times more each round
+FIRST_CHUNK = 1024
+
+
+def _any_usable(pos: np.ndarray, idx: np.ndarray) -> bool:
+    """``not _degenerate(pos, idx).all()``, in growing chunks: a real mesh stops at its first."""
+    diag2 = _diag2(pos)
+    lo, size = 0, FIRST_CHUNK
+    while lo < len(idx):
+        if not _degenerate(pos, idx[lo : lo + size], diag2).all():
+            return True
+        lo, size = lo + size, size * 8
+    return False
+
+
+def _diag2(pos: np.ndarray) -> float:
+    """Squared bounding-box diagonal: np.ptp(pos, axis=0), on contiguous columns (7x faster)."""
+    if not len(pos):
+        return 0.0
+    cols = np.ascontiguousarray(np.asarray(pos).T)
+    return float(np.sum((cols.max(axis=1) - cols.min(axis=1)) ** 2))
+
+
+def _degenerate(pos: np.ndarray, idx: np.ndarray, diag2: float | None = None) -> np.ndarray:
+    """Per face: a repeated index, or zero area relative to the bounding box (of all ``pos``)."""
+    diag2 = _diag2(pos) if diag2 is None else diag2
     area = face_areas(pos, idx)
     repeated = (idx[:, 0] == idx[:, 1]) | (idx[:, 1] == idx[:, 2]) | (idx[:, 2] == idx[:, 0])
     return repeated | (area <= ZERO_AREA_REL * diag2)
@@ -110,9 +133,13 @@ def face_cross(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
 
 def face_cross_t(pos_t: np.ndarray, idx_t: np.ndarray) -> np.ndarray:
     """face_cross on transposed (3, N) positions and (3, F) indices, giving (3, F): faster."""
-    a = pos_t[:, idx_t[0]]
-    e1 = pos_t[:, idx_t[1]] - a
-    e2 = pos_t[:, idx_t[2]] - a
+    return corner_cross(*(pos_t[:, i] for i in idx_t))
+
+
+def corner_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(b - a) x (c - a) of (3, F) corner positions, as face_cross_t computes it."""
+    e1 = b - a
+    e2 = c - a
     return np.stack(
         [
             e1[1] * e2[2] - e1[2] * e2[1],
@@ -155,7 +182,7 @@ def mesh_report(mesh: Mesh) -> dict:
     and normal seams a loader split do not show up as boundaries.
     """
     pos, idx = mesh.positions, mesh.indices
-    diag2 = float(np.sum(np.ptp(pos, axis=0) ** 2)) if len(pos) else 0.0
+    diag2 = _diag2(pos)
     area = face_areas(pos, idx)
     repeated = (idx[:, 0] == idx[:, 1]) | (idx[:, 1] == idx[:, 2]) | (idx[:, 2] == idx[:, 0])
     zero = area <= ZERO_AREA_REL * diag2

@@ -11,8 +11,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 _MIX = np.uint64(0x9E3779B97F4A7C15)  # golden-ratio odd constant for a cheap multiplicative hash
 
@@ -103,6 +101,10 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     """Charts (UV-edge-connected faces) and seam edges for a triangle list."""
     n_faces = len(indices)
     n_half = 3 * n_faces
+    # scipy.sparse costs ~0.13 s to import: only here, not in the uv stage's seam count
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
     ub = _bits(uv)
     uv_id, n_uv = group_ids(pos_id, ub[:, 0], ub[:, 1])
     del ub
@@ -145,24 +147,27 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     k2s = key2[order]
     del key2
     same_uv = k2s[1:] == k2s[:-1]
+    del k2s
     same_uv &= same_key
     # CSR with three slots per face: the UV-continuous neighbour across each edge, else itself
     link = np.nonzero(same_uv)[0]
     nbr = np.repeat(np.arange(n_faces, dtype=small), 3)
     nbr[order[link]] = order[link + 1] // 3
     del link
+    same_key &= ~same_uv
+    cut = np.nonzero(same_key)[0]
+    del same_key, same_uv
+    kc = ks[cut]
+    first = np.ones(len(cut), dtype=bool)
+    first[1:] = kc[1:] != kc[:-1]
+    h = order[cut[first]].astype(np.int64)  # one entry per seam edge, in key order
+    del order, ks, kc, cut  # before the graph: its transpose is the peak of the measure's memory
     graph = csr_matrix(
         (np.ones(n_half), nbr, np.arange(0, n_half + 1, 3, dtype=small)),
         shape=(n_faces, n_faces),
     )
     n_charts, chart_id = connected_components(graph, directed=True, connection="weak")
     del graph, nbr
-    same_key &= ~same_uv
-    cut = np.nonzero(same_key)[0]
-    kc = ks[cut]
-    first = np.ones(len(cut), dtype=bool)
-    first[1:] = kc[1:] != kc[:-1]
-    h = order[cut[first]].astype(np.int64)  # one entry per seam edge, in key order
     corners = indices.reshape(-1)
     nxt = h - h % 3 + (h % 3 + 1) % 3
     return UVTopology(chart_id.astype(np.int64), int(n_charts), corners[h], corners[nxt])
@@ -192,7 +197,10 @@ def seam_vertex_count(positions: np.ndarray, uv: np.ndarray, indices: np.ndarray
     used = used_vertices(indices, len(positions))
     if not len(used):
         return 0
+    if len(used) == len(positions):  # every vertex is used (the usual case): no copies
+        used = slice(None)
     pb, ub = _bits(np.asarray(positions)[used]), _bits(np.asarray(uv)[used])
-    n_points = group_ids(*(np.ascontiguousarray(c) for c in pb.T))[1]
-    n_uv = group_ids(*(np.ascontiguousarray(c) for c in (*pb.T, *ub.T)))[1]
+    point, n_points = group_ids(*(np.ascontiguousarray(c) for c in pb.T))
+    # (point id, u, v) is distinct exactly where (position, u, v) is: 3 hashed columns, not 5
+    n_uv = group_ids(point, *(np.ascontiguousarray(c) for c in ub.T))[1]
     return int(n_uv - n_points)

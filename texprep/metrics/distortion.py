@@ -87,6 +87,10 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None, per_face=
     """Per-face arrays and what the summary needs; ``per_face=False`` (for `measure`) skips
     the arrays the summary never reads (sigma-hat and stretch, left as None)."""
     pos, idx, tex = _check(positions, indices, uv, texel_aspect)
+    if pos_id is None:
+        pos_id = weld_positions(pos)
+    # first, while no per-face array is held: its sort and graph are the measure's memory peak
+    topo = uv_topology(idx, np.asarray(pos_id, dtype=np.int64), tex)
     n = len(idx)
     corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
     pos_t = np.ascontiguousarray(pos.T)
@@ -105,7 +109,7 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None, per_face=
         raise InputError("metrics: the model has zero total surface area")
     tex_t = np.ascontiguousarray(tex.T)
     tu, tv = np.take(tex_t[0], corner), np.take(tex_t[1], corner)
-    del tex_t
+    del tex_t, corner
     d1 = np.empty((2, n))
     d2 = np.empty((2, n))
     for c, t in enumerate((tu, tv)):
@@ -155,9 +159,6 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None, per_face=
             stretch[bad] = 1.0
     big_k[bad] = 1.0  # neutral values: degenerate faces never show NaN or inf
     log_area[bad] = 0.0
-    if pos_id is None:
-        pos_id = weld_positions(pos)
-    topo = uv_topology(idx, np.asarray(pos_id, dtype=np.int64), tex)
     flipped = flipped_faces(area_uv, topo.chart_id, ~degenerate)
     seam = pos[topo.seam_a] - pos[topo.seam_b]
     faces = FaceDistortion(
