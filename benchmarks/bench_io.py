@@ -122,7 +122,7 @@ import json, sys, time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
-from texprep.cli.unwrap_cmd import small_pages
+from texprep.cli import small_pages
 small_pages()  # as the command does (no huge pages): the steps are the command's
 from texprep import registry
 from texprep.context import RunContext

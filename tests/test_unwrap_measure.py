@@ -175,7 +175,7 @@ print(np._core.multiarray._get_madvise_hugepage())
 
 
 @pytest.mark.parametrize("env, want", [({}, "False"), ({"NUMPY_MADVISE_HUGEPAGE": "1"}, "True")])
-def test_the_unwrap_command_turns_off_huge_pages_unless_told(data_dir, tmp_path, env, want):
+def test_the_command_line_turns_off_huge_pages_unless_told(data_dir, tmp_path, env, want):
     base = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
     args = ["unwrap", str(data_dir / "models" / "gazebo.obj"), "-o", str(tmp_path / "g.glb"), "--json"]
     got = subprocess.run([sys.executable, "-c", PAGES, *args], capture_output=True, text=True, timeout=120,

@@ -36,21 +36,6 @@ Examples:
 """
 
 
-def small_pages() -> None:
-    """Turn off numpy's madvise(MADV_HUGEPAGE) for this process unless NUMPY_MADVISE_HUGEPAGE is set.
-
-    The unwrap's arrays live for one step each: first touching a huge page makes the kernel
-    zero all 2 MB of it, about 1 s of system time for 1.1M triangles (docs/loading.md).
-    """
-    import os
-
-    import numpy as np
-
-    setter = getattr(getattr(getattr(np, "_core", None), "multiarray", None), "_set_madvise_hugepage", None)
-    if setter is not None and os.environ.get("NUMPY_MADVISE_HUGEPAGE") is None:
-        setter(False)
-
-
 def _center(text: str | None) -> tuple[float, float, float] | None:
     if text is None:
         return None
@@ -103,7 +88,6 @@ def unwrap(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb."""
-    small_pages()
     from texprep.context import RunContext
     from texprep.unwrap_job import unwrap_file
 
