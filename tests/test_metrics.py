@@ -646,3 +646,19 @@ def test_bad_input_raises_input_error():
     except InputError as exc:
         err = exc
     assert err is not None and err.exit_code == 2 and "\n" not in str(err)
+
+
+@pytest.mark.parametrize("model, method, aspect", [("max-planck.obj", "spherical", 1.0), ("gazebo.obj", "box", 1.0),
+                                                   ("suzanne.obj", "cylindrical", 2.0)])
+def test_l2_stretch_alone_is_the_measures_figure(data_dir, model, method, aspect):
+    from texprep.geometry.io import load_mesh
+    from texprep.geometry.unwrap import UnwrapOptions, project
+    from texprep.metrics.distortion import l2_stretch, measure
+
+    mesh = load_mesh(data_dir / "models" / model)
+    lay = project(mesh, UnwrapOptions(method=method))
+    uv = lay.uv.copy()
+    uv[lay.indices[:3].ravel()] = uv[lay.indices[0, 0]]  # a few faces with zero UV area: degenerate
+    out = Mesh(mesh.positions[lay.vmapping], lay.indices, uvs=uv, name=model)
+    want = measure(out, texel_aspect=aspect)["l2_stretch"]
+    assert l2_stretch(out, texel_aspect=aspect) == want and want > 1.0

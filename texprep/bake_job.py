@@ -92,15 +92,13 @@ def _fmt(x: float | None) -> str:
 
 
 def _l2_stretch(asset: Asset) -> float | None:
-    """L2 stretch of the asset's mesh (seams welded by its welded vertex)."""
-    from texprep.metrics.distortion import measure
+    """L2 stretch of the asset's mesh (measure's figure, without the chart topology it does not need)."""
+    from texprep.metrics.distortion import l2_stretch
 
     try:
-        m = measure(asset.mesh, texel_aspect=float(asset.meta.get("texel_aspect", 1.0)),
-                    position_ids=asset.mesh.source_vertex)
+        return l2_stretch(asset.mesh, texel_aspect=float(asset.meta.get("texel_aspect", 1.0)))
     except InputError:
         return None
-    return float(m["l2_stretch"])
 
 
 MEASURE_MODULE = "texprep.geometry.displace"

@@ -91,6 +91,58 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None, per_face=
         pos_id = weld_positions(pos)
     # first, while no per-face array is held: its sort and graph are the measure's memory peak
     topo = uv_topology(idx, np.asarray(pos_id, dtype=np.int64), tex)
+    sv = _singulars(pos, idx, tex, texel_aspect, per_face)
+    s1, s2, degenerate, area_uv = sv.sigma1, sv.sigma2, sv.degenerate, sv.area_uv
+    flipped = flipped_faces(area_uv, topo.chart_id, ~degenerate)
+    seam = pos[topo.seam_a] - pos[topo.seam_b]
+    faces = FaceDistortion(
+        **_readonly(
+            area3d=sv.area3d,
+            area_uv=area_uv,
+            sigma1=s1,
+            sigma2=s2,
+            sigma1_hat=sv.sigma1_hat,
+            sigma2_hat=sv.sigma2_hat,
+            K=sv.K,
+            log_area=sv.log_area,
+            stretch=sv.stretch,
+            flipped=flipped,
+            degenerate=degenerate,
+            chart_id=topo.chart_id,
+        )
+    )
+    return _Analysis(
+        faces=faces,
+        scale_k=sv.k,
+        n_charts=topo.n_charts,
+        seam_lengths=np.sqrt(np.einsum("ij,ij->i", seam, seam)),
+        area_uv_raw=sv.area_raw,
+        uv_in_unit_square=sv.in_unit,
+    )
+
+
+@dataclass(frozen=True)
+class _Singulars:
+    """Per-face singular values and areas (no topology): what L2 and the summary read."""
+
+    area3d: np.ndarray
+    area_uv: np.ndarray
+    area_raw: np.ndarray
+    sigma1: np.ndarray
+    sigma2: np.ndarray
+    sigma1_hat: np.ndarray | None
+    sigma2_hat: np.ndarray | None
+    stretch: np.ndarray | None
+    K: np.ndarray
+    log_area: np.ndarray
+    degenerate: np.ndarray
+    bad: np.ndarray
+    k: float
+    in_unit: bool
+
+
+def _singulars(pos: np.ndarray, idx: np.ndarray, tex: np.ndarray, texel_aspect: float, per_face: bool) -> _Singulars:
+    """The face Jacobians' singular values of checked arrays (see _analyse)."""
     n = len(idx)
     corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
     pos_t = np.ascontiguousarray(pos.T)
@@ -159,32 +211,8 @@ def _analyse(positions, indices, uv, texel_aspect: float, pos_id=None, per_face=
             stretch[bad] = 1.0
     big_k[bad] = 1.0  # neutral values: degenerate faces never show NaN or inf
     log_area[bad] = 0.0
-    flipped = flipped_faces(area_uv, topo.chart_id, ~degenerate)
-    seam = pos[topo.seam_a] - pos[topo.seam_b]
-    faces = FaceDistortion(
-        **_readonly(
-            area3d=area3d,
-            area_uv=area_uv,
-            sigma1=s1,
-            sigma2=s2,
-            sigma1_hat=s1h,
-            sigma2_hat=s2h,
-            K=big_k,
-            log_area=log_area,
-            stretch=stretch,
-            flipped=flipped,
-            degenerate=degenerate,
-            chart_id=topo.chart_id,
-        )
-    )
-    return _Analysis(
-        faces=faces,
-        scale_k=k,
-        n_charts=topo.n_charts,
-        seam_lengths=np.sqrt(np.einsum("ij,ij->i", seam, seam)),
-        area_uv_raw=area_raw,
-        uv_in_unit_square=in_unit,
-    )
+    return _Singulars(area3d, area_uv, area_raw, s1, s2, s1h, s2h, stretch, big_k, log_area, degenerate, bad, k,
+                      in_unit)
 
 
 def face_distortion(
@@ -220,14 +248,33 @@ def _valid(values: np.ndarray, bad: np.ndarray) -> np.ndarray:
     return np.delete(values, bad) if len(bad) else values
 
 
+def _weights(area3d: np.ndarray, sigma1: np.ndarray, sigma2: np.ndarray, bad: np.ndarray):
+    """Area weights (degenerate faces 0, summing to 1) and the squared sigmas (degenerate 1)."""
+    w = area3d.copy()
+    w[bad] = 0.0  # degenerate faces weigh nothing; neutral values keep every sum finite
+    w /= w.sum()
+    s1sq, s2sq = sigma1 * sigma1, sigma2 * sigma2
+    s1sq[bad] = s2sq[bad] = 1.0
+    return w, s1sq, s2sq
+
+
+def _l2(k2: float, w: np.ndarray, s1sq: np.ndarray, s2sq: np.ndarray) -> float:
+    """Sander's L2 of the normalised map: sqrt(k^2 (sum w / s1^2 + sum w / s2^2) / 2)."""
+    return math.sqrt(0.5 * k2 * (float(w @ (1.0 / s1sq)) + float(w @ (1.0 / s2sq))))
+
+
+def l2_stretch(mesh: Mesh, *, texel_aspect: float = 1.0) -> float:
+    """``measure(mesh)["l2_stretch"]`` without the rest (no chart topology): the same number."""
+    pos, idx, tex = _check(mesh.positions, mesh.indices, mesh.uvs, texel_aspect)
+    sv = _singulars(pos, idx, tex, texel_aspect, per_face=False)
+    w, s1sq, s2sq = _weights(sv.area3d, sv.sigma1, sv.sigma2, sv.bad)
+    return _l2(sv.k * sv.k, w, s1sq, s2sq)
+
+
 def _summary(an: _Analysis) -> dict[str, Any]:
     f = an.faces
     bad = np.nonzero(f.degenerate)[0]
-    w = f.area3d.copy()
-    w[bad] = 0.0  # degenerate faces weigh nothing; neutral values keep every sum finite
-    w /= w.sum()
-    s1sq, s2sq = f.sigma1 * f.sigma1, f.sigma2 * f.sigma2
-    s1sq[bad] = s2sq[bad] = 1.0
+    w, s1sq, s2sq = _weights(f.area3d, f.sigma1, f.sigma2, bad)
     k = an.scale_k
     k2 = k * k
     # every sigma-hat statistic follows from four weighted sums of the raw sigmas
@@ -246,7 +293,7 @@ def _summary(an: _Analysis) -> dict[str, Any]:
     seam_length = float(an.seam_lengths.sum())
     packing = float(np.abs(an.area_uv_raw).sum()) if an.uv_in_unit_square else None
     return {
-        "l2_stretch": math.sqrt(0.5 * k2 * (b1 + b2)),
+        "l2_stretch": _l2(k2, w, s1sq, s2sq),
         "linf_stretch": k / s2_min,
         "angle": {
             "mean": float(w @ big_k),
