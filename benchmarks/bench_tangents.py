@@ -1,9 +1,11 @@
 """Time compute_tangents on a ~1.3M-triangle icosphere against the WASM reference in node.
 
 usage: python benchmarks/bench_tangents.py [--subdivisions 8] [--faces N] [--repeat 3]
+       python benchmarks/bench_tangents.py --model /tmp/h12/big/bunny-1m.obj [--method spherical]
 
---faces keeps only the first N faces (e.g. 1000000 for the 1M-triangle target); the timings are
-best-of-repeat wall clock, so note the machine's load (printed) when comparing runs.
+--faces keeps only the first N faces (e.g. 1000000 for the 1M-triangle target); --model times a
+model file after ``uv.METHOD`` instead (what the tangents stage of ``texprep unwrap`` gets). The
+timings are best-of-repeat wall clock, so note the machine's load (printed) when comparing runs.
 """
 
 from __future__ import annotations
@@ -36,13 +38,24 @@ def sphere_mesh(subdivisions: int) -> Mesh:
 
 
 
+def unwrapped(model: str, method: str) -> Mesh:
+    """The mesh the tangents stage of ``texprep unwrap MODEL --method METHOD`` gets."""
+    from texprep.geometry.io import load_mesh
+    from texprep.unwrap_job import unwrap
+
+    mesh = unwrap(load_mesh(model), method, tangents=False).mesh
+    return mesh.replace(uvs1=None, source_vertex=None, tangents=None)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--subdivisions", type=int, default=8)
     ap.add_argument("--faces", type=int, default=None, help="keep only the first N faces")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--model", default=None, help="a model file, unwrapped with --method first")
+    ap.add_argument("--method", default="spherical")
     args = ap.parse_args()
-    mesh = sphere_mesh(args.subdivisions)
+    mesh = sphere_mesh(args.subdivisions) if args.model is None else unwrapped(args.model, args.method)
     if args.faces is not None:
         mesh = mesh.replace(indices=mesh.indices[: args.faces])
     uv_gltf = np.column_stack([mesh.uvs[:, 0], 1 - mesh.uvs[:, 1]])

@@ -23,6 +23,10 @@ def _nxt(s: np.ndarray) -> np.ndarray:
     return out
 
 
+EDGE_CHUNK = 1 << 16  # faces per step of the packed edge keys: temporaries stay in cache
+PACK_BITS = 63  # edge, slot and winding packed in one int64 when they fit (else argsort)
+
+
 def corner_links(cw: np.ndarray, good: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Edge slot pairs (sa, sb) that MikkTSpace makes neighbours, sa before sb in face order.
 
@@ -33,7 +37,11 @@ def corner_links(cw: np.ndarray, good: np.ndarray | None) -> tuple[np.ndarray, n
     to the matching corner of g, and corner e+1 likewise (see ``links``).
     """
     n_v = int(cw.max()) + 1 if cw.size else 1
-    if good is None or good.all():
+    all_good = good is None or bool(good.all())
+    bits = max(cw.size - 1, 0).bit_length()
+    if all_good and cw.size >= 2 and (n_v * n_v - 1).bit_length() + bits + 1 <= PACK_BITS:
+        return _packed_links(cw, n_v, bits)
+    if all_good:
         a = cw.ravel()
         b = np.empty_like(cw)
         b[:, :2] = cw[:, 1:]
@@ -48,42 +56,75 @@ def corner_links(cw: np.ndarray, good: np.ndarray | None) -> tuple[np.ndarray, n
         slot = (faces[:, None] * 3 + np.arange(3)).ravel()
     if len(slot) < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    if len(slot) == cw.size:
-        fwd_slot = a < b
-    else:
-        fwd_slot = np.zeros(cw.size, bool)
-        fwd_slot[slot] = a < b
     key = np.minimum(a, b)
     key *= n_v
     key += np.maximum(a, b)
-    bits = int(slot[-1]).bit_length()
-    if int(key.max()).bit_length() + bits <= 63:  # one packed sort: 4x argsort's speed
-        key <<= bits
-        key |= slot
-        key.sort()
-        ss = key & ((1 << bits) - 1)
-        key >>= bits
-    else:
-        order = np.argsort(key, kind="stable")  # slots already increase
-        key, ss = key[order], slot[order]
-    fwd = fwd_slot[ss]
+    order = np.argsort(key, kind="stable")  # slots already increase
+    key, ss = key[order], slot[order]
+    fwd = (a < b)[order]
     eq = key[1:] == key[:-1]
-    e = np.r_[False, eq, False]
-    two = e[1:-1] & ~e[:-2]
-    two &= ~e[2:]  # runs of exactly two uses: manifold edges
-    two &= fwd[:-1] != fwd[1:]  # of opposite winding
-    i = np.flatnonzero(two)
+    i = np.flatnonzero(_runs_of_two(eq) & (fwd[:-1] != fwd[1:]))  # of opposite winding
     sa, sb = [ss[i]], [ss[i + 1]]
-    multi = eq[:-1] & eq[1:]
-    if multi.any():  # non-manifold edges: C's greedy pairing, run by run
-        start = np.r_[True, ~eq]
-        run_id = np.cumsum(start) - 1
-        run_len = np.bincount(run_id)[run_id]
-        for s in np.flatnonzero(start & (run_len > 2)).tolist():
-            pa, pb = _pair_run(ss[s : s + run_len[s]], fwd[s : s + run_len[s]])
-            sa.append(pa)
-            sb.append(pb)
+    for s, e in _longer_runs(eq):  # non-manifold edges: C's greedy pairing, run by run
+        pa, pb = _pair_run(ss[s:e], fwd[s:e])
+        sa.append(pa)
+        sb.append(pb)
     return np.concatenate(sa), np.concatenate(sb)
+
+
+def _packed_links(cw: np.ndarray, n_v: int, bits: int) -> tuple[np.ndarray, np.ndarray]:
+    """corner_links of all-good faces by one sort of (edge, slot, winding) packed in an int64.
+
+    The keys are built a chunk of faces at a time and slots and windings are unpacked only at
+    the pairs: each full-size temporary costs its page faults (a few ms per 26 MB).
+    """
+    key = np.empty(cw.size, np.int64)
+    for lo in range(0, len(cw), EDGE_CHUNK):  # in cache: twice the speed of whole-array passes
+        hi = min(lo + EDGE_CHUNK, len(cw))
+        a, b = cw[lo:hi].ravel(), cw[lo:hi, [1, 2, 0]].ravel()
+        k = key[3 * lo : 3 * hi]
+        np.minimum(a, b, out=k)
+        k *= n_v
+        k += np.maximum(a, b)  # the edge
+        k <<= bits
+        k |= np.arange(3 * lo, 3 * hi, dtype=np.int64)  # its slot
+        k <<= 1
+        k |= a < b  # and its winding
+    key.sort()
+    mask = (1 << bits) - 1
+    edge = key >> (bits + 1)
+    eq = edge[1:] == edge[:-1]
+    del edge
+    i = np.flatnonzero(_runs_of_two(eq))
+    ka, kb = key[i], key[i + 1]
+    opposite = ((ka ^ kb) & 1).astype(bool)  # of opposite winding
+    sa, sb = [(ka[opposite] >> 1) & mask], [(kb[opposite] >> 1) & mask]
+    for s, e in _longer_runs(eq):  # non-manifold edges: C's greedy pairing, run by run
+        run = key[s:e]
+        pa, pb = _pair_run((run >> 1) & mask, (run & 1).astype(bool))
+        sa.append(pa)
+        sb.append(pb)
+    if len(sa) == 1:
+        return sa[0], sb[0]
+    return np.concatenate(sa), np.concatenate(sb)
+
+
+def _runs_of_two(eq: np.ndarray) -> np.ndarray:
+    """Where eq (sorted keys' neighbours equal) starts a run of exactly two equal keys."""
+    two = eq.copy()
+    two[1:] &= ~eq[:-1]
+    two[:-1] &= ~eq[1:]
+    return two
+
+
+def _longer_runs(eq: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) of the runs of more than two equal keys."""
+    if not (eq[:-1] & eq[1:]).any():
+        return []
+    start = np.r_[True, ~eq]
+    run_id = np.cumsum(start) - 1
+    run_len = np.bincount(run_id)[run_id]
+    return [(s, s + int(run_len[s])) for s in np.flatnonzero(start & (run_len > 2)).tolist()]
 
 
 def links(sa: np.ndarray, sb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +178,16 @@ WALK_MAX = 32  # fans with more corners go to the general search
 
 
 def _component_roots(cwf: np.ndarray, low: np.ndarray, k: np.ndarray, succ, has_pred):
-    """Lowest corner of each corner's connected component; links are c -- succ[c].
+    """Lowest corner of each corner's connected component; links are c -- succ[c]."""
+    single, rest, rest_roots = _fans(cwf, low, k, succ, has_pred)
+    roots = low[cwf]
+    roots[rest] = rest_roots
+    return roots
+
+
+def _fans(cwf: np.ndarray, low: np.ndarray, k: np.ndarray, succ, has_pred):
+    """(single, rest, rest_roots): the welded vertices that are one component (their root is
+    their lowest corner), the corners (sorted) at the others and their roots.
 
     succ is injective and stays at one welded vertex, so the corners of a vertex form paths
     (starting at a corner nothing links to) and cycles. A vertex is one component iff it has
@@ -173,11 +223,8 @@ def _component_roots(cwf: np.ndarray, low: np.ndarray, k: np.ndarray, succ, has_
             verts, first, kv, cur = verts[keep], first[keep], kv[keep], cur[keep]
         elif step > kv.max():
             break
-    roots = low[cwf]
     rest = np.flatnonzero(~single[cwf])
-    if len(rest):
-        roots[rest] = _general_roots(rest, succ, n)
-    return roots
+    return single, rest, _general_roots(rest, succ, n) if len(rest) else rest
 
 
 def _general_roots(nodes: np.ndarray, succ: np.ndarray, n: int) -> np.ndarray:
@@ -185,25 +232,32 @@ def _general_roots(nodes: np.ndarray, succ: np.ndarray, n: int) -> np.ndarray:
     from scipy.sparse import coo_matrix  # imported where needed: most fans never get here
     from scipy.sparse.csgraph import connected_components
 
-    loc = np.full(n, -1, np.int64)
-    loc[nodes] = np.arange(len(nodes))
     s = succ[nodes]
     e = np.flatnonzero(s < n)
     m = len(nodes)
-    graph = coo_matrix((np.ones(len(e), np.int8), (e, loc[s[e]])), shape=(m, m))
+    to = np.searchsorted(nodes, s[e])  # the position in nodes (no table of n entries)
+    graph = coo_matrix((np.ones(len(e), np.int8), (e, to)), shape=(m, m))
     labels = connected_components(graph, directed=False)[1]
     low = np.full(labels.max() + 1, m, np.int64)
     np.minimum.at(low, labels, np.arange(m))
     return nodes[low[labels]]
 
 
-def _labels(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _labels(cwf, low, k, single, rest, rest_roots) -> tuple[np.ndarray, np.ndarray]:
     """Component ids numbered by their lowest corner (as scipy's connected_components does),
-    and each id's lowest corner."""
-    is_root = roots == np.arange(len(roots), dtype=roots.dtype)
-    ids = np.cumsum(is_root)
-    ids -= 1
-    return ids[roots], np.flatnonzero(is_root)
+    and each id's lowest corner; from _fans' answer."""
+    n = len(cwf)
+    is_root = np.zeros(n, bool)
+    is_root[low[single & (k > 0)]] = True
+    is_root[rest[rest_roots == rest]] = True
+    root_at = np.flatnonzero(is_root)
+    ids = np.empty(n, np.int64)  # set (and read) at the roots only
+    ids[root_at] = np.arange(len(root_at))
+    # one id per single vertex, then per corner from that small table (not from ids)
+    per_vertex = ids[np.minimum(low, n - 1)]
+    comp = per_vertex[cwf]
+    comp[rest] = ids[rest_roots]
+    return comp, root_at
 
 
 def vertex_links(cw: np.ndarray, good: np.ndarray | None = None):
@@ -212,16 +266,19 @@ def vertex_links(cw: np.ndarray, good: np.ndarray | None = None):
     the pairs (build_groups cuts the links that are not between equal orientations)."""
     n = cw.size
     cwf = cw.ravel()
-    sa, sb = corner_links(cw, good)
-    dtype = np.int32 if n < 2**31 - 1 else np.int64
+    dtype = np.int32 if n < 2**31 - 1 else np.int64  # int32 where it fits: faster arithmetic
+    sa, sb = (s.astype(dtype, copy=False) for s in corner_links(cw, good))
     low = np.full(int(cwf.max()) + 1, n, dtype)  # the lowest corner of each welded vertex
     np.minimum.at(low, cwf, np.arange(n, dtype=dtype))
     k = np.bincount(cwf, minlength=len(low))
     return sa, sb, low, k, *_successors(n, sa, sb)
 
 
-def build_groups(cw, good, any_, orient, links_all_good=None) -> tuple[np.ndarray, np.ndarray]:
-    """Group id per corner f*3+c (-1: in no group) and each group's orientation.
+def build_groups(cw, good, any_, orient, links_all_good=None):
+    """Group id per corner f*3+c (-1: in no group), each group's orientation and ``mixed``.
+
+    ``mixed``: where every face is good and none is "any", the corners (sorted) at the welded
+    vertices that may hold more than one group (the others hold one); else None.
 
     ``links_all_good``: vertex_links(cw) computed beforehand (as if every face were good); used
     only when every face is good.
@@ -245,8 +302,8 @@ def build_groups(cw, good, any_, orient, links_all_good=None) -> tuple[np.ndarra
     cut = np.flatnonzero(~easy)
     if len(cut):  # the links of the pairs that are not easy (same as _successors of the easy)
         _cut_links(succ, has_pred, sa[cut], sb[cut], n)
-    roots = _component_roots(cwf, low, k, succ, has_pred)
-    comp, comp_root = _labels(roots)
+    single, mixed, mixed_roots = _fans(cwf, low, k, succ, has_pred)
+    comp, comp_root = _labels(cwf, low, k, single, mixed, mixed_roots)
     if has_any or not good.all():
         group = np.where(np.repeat(good & ~any_, 3), comp, -1)  # members only
     else:
@@ -266,7 +323,7 @@ def build_groups(cw, good, any_, orient, links_all_good=None) -> tuple[np.ndarra
             group, hard_node & member, src[sel], dst[sel], any_, orient.copy(), len(comp_root)
         )
         g_orient = np.r_[g_orient, np.array(replayed, bool)]
-    return group, g_orient
+    return group, g_orient, None if has_any or not good.all() else mixed
 
 
 def _replay(group, seeds, src, dst, any_, orient, next_id) -> list[bool]:

@@ -35,24 +35,26 @@ def compute_tangents_with_map(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
         missing = " and ".join(k for k in ("normals", "uvs") if getattr(mesh, k) is None)
         raise InputError(f"mesh '{mesh.name}' has no {missing}: tangents need both")
     uv_gltf = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
-    src, g_orient, make_table = mikk_stages(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
+    src, g_orient, make_table, mixed = mikk_stages(mesh.positions, mesh.normals, uv_gltf, mesh.indices)
     corners = _CornerTangents(src.ravel(), g_orient, mesh.indices.ravel(), mesh.normals)
-    if src.size >= 3 * _mikk_core.THREAD_MIN_FACES:  # the group sums on a second thread
+    if mixed is not None:  # the groups tell which vertices may split: no pass over every key
+        table = make_table()
+        cand, some = mixed
+        pending = mesh.n_vertices, cand if len(cand) else None, some
+    elif src.size >= 3 * _mikk_core.THREAD_MIN_FACES:  # the group sums on a second thread
         with ThreadPoolExecutor(1) as pool:
             table = pool.submit(make_table)
-            pending = _split_candidates(mesh.indices, corners.key, mesh.n_vertices)
+            pending = _split_candidates(mesh.indices, corners.keys(), mesh.n_vertices)
             table = table.result()
     else:
         table = make_table()
-        pending = _split_candidates(mesh.indices, corners.key, mesh.n_vertices)
+        pending = _split_candidates(mesh.indices, corners.keys(), mesh.n_vertices)
     # glTF's v points down, so its bitangent sign is MikkTSpace's flipped; the default tangent of
     # corners no group reached (the last row) keeps w = -1, as MikkTSpace on bottom-left uvs
     # (Blender) writes it
     table[:-1, 3] *= -1
     corners.set_table(table)
-    new_index, vmap = _split(mesh.indices, corners, *pending)
-    rep = np.full(len(vmap), -1, np.int64)  # the last corner of each new vertex gives its tangent
-    np.maximum.at(rep, new_index.ravel(), np.arange(new_index.size))
+    new_index, vmap, rep = _split(mesh.indices, corners, *pending)
     used = rep >= 0
     if used.all():
         tangents = corners.at(rep)
@@ -90,8 +92,12 @@ class _CornerTangents:
     def __init__(self, src: np.ndarray, g_orient: np.ndarray, v: np.ndarray, normals: np.ndarray):
         self.src, self.v, self.normals = src, v, normals
         # glTF's w is +1 where the group does not preserve orientation (and -1 for the default)
-        w_pos = np.r_[~g_orient, False].astype(np.int64)
-        self.key = src * 2 + w_pos[src]  # corners from one group and sign share a tangent
+        self.w_pos = np.r_[~g_orient, False].astype(np.int64)
+
+    def keys(self, corners: np.ndarray | None = None) -> np.ndarray:
+        """Key per corner (all, or those asked): corners from one group and sign share a tangent."""
+        s = self.src if corners is None else self.src[corners]
+        return s * 2 + self.w_pos[s]
 
     def set_table(self, table: np.ndarray) -> None:
         """The group table (with glTF's w); needed before ``at``."""
@@ -122,35 +128,52 @@ def _unit_tangent(t: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def _split_candidates(indices: np.ndarray, key: np.ndarray, n_v: int):
-    """The corners at vertices whose corners have different keys (None: there are none)."""
+    """(n_v, the corners at vertices whose corners have different keys (None: there are none),
+    some corner of each vertex (-1: unused))."""
     v = indices.ravel()
-    first = np.full(n_v, -3, np.int64)
-    first[v] = key
-    odd = np.flatnonzero(key != first[v])
+    some = np.full(n_v, -1, np.int64)
+    some[v] = np.arange(len(v))  # whichever corner lands last: any one of the vertex's will do
+    odd = np.flatnonzero(key != key[some][v])
     if not len(odd):
-        return n_v, None
+        return n_v, None, some
     mark = np.zeros(n_v, bool)
     mark[v[odd]] = True
-    return n_v, np.flatnonzero(mark[v])
+    return n_v, np.flatnonzero(mark[v]), some
 
 
-def _split(indices: np.ndarray, corners: _CornerTangents, n_v: int, candidates):
-    """New corner indices and vmapping: one vertex per distinct (tangent, w) at each old vertex."""
+def _split(indices: np.ndarray, corners: _CornerTangents, n_v: int, candidates, some):
+    """New corner indices, vmapping (one vertex per distinct (tangent, w) at each old vertex) and
+    the corner whose tangent each new vertex takes (-1: unused).
+
+    That corner is the last one of the new vertex; where a vertex has one key (all but the
+    candidates) all its corners have one row, so ``some`` corner of it gives the same tangent.
+    """
     v = indices.ravel()
-    rank = np.zeros(len(v), np.int64)
     count = np.ones(n_v, np.int64)
+    if candidates is None:
+        new_index = v.astype(np.int64)  # nothing split: offset is the identity
+    else:
+        rank = _rank_candidates(v, corners, candidates, count)
+        offset = np.cumsum(count) - count
+        new_index = offset[v]
+        new_index[candidates] += rank
+    vmap = np.repeat(np.arange(n_v), count)
+    rep = some[vmap]
     if candidates is not None:
-        _rank_candidates(v, corners, candidates, rank, count)
-    offset = np.cumsum(count) - count
-    return (offset[v] + rank).reshape(indices.shape), np.repeat(np.arange(n_v), count)
+        at = new_index[candidates]
+        rep[at] = -1
+        np.maximum.at(rep, at, candidates)
+    return new_index.reshape(indices.shape), vmap, rep
 
 
-def _rank_candidates(v, corners: _CornerTangents, at, rank, count) -> None:
-    """At vertices with differing corners, number the tangents that differ beyond the tolerance."""
+def _rank_candidates(v, corners: _CornerTangents, cand, count) -> np.ndarray:
+    """At vertices with differing corners, number the tangents that differ beyond the tolerance;
+    returns the number of each corner of cand (in cand's order) and sets count per vertex."""
     cos_tol = np.cos(np.radians(SPLIT_ANGLE_DEG))
-    key = corners.key
-    at = at[np.lexsort((key[at], v[at]))]
-    va, ka = v[at], key[at]
+    kc = corners.keys(cand)
+    order = np.lexsort((kc, v[cand]))
+    at = cand[order]
+    va, ka = v[at], kc[order]
     # corners of one vertex with one key have the same row (the same group, and the same normal
     # where a row is filled per corner): the first of each such run decides for all of it
     runs = np.flatnonzero(np.r_[True, (va[1:] != va[:-1]) | (ka[1:] != ka[:-1])])
@@ -171,4 +194,6 @@ def _rank_candidates(v, corners: _CornerTangents, at, rank, count) -> None:
                 local[c] = len(reps)
                 reps.append(c)
         count[vr[lo]] = len(reps)
-    rank[at] = np.repeat(local, np.diff(np.r_[runs, len(at)]))
+    rank = np.empty(len(cand), np.int64)
+    rank[order] = np.repeat(local, np.diff(np.r_[runs, len(at)]))
+    return rank
