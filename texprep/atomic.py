@@ -222,10 +222,24 @@ def _staging_entries(parent: Path) -> list[Path]:
             entries = [Path(e.path) for e in it if e.name.startswith(PREFIX) and e.is_dir(follow_symlinks=False)]
     except OSError:
         return []
-    for probe in (p for p in entries if p.name.startswith(PROBE)):  # a killed pre-flight's probe
-        with contextlib.suppress(OSError):
+    for probe in (p for p in entries if p.name.startswith(PROBE) and not _probe_alive(p.name)):
+        with contextlib.suppress(OSError):  # a killed pre-flight's probe
             probe.rmdir()  # only ever succeeds on an empty folder: nothing can be lost
     return [p for p in entries if _ident(p) is not None]
+
+
+def _probe_alive(name: str) -> bool:
+    """Whether the pre-flight that made probe ``name`` (``.texprep-probe-<pid>-<hex>``) still runs."""
+    pid = name[len(PROBE):].split("-", 1)[0]
+    if not pid.isdigit():
+        return False  # an older probe without a pid: removable as before
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # someone else's live process
+    return True
 
 
 def recover(target: str | Path) -> None:

@@ -11,6 +11,7 @@ See docs/safety.md.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -163,12 +164,13 @@ def preflight(target: str | Path, *, folder: bool) -> None:
     for part in rel.parts:
         if len(os.fsencode(part)) > limit:
             raise InputError(f"file name too long ({len(os.fsencode(part))} bytes, the limit is {limit})", target)
-    probe = base / f"{PROBE}{secrets.token_hex(4)}"
+    probe = base / f"{PROBE}{os.getpid()}-{secrets.token_hex(4)}"  # the pid: sweeps spare live runs' probes
     try:
         os.mkdir(probe)  # can we create entries there at all (read-only, permissions)?
-        os.rmdir(probe)
     except OSError as exc:
         raise os_error(exc, target) from exc
+    with contextlib.suppress(FileNotFoundError):  # the mkdir proved it; a sweep may have taken it
+        os.rmdir(probe)
 
 
 def _same(a: Path, b: Path) -> bool:
