@@ -1,7 +1,13 @@
-"""ARM packing of a 4096² pack: texprep (read, pack, write PNG) vs oiiotool's channel merge.
+"""Ingest of a 4096² pack: texprep against oiiotool doing the same conversions, in one run.
+
+1. ARM packing alone: texprep (read, pack, write PNG) vs oiiotool's channel merge.
+2. The whole pack (16-bit albedo and normal rounded to 8 bits, ARM packed, 8-bit grey maps and
+   the 16-bit height copied): ``ingest_pack`` with 1 and with 2 writers vs one oiiotool command
+   per converted map, one after the other (plus a copy of each passed-through file).
 
 Run: python benchmarks/bench_ingest.py [--size 4096] [--repeat 3]
 Each side runs as its own child process; wall time and the child's peak RSS come from wait4().
+Sides are interleaved so machine load hits them alike: note the load average printed.
 """
 
 from __future__ import annotations
@@ -54,6 +60,44 @@ def make_pack(tmp: Path, size: int) -> list[Path]:
     return paths
 
 
+INGEST = """
+import sys
+from texprep.ingest import ingest_pack
+ingest_pack(sys.argv[1], sys.argv[2], workers=int(sys.argv[3]), force=True)
+"""
+
+
+def make_full_pack(tmp: Path, grey: list[Path], size: int) -> Path:
+    """The ARM sources plus a 16-bit RGB albedo and normal and a 16-bit height, all size²."""
+    pack = tmp / "pack"
+    pack.mkdir()
+    for path, m in zip(grey, MAPS, strict=True):
+        shutil.copyfile(path, pack / f"big_{m}_4k.png")
+    for src, role in (("metal_plate_nor_gl_1k.jpg", "nor_gl"), ("metal_plate_nor_gl_1k.jpg", "diff")):
+        rgb = imageio.read(DATA / src, channels=3)[0]
+        imageio.write(pack / f"big_{role}_4k.png", resample(rgb.astype(np.uint16) * 257, size, size))
+    height = imageio.read(DATA / "metal_plate_disp_1k.png", channels=1)[0]
+    imageio.write(pack / "big_disp_4k.png", resample(height, size, size))
+    return pack
+
+
+def peer_commands(tool: str, pack: Path, out: Path) -> list[list[str]]:
+    """oiiotool producing the outputs ingest_pack writes for ``pack`` (copies with cp)."""
+    g = [str(pack / f"big_{m}_4k.png") for m in MAPS]
+    cmds = [[tool, str(pack / "big_diff_4k.png"), "-d", "uint8", "-o", str(out / "albedo.png")],
+            [tool, str(pack / "big_nor_gl_4k.png"), "-d", "uint8", "-o", str(out / "normal.png")],
+            [tool, *g, "--chappend:n=3", "--chnames", "R,G,B", "-d", "uint8", "-o", str(out / "arm.png")]]
+    return cmds + [["cp", f, str(out)] for f in (*g, str(pack / "big_disp_4k.png"))]
+
+
+def run_all(cmds: list[list[str]]) -> tuple[float, float]:
+    """Commands one after the other: (total wall seconds, largest peak RSS MiB)."""
+    t0, peak = time.perf_counter(), 0.0
+    for cmd in cmds:
+        peak = max(peak, run(cmd)[1])
+    return time.perf_counter() - t0, peak
+
+
 def run(cmd: list[str]) -> tuple[float, float]:
     """(wall seconds, peak RSS MiB) of one child process."""
     t0 = time.perf_counter()
@@ -91,6 +135,31 @@ def main() -> None:
         print(f"{k:<10} {w:>8.2f} {m:>13.1f} {sizes[k]:>8.1f}")
     ratio = best["texprep"][0] / best["oiiotool"][0]
     print(f"time ratio texprep/oiiotool = {ratio:.2f} ({'OK' if ratio <= 1.0 else 'SLOWER'}); identical pixels: {same}")
+    whole_pack(tool, args.size, args.repeat)
+
+
+def whole_pack(tool: str, size: int, repeat: int) -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-ingest-") as t:
+        tmp = Path(t)
+        pack = make_full_pack(tmp, make_pack(tmp, size), size)
+        (tmp / "peer").mkdir()
+        sides = {f"texprep {w} writer{'s' if w > 1 else ''}": (lambda w=w: run(
+            [sys.executable, "-c", INGEST, str(pack), str(tmp / f"out{w}"), str(w)])) for w in (1, 2)}
+        sides["oiiotool + cp"] = lambda: run_all(peer_commands(tool, pack, tmp / "peer"))
+        results = {k: [] for k in sides}
+        for _ in range(repeat):
+            for k, side in sides.items():
+                results[k].append(side())
+        same = all((tmp / "out1" / p.name).read_bytes() == p.read_bytes()
+                   for p in (tmp / "out2").iterdir() if p.name != ".texprep-output.json")
+    print(f"\nwhole pack: 6 maps of {size}x{size} (albedo, normal 16-bit RGB; 3 grey; 16-bit height), best of {repeat}")
+    print(f"{'side':<18} {'wall s':>8} {'peak RSS MiB':>13}")
+    for k, v in results.items():
+        print(f"{k:<18} {min(w for w, _ in v):>8.2f} {max(m for _, m in v):>13.1f}")
+    best = {k: min(w for w, _ in v) for k, v in results.items()}
+    print(f"time ratio texprep(2)/oiiotool = {best['texprep 2 writers'] / best['oiiotool + cp']:.2f}; "
+          f"2 writers / 1 = {best['texprep 2 writers'] / best['texprep 1 writer']:.2f}; same bytes: {same}; "
+          f"load average {open('/proc/loadavg').read().split()[0]}")
 
 
 if __name__ == "__main__":

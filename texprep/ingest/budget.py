@@ -1,7 +1,8 @@
 """Memory budget of an ingest, from image headers only, checked before anything is decoded.
 
-Each output is written in turn, so the peak is the largest single step. A step holds what it
-decodes at once plus its working copies (docs/ingest.md, "Memory budget"), per map:
+The outputs are written by up to WORKERS threads at once, so the peak is the sum of the WORKERS
+largest steps (one thread when that sum is over the budget: then the largest step). A step
+holds what it decodes at once plus its working copies (docs/ingest.md, "Memory budget"), per map:
 
     decode(map, n)  = w·h·(C + n)·b   reading n of the file's C channels (OIIO's buffer + ours)
     work(px, k, b)  = px·k·b          k channels of b bytes per sample
@@ -13,6 +14,7 @@ packing decodes its sources three at once only when that fits; otherwise one aft
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,6 +23,9 @@ from texprep.ingest.channels import ARM_LAYOUT
 from texprep.ingest.imageio import ImageInfo
 
 OVERHEAD = 32 << 20  # plugins and thread pools loaded on first use: ~3 MiB measured, plus slack
+GUESS = "normal convention guess"  # decodes in plan_pack, before and apart from the writes
+_CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+WORKERS = min(2, _CORES)  # maps written at once (OIIO codes without the GIL): 2 cores' worth
 
 
 @dataclass(frozen=True)
@@ -89,9 +94,9 @@ def arm_from_file_step(c: Any, copy: bool) -> int:
     return _copy_step(c) if copy else decode(i, 3) + i.pixels * 3 * _to8(i) + 2 * i.pixels * 3
 
 
-def displacement_step(c: Any) -> int:
+def displacement_step(c: Any, copy: bool) -> int:
     i = c.info
-    return decode(i, 1) + i.pixels * 4 * 3  # clip/round temporaries, the 16-bit or float result
+    return _copy_step(c) if copy else decode(i, 1) + i.pixels * 4 * 3  # clip/round temps, the result
 
 
 def passthrough_step(c: Any, copy: bool) -> int:
@@ -112,17 +117,17 @@ def steps(plan: Any, guess: bool) -> list[Step]:
 
     chosen, out = plan.chosen, []
     if guess:
-        out.append(Step("normal convention guess", OVERHEAD + guess_step(chosen["normal"], chosen["displacement"]),
+        out.append(Step(GUESS, OVERHEAD + guess_step(chosen["normal"], chosen["displacement"]),
                         (chosen["normal"], chosen["displacement"])))
     for role, c in chosen.items():  # ao/roughness/metalness are also written on their own
         if role == "albedo":
             n = albedo_step(c, copyable(c.info, role))
-        elif role == "normal":
+        elif role == "normal":  # the convention may be guessed later: the re-encode bounds a copy too
             n = normal_step(c)
         elif role == "arm":
             n = arm_from_file_step(c, copyable(c.info, role))
         elif role == "displacement":
-            n = displacement_step(c)
+            n = displacement_step(c, copyable(c.info, role))
         else:
             n = passthrough_step(c, copyable(c.info, role))
         out.append(Step(role, OVERHEAD + n, (c,)))
@@ -142,12 +147,25 @@ def arm_workers(plan: Any) -> int:
     return 1
 
 
+def writers(plan: Any) -> int:
+    """Threads writing outputs at once: the most (up to ``plan.max_workers``, else WORKERS) whose
+    largest steps fit the budget together; 1 when even two do not."""
+    sizes = sorted((s.nbytes for s in steps(plan, guess=False)), reverse=True)
+    limit = getattr(plan, "max_memory", None)
+    most = getattr(plan, "max_workers", None) or WORKERS
+    for n in range(min(most, len(sizes)), 1, -1):
+        if limit is None or sum(sizes[:n]) <= limit:
+            return n
+    return 1
+
+
 def _gib(n: int) -> str:
     return f"{n / 2**30:.1f} GiB" if n >= 2**28 else f"{n / 2**20:.0f} MiB"
 
 
 def check(plan: Any, max_memory: int, guess: bool) -> int:
-    """Refuse the plan when one step would hold more than ``max_memory``; return the peak."""
+    """Refuse the plan when one step would hold more than ``max_memory``; return the peak: the
+    guess (alone, before any write) or the ``writers(plan)`` largest writes held at once."""
     all_steps = steps(plan, guess)
     if not all_steps:
         return 0
@@ -161,7 +179,8 @@ def check(plan: Any, max_memory: int, guess: bool) -> int:
             f"(downsize it, or raise max_memory on a machine with more RAM)",
             c.file.label,
         )
-    return worst.nbytes
+    together = sorted((s.nbytes for s in all_steps if s.name != GUESS), reverse=True)[: writers(plan)]
+    return max(worst.nbytes, sum(together))
 
 
 def parse_size(text: str | int | None, default: int) -> int:

@@ -12,12 +12,16 @@ ARM_LAYOUT = ("ao", "roughness", "metalness")  # R, G, B (glTF occlusion + metal
 ARM_DEFAULTS = {"ao": 1.0, "roughness": 1.0, "metalness": 0.0}  # glTF defaults when missing
 
 
+# round(v*255/65535) for every 16-bit v: a lookup holds no uint32 temporaries and is ~2x faster
+_U16_TO_U8 = ((np.arange(65536, dtype=np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+
+
 def to_uint8(arr: np.ndarray) -> np.ndarray:
     """Round any native type to 8 bits: uint16 by v*255/65535, float clipped to [0, 1]."""
     if arr.dtype == np.uint8:
         return arr
     if arr.dtype == np.uint16:
-        return ((arr.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+        return _U16_TO_U8[arr]
     return np.round(np.clip(arr, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 

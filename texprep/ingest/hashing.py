@@ -8,7 +8,8 @@ from pathlib import Path
 from typing import Any
 
 FORMAT = "texprep.material/1"  # bump when outputs change meaning: old manifests then re-run
-RULES = 2  # bump when the same inputs give other outputs (2: CMYK JPEGs converted, "assumed")
+RULES = 3  # bump when the same inputs give other outputs (2: CMYK JPEGs converted, "assumed";
+# 3: an OpenGL 8-bit RGB normal and a 16-bit grey PNG displacement copied as they are)
 
 
 def sha256_file(path: str | Path) -> str:

@@ -121,9 +121,8 @@ def _jpeg_frame(path: Path) -> tuple[int, int, int] | None:
         return jpeg_frame(fh.read(1 << 20))
 
 
-def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
-    """Read the header only; refuse unreadable files and images over ``max_pixels``."""
-    path = Path(path)
+def _open(path: Path, max_pixels: int) -> tuple[Any, ImageInfo]:
+    """An open ImageInput and the header facts, after every check a decode must pass."""
     with _captured_stderr() as noise:
         inp = oiio.ImageInput.open(str(path))
         err = "" if inp is not None else oiio.geterror()
@@ -132,26 +131,34 @@ def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
     try:
         spec = inp.spec()
         fmt = inp.format_name()
-    finally:
-        inp.close()
-    info = ImageInfo(
-        width=spec.width,
-        height=spec.height,
-        channels=spec.nchannels,
-        bit_depth=_BITS.get(str(spec.format), 32),
-        is_float=str(spec.format) in ("half", "float", "double"),
-        format=fmt,
-        jpeg_frame=_jpeg_frame(path) if fmt == "jpeg" else None,
-    )
-    if info.width <= 0 or info.height <= 0 or info.channels <= 0:
-        raise InputError(f"image header says {info.width}x{info.height}x{info.channels}", path)
-    if info.pixels > max_pixels:
-        raise InputError(
-            f"image is {info.width}x{info.height} = {info.pixels} pixels, over the limit of "
-            f"{max_pixels} (raise max_pixels if this is intended)",
-            path,
+        info = ImageInfo(
+            width=spec.width,
+            height=spec.height,
+            channels=spec.nchannels,
+            bit_depth=_BITS.get(str(spec.format), 32),
+            is_float=str(spec.format) in ("half", "float", "double"),
+            format=fmt,
+            jpeg_frame=_jpeg_frame(path) if fmt == "jpeg" else None,
         )
-    check_complete(path, info.format)
+        if info.width <= 0 or info.height <= 0 or info.channels <= 0:
+            raise InputError(f"image header says {info.width}x{info.height}x{info.channels}", path)
+        if info.pixels > max_pixels:
+            raise InputError(
+                f"image is {info.width}x{info.height} = {info.pixels} pixels, over the limit of "
+                f"{max_pixels} (raise max_pixels if this is intended)",
+                path,
+            )
+        check_complete(path, info.format)
+    except BaseException:
+        inp.close()
+        raise
+    return inp, info
+
+
+def probe(path: str | Path, max_pixels: int = DEFAULT_MAX_PIXELS) -> ImageInfo:
+    """Read the header only; refuse unreadable files and images over ``max_pixels``."""
+    inp, info = _open(Path(path), max_pixels)
+    inp.close()
     return info
 
 
@@ -161,19 +168,18 @@ def read(
     """Decode to (H, W, C) in the native type: uint8, uint16 or float32.
 
     ``channels`` reads only the first that many (an ARM source needs channel 0 only, which
-    saves memory); ``info`` still describes the whole file.
+    saves memory); ``info`` still describes the whole file. The header checked is the one
+    decoded: one open of the file (a JPEG's costs milliseconds).
     """
     path = Path(path)
-    info = probe(path, max_pixels)
+    inp, info = _open(path, max_pixels)
     want = "float" if info.is_float else ("uint16" if info.bit_depth == 16 else "uint8")
     n = info.channels if channels is None else max(1, min(channels, info.channels))
     with _captured_stderr() as noise:
-        inp = oiio.ImageInput.open(str(path))
-        pixels = None
-        err = ""
-        if inp is not None:
+        try:
             pixels = inp.read_image(0, 0, 0, n, want)
             err = inp.geterror() if (pixels is None or inp.has_error) else ""
+        finally:
             inp.close()
     if pixels is None or err:
         raise InputError(f"cannot decode image: {_first_line(err, *noise)}", path)

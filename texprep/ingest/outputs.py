@@ -35,14 +35,17 @@ def copyable(info: imageio.ImageInfo, role: str) -> bool:
     """May this source be copied byte for byte? Only what glTF viewers read as it is.
 
     PNG, or a web JPEG (8-bit grey/YCbCr: a CMYK/YCCK JPEG decodes to different colours in
-    every viewer); albedo must also be 8-bit RGB(A) and an ARM 8-bit RGB.
+    every viewer); albedo must also be 8-bit RGB(A), an ARM or a normal map 8-bit RGB (a
+    normal also OpenGL: write_normal checks) and a displacement a 16-bit grey PNG.
     """
     if not (info.format == "png" or info.web_jpeg):
         return False
     if role == "albedo":
         return info.bit_depth == 8 and info.channels in ((3, 4) if info.format == "png" else (3,))
-    if role == "arm":
+    if role in ("arm", "normal"):
         return info.bit_depth == 8 and info.channels == 3
+    if role == "displacement":
+        return info.format == "png" and info.bit_depth == 16 and info.channels == 1
     return True
 
 
@@ -52,9 +55,11 @@ def _source_entry(c: Candidate) -> dict[str, Any]:
             "channels": i.channels, "bit_depth": i.bit_depth, "format": i.format}
 
 
-def _finish(path: Path, role: str, operation: str, sources: list[Candidate], **extra: Any) -> dict[str, Any]:
-    """Manifest entry for a written file, with its facts read back from the file itself."""
-    info = imageio.probe(path, max_pixels=1 << 62)
+def _finish(path: Path, role: str, operation: str, sources: list[Candidate], *,
+            info: imageio.ImageInfo | None = None, **extra: Any) -> dict[str, Any]:
+    """Manifest entry for a written file, with its facts read back from the file itself (or
+    ``info``, the header of a source whose very bytes it holds)."""
+    info = info or imageio.probe(path, max_pixels=1 << 62)
     return {"file": path.name, "sha256": sha256_file(path), "width": info.width,
             "height": info.height, "channels": info.channels, "bit_depth": info.bit_depth,
             "colorspace": ROLES[role][0], "operation": operation,
@@ -65,7 +70,7 @@ def _copy(c: Candidate, out: Path, stem: str, role: str, max_pixels: int, **extr
     imageio.read(c.file.path, max_pixels)  # decode once so a corrupt file is refused, not copied
     target = out / f"{stem}{COPYABLE[c.info.format]}"
     shutil.copyfile(c.file.path, target)
-    entry = _finish(target, role, "copied unchanged", [c], **extra)
+    entry = _finish(target, role, "copied unchanged", [c], info=c.info, **extra)
     if entry["sha256"] != c.sha256:  # swapped or edited since it was hashed: never copy unseen bytes
         raise InputError("file changed while it was being ingested (sha256 differs); run again", c.file.label)
     return entry
@@ -98,6 +103,10 @@ def write_albedo(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[st
 
 
 def write_normal(c: Candidate, out: Path, stem: str, plan: Plan, max_pixels: int) -> dict[str, Any]:
+    facts = {"normal_convention": "gl", "source_convention": plan.normal_convention,
+             "convention_decided_by": plan.convention_source}
+    if plan.normal_convention == "gl" and copyable(c.info, "normal"):  # already what glTF reads: no re-encode
+        return _copy(c, out, stem, "normal", max_pixels, **facts)
     arr, _ = imageio.read(c.file.path, max_pixels, channels=3)
     try:
         rgb = to_uint8(normal_rgb(arr))
@@ -107,8 +116,7 @@ def write_normal(c: Candidate, out: Path, stem: str, plan: Plan, max_pixels: int
     if plan.normal_convention == "dx":
         rgb, op = dx_to_gl(rgb), op + ", green inverted (DirectX to OpenGL)"
     target = imageio.write(out / f"{stem}.png", rgb)
-    return _finish(target, "normal", op, [c], normal_convention="gl",
-                   source_convention=plan.normal_convention, convention_decided_by=plan.convention_source)
+    return _finish(target, "normal", op, [c], **facts)
 
 
 def write_arm(plan: Plan, out: Path, stem: str, max_pixels: int) -> dict[str, Any] | None:
@@ -148,6 +156,8 @@ def write_arm(plan: Plan, out: Path, stem: str, max_pixels: int) -> dict[str, An
 
 
 def write_displacement(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
+    if copyable(c.info, "displacement"):  # a 16-bit grey PNG is the output already
+        return _copy(c, out, stem, "displacement", max_pixels)
     arr, info = imageio.read(c.file.path, max_pixels, channels=1)
     height = first_channel(arr)
     if info.is_float:  # keep 32-bit float heights as they are

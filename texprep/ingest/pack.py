@@ -54,8 +54,9 @@ class Plan:
     ignored: list[dict[str, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     assumed: list[str] = field(default_factory=list)  # guesses and defaults, said in the summary
-    max_memory: int | None = None  # the budget the writers keep to (budget.arm_workers)
-    peak_memory: int = 0  # the estimated peak of the heaviest step (budget.check)
+    max_memory: int | None = None  # the budget the writers keep to (budget.arm_workers, writers)
+    max_workers: int | None = None  # outputs written at once at most (None: budget.WORKERS)
+    peak_memory: int = 0  # the estimated peak: the writes in flight at once, or the guess (budget.check)
 
     @property
     def resolution(self) -> tuple[int, int]:
@@ -176,6 +177,7 @@ def plan_pack(
     normal_convention: str | None = None,
     max_pixels: int = imageio.DEFAULT_MAX_PIXELS,
     max_memory: int = imageio.DEFAULT_MAX_MEMORY,
+    workers: int | None = None,
 ) -> Plan:
     """Recognise every file, then choose one per role by the documented rule (docs/ingest.md).
 
@@ -189,7 +191,9 @@ def plan_pack(
     want = parse_res(res)
     if not files:
         raise InputError("the pack is empty", root)
-    plan = Plan(name="", root=root, kind=kind, chosen={}, max_memory=max_memory)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError(f"workers must be a positive number of threads, got {workers!r}")
+    plan = Plan(name="", root=root, kind=kind, chosen={}, max_memory=max_memory, max_workers=workers)
     cands = _recognise(files, max_pixels, plan)
     plan.candidates = cands
     if not cands:

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, wait
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from texprep import __version__
 from texprep.atomic import atomic_dir
 from texprep.errors import InputError
-from texprep.ingest import imageio, outputs
+from texprep.ingest import budget, imageio, outputs
 from texprep.ingest.hashing import FORMAT, fingerprint
 from texprep.ingest.manifest import (
     CORE_ROLES,
@@ -28,21 +31,44 @@ from texprep.types import MaterialPack
 SEPARATE = ("roughness", "metalness", "ao")  # kept beside the ARM at native depth
 
 
-def _write_maps(plan: Plan, out: Path, max_pixels: int) -> dict[str, Any]:
+def _jobs(plan: Plan, out: Path, max_pixels: int) -> dict[str, Callable[[], dict[str, Any] | None]]:
+    """One writer per output, in the manifest's order (write_arm gives None when nothing to pack)."""
     n, chosen = plan.name, plan.chosen
-    maps: dict[str, Any] = {}
+    jobs: dict[str, Callable[[], dict[str, Any] | None]] = {}
     if "albedo" in chosen:
-        maps["albedo"] = outputs.write_albedo(chosen["albedo"], out, f"{n}_albedo", max_pixels)
+        jobs["albedo"] = partial(outputs.write_albedo, chosen["albedo"], out, f"{n}_albedo", max_pixels)
     if "normal" in chosen:
-        maps["normal"] = outputs.write_normal(chosen["normal"], out, f"{n}_normal", plan, max_pixels)
-    if (arm := outputs.write_arm(plan, out, f"{n}_arm", max_pixels)) is not None:
-        maps["arm"] = arm
+        jobs["normal"] = partial(outputs.write_normal, chosen["normal"], out, f"{n}_normal", plan, max_pixels)
+    jobs["arm"] = partial(outputs.write_arm, plan, out, f"{n}_arm", max_pixels)
     if "displacement" in chosen:
-        maps["displacement"] = outputs.write_displacement(chosen["displacement"], out, f"{n}_displacement", max_pixels)
+        jobs["displacement"] = partial(outputs.write_displacement, chosen["displacement"], out,
+                                       f"{n}_displacement", max_pixels)
     for role, c in chosen.items():
-        if role not in maps and role != "arm":
-            maps[role] = outputs.write_passthrough(role, c, out, f"{n}_{role}", max_pixels)
-    return maps
+        if role not in jobs:
+            jobs[role] = partial(outputs.write_passthrough, role, c, out, f"{n}_{role}", max_pixels)
+    return jobs
+
+
+def _write_maps(plan: Plan, out: Path, max_pixels: int) -> dict[str, Any]:
+    jobs = _jobs(plan, out, max_pixels)
+    workers = budget.writers(plan)
+    if workers == 1:  # one after the other, stopping at the first bad map
+        done = {role: job() for role, job in jobs.items()}
+    else:
+        # the biggest first (the ARM encode is the long pole); the budget holds any `workers` at once
+        size = {s.name: s.nbytes for s in budget.steps(plan, guess=False)}
+        size["arm"] = size.get("arm", size.get("arm packing", 0))
+        pool = ThreadPoolExecutor(max_workers=workers)
+        try:
+            futures = {r: pool.submit(jobs[r]) for r in sorted(jobs, key=lambda r: -size.get(r, 0))}
+            wait(futures.values())
+        finally:  # Ctrl-C: the writers running finish, the queued ones never start
+            pool.shutdown(wait=True, cancel_futures=True)
+        errors = [f.exception() for f in (futures[r] for r in jobs) if f.exception() is not None]
+        if errors:  # every job ran: the error is the first in the manifest's order, as one at a time
+            raise errors[0]
+        done = {role: futures[role].result() for role in jobs}
+    return {role: entry for role, entry in done.items() if entry is not None}
 
 
 def _manifest(plan: Plan, maps: dict[str, Any], options: dict[str, Any], fp: str) -> dict[str, Any]:
@@ -99,6 +125,7 @@ def ingest_pack(
     force: bool = False,
     overwrite: bool = False,
     max_memory: int = imageio.DEFAULT_MAX_MEMORY,
+    workers: int | None = None,
 ) -> MaterialPack:
     """Ingest a raw pack (folder, .zip, or a MaterialPack from load_pack) into ``out_dir``.
 
@@ -107,6 +134,7 @@ def ingest_pack(
     inputs and options with intact outputs does nothing). An existing ``out_dir`` is replaced
     only when it is texprep's ingest output with unedited files (``overwrite``: edited or another
     command's files too); files texprep did not write are never deleted (docs/safety.md).
+    ``workers`` caps the outputs written at once (None: budget.WORKERS); the files are the same.
     """
     if isinstance(pack, MaterialPack):
         if pack.root is None:
@@ -124,7 +152,7 @@ def ingest_pack(
     options = {"res": res, "normal_convention": normal_convention, "tile_size_m": tile_size_m}
     with open_pack(src, max_bytes=max_pixels * 16, exclude=out_dir) as (kind, files):
         plan = plan_pack(src, kind, files, res=res, normal_convention=normal_convention, max_pixels=max_pixels,
-                         max_memory=max_memory)  # refuses a plan over the memory budget before decoding
+                         max_memory=max_memory, workers=workers)  # refuses a plan over the memory budget before decoding
         fp = fingerprint({c.file.name: c.sha256 for c in plan.candidates}, options)
         old = _old_manifest(out_dir)
         if not force and old is not None and old.get("fingerprint") == fp and _intact(out_dir, old):
