@@ -93,14 +93,3 @@ def test_a_map_the_ingest_only_reencoded_is_embedded_as_its_smaller_source(data_
         kinds.add((role, mime))
     if pack_name == "metal_plate_02":  # albedo copied, normal JPEG re-encoded as PNG unchanged: both JPEG
         assert kinds == {("albedo", "image/jpeg"), ("normal", "image/jpeg")}
-
-
-def test_the_bake_error_measured_beside_the_bake_equals_the_stages_own(data_dir, tmp_path, cache):
-    from texprep.context import RunContext
-
-    model, pack = data_dir / "models/max-planck.obj", data_dir / "textures/metal_plate"
-    opts = dict(pack=pack, method="box", subdivide={"level": 1})
-    beside = bake_file(model, tmp_path / "child.glb", **opts)  # a child process measures it
-    inside = bake_file(model, tmp_path / "stage.glb", ctx=RunContext(isolate=False), **opts)
-    assert beside["bake_error"] == inside["bake_error"] and beside["bake_error"]["samples"] > 0
-    assert (tmp_path / "child.glb").read_bytes() == (tmp_path / "stage.glb").read_bytes()

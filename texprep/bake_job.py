@@ -7,7 +7,6 @@ is the in-memory part (a mesh or Asset in, an Asset out); ``bake_file`` writes a
 
 from __future__ import annotations
 
-import contextlib
 import tempfile
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -15,13 +14,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.unwrap import UnwrapOptions
-from texprep.isolate import Child
 from texprep.select import uv_stage
 from texprep.types import Asset, Mesh
 from texprep.unwrap_job import literal, model_stages
@@ -101,46 +97,6 @@ def _l2_stretch(asset: Asset) -> float | None:
         return None
 
 
-MEASURE_MODULE = "texprep.geometry.displace"
-
-
-def _run_measured(stages: list[registry.Stage], ctx: RunContext, measurer) -> tuple[Asset, Any, Any, Any]:
-    """Run the bake's stages; (asset, unwrap L2, displaced L2, bake error). With ``measurer`` (a
-    started texprep.isolate.Child) the bake error is computed there while tangents, weld,
-    textures and the glb go on here; the displaced surface's L2 runs in a thread beside the glb."""
-    from texprep.geometry.displace import measure_bake
-    from texprep.stages.bake import _source_depth
-
-    split = next(i for i, s in enumerate(stages) if s.name.startswith("uv.")) + 1
-    at = next(i for i, s in enumerate(stages) if s.name == "displace")
-    unwrapped = registry.run(stages[:split], None, ctx)
-    ctx.say("measure")
-    l2_unwrap = _l2_stretch(unwrapped)  # the chart method's own figure, before any relief
-    subdivided = registry.run(stages[split:at], unwrapped, ctx)
-    options = stages[at].options
-    if measurer is not None:
-        options = replace(options, measure=False)
-    displaced = registry.run([registry.Stage("displace", options)], subdivided, ctx)
-    dmap = displaced.material.get("displacement") if displaced.material is not None else None
-    later = measurer is not None and displaced.meta.get("displacement") is not None
-    if later:
-        info, after, before = displaced.meta["displacement"], displaced.mesh, subdivided.mesh
-        welded = np.zeros((int(after.source_vertex.max()) + 1, 3))
-        welded[after.source_vertex] = after.positions
-        bare = Mesh(before.positions, before.indices, uvs=before.uvs, name=before.name,
-                    source_vertex=before.source_vertex)  # what weld reads, nothing more to send
-        measurer.submit(measure_bake, bare, welded, dmap.path, _source_depth(displaced.material, dmap.bit_depth),
-                        info["scale"], info["midlevel"], options.weld, label=f"bake error of '{before.name}'")
-    baked = registry.run(stages[at + 1:-1], displaced, ctx)
-    # the L2 of the baked mesh and the glb's writing read the same asset: run them side by side
-    with ThreadPoolExecutor(1) as pool:
-        l2_later = pool.submit(_l2_stretch, baked)
-        asset = registry.run(stages[-1:], baked, ctx)
-        l2_displaced = l2_later.result()
-    err = measurer.result() if later else asset.meta.get("bake_error")
-    return asset, l2_unwrap, l2_displaced, err
-
-
 def bake_file(
     model: str | Path,
     out: str | Path,
@@ -174,12 +130,17 @@ def bake_file(
         cache = base.cache_dir or user_cache() or Path(tmp)
         run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=cache,
                           overwrite=overwrite, label=base.label or model.name, progress=progress or base.progress)
-        with contextlib.ExitStack() as stack:
-            # the bake error's child starts now, so its start-up overlaps the unwrap (run_ctx.isolate
-            # off: it is measured in process, inside the displace stage, as in a recipe)
-            measurer = stack.enter_context(Child(MEASURE_MODULE)) if run_ctx.isolate else None
-            asset, l2_unwrap, l2_displaced, err = _run_measured(stages, run_ctx, measurer)
-    sub, dinfo = asset.meta["subdivide"], asset.meta.get("displacement")
+        split = next(i for i, s in enumerate(stages) if s.name.startswith("uv.")) + 1
+        unwrapped = registry.run(stages[:split], None, run_ctx)
+        run_ctx.say("measure")
+        l2_unwrap = _l2_stretch(unwrapped)  # the chart method's own figure, before any relief
+        baked = registry.run(stages[split:-1], unwrapped, run_ctx)
+        # the L2 of the baked mesh and the glb's writing read the same asset: run them side by side
+        with ThreadPoolExecutor(1) as pool:
+            l2_later = pool.submit(_l2_stretch, baked)
+            asset = registry.run(stages[-1:], baked, run_ctx)
+            l2_displaced = l2_later.result()
+    sub, err, dinfo = asset.meta["subdivide"], asset.meta.get("bake_error"), asset.meta.get("displacement")
     notes = list(asset.meta.get("notes", ()))
     summary = {
         "model": str(model), "output": str(out), "method": asset.meta["method"],

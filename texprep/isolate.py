@@ -328,25 +328,14 @@ class Child:
 
     def call(self, func: Callable[..., Any], *args: Any, label: str, **kwargs: Any) -> Any:
         """``func(*args, **kwargs)`` in the child (once); its errors and crashes as in run_isolated."""
-        self.submit(func, *args, label=label, **kwargs)
-        return self.result()
-
-    def submit(self, func: Callable[..., Any], *args: Any, label: str, **kwargs: Any) -> None:
-        """Send the call and return at once (the caller works on); ``result()`` collects it."""
         if self.called or self.proc is None:
             raise RuntimeError("a Child runs one call")
         self.called = True
-        self.label = label
+        proc = self.proc
         call = pickle.dumps((func, args, kwargs), protocol=_PROTOCOL)
-        self.feeder = threading.Thread(target=_feed, args=(self.proc.stdin, call), daemon=True)
-        self.feeder.start()
-
-    def result(self) -> Any:
-        """The submitted call's result, or its error / crash / timeout as a TexprepError."""
-        proc, label = self.proc, self.label
-        if proc is None:
-            raise RuntimeError("the Child was closed before its result was read")
+        feeder = threading.Thread(target=_feed, args=(proc.stdin, call), daemon=True)
         try:
+            feeder.start()
             data = _read_until_eof(self.read_fd, self.deadline)
             if data is None:
                 raise NativeCrash(f"{label}: timed out after {self.timeout:g} s")
@@ -360,7 +349,7 @@ class Child:
                 raise NativeCrash(f"{label}: {_exit_reason(proc.poll())}") from None
         finally:
             self.close()
-            self.feeder.join(_WAIT_S)
+            feeder.join(_WAIT_S)
         if status == "ok":
             return payload
         raise _rebuild(payload, label)

@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry.subdivide import Subdivided, _edges, smooth_normals, weld
-from texprep.types import Mesh
+from texprep.geometry.subdivide import Subdivided, _edges, smooth_normals
 
 DEFAULT_TEXELS_PER_VERTEX = 4.0  # auto level: about one vertex per 2x2 texels of the map
 
@@ -112,12 +111,11 @@ class Displaced:
     positions: np.ndarray  # welded, displaced
     normals: np.ndarray  # welded, recomputed after displacement
     offset: np.ndarray  # welded: signed distance moved along the smooth normal
-    error: dict | None
+    error: dict
 
 
-def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float, measure: bool = True) -> Displaced:
-    """Displace ``s``'s welded vertices; seam copies average their heights (one rule).
-    ``measure``: compute the bake error here (else ``error`` is None: see measure_bake)."""
+def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float) -> Displaced:
+    """Displace ``s``'s welded vertices; seam copies average their heights (one rule)."""
     if not (math.isfinite(scale) and math.isfinite(midlevel)):
         raise InputError(f"displacement scale and midlevel must be finite, got {scale}, {midlevel}")
     n = len(s.positions)
@@ -128,18 +126,8 @@ def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float, me
     offset = (h - midlevel) * scale
     pos = s.positions + base_normals * offset[:, None]
     normals = smooth_normals(pos, s.faces)
-    error = bake_error(s, base_normals, pos, height, scale, midlevel) if measure else None
+    error = bake_error(s, base_normals, pos, height, scale, midlevel)
     return Displaced(pos, normals, offset, error)
-
-
-def measure_bake(before: Mesh, baked: np.ndarray, height_path: Path, bit_depth: int, scale: float,
-                 midlevel: float, weld_by: str = "source") -> dict:
-    """bake_error of welded displaced positions ``baked`` over the undisplaced mesh ``before``
-    (welded as the displace stage welds it, the map read as it reads it): the same numbers,
-    computed in another process beside the rest of the bake (texprep/bake_job.py)."""
-    s = weld(before, weld_by)
-    height = load_height(height_path, bit_depth)
-    return bake_error(s, smooth_normals(s.positions, s.faces), baked, height, scale, midlevel)
 
 
 def bake_error(s: Subdivided, base_normals: np.ndarray, baked: np.ndarray, height: HeightMap,

@@ -105,7 +105,6 @@ class DisplaceOptions:
     midlevel: float | None = None
     scale_with_repeat: bool = False
     weld: str = "source"
-    measure: bool = True  # the bake error in meta; False: the caller measures (texprep bake, beside)
 
     def __post_init__(self) -> None:
         one_of("weld", self.weld, ("position", "source"))
@@ -176,7 +175,7 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
     if height.bit_depth < 16:
         notes.append(f"warning: the displacement map is {height.bit_depth}-bit: expect banding "
                      f"(steps of {abs(scale) / 255:.3g} model units); a 16-bit map bakes smoothly")
-    out = disp.displace(welded, height, scale, midlevel, measure=options.measure)
+    out = disp.displace(welded, height, scale, midlevel)
     mesh = sub.Subdivided(out.positions, welded.faces, welded.uvs, welded.uv_faces, welded.uv_to_pos).mesh(
         asset.mesh.name, normals=out.normals)
     info = {"map": dmap.path.name, "bit_depth": height.bit_depth, "scale": scale, "midlevel": midlevel,
