@@ -445,6 +445,19 @@ _F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
 _DIGITS = b"0123456789-"
 
 
+def polygon_sizes(left: bytes, shape: bytes, corners: int, n: int, end: bytes = b"\n") -> np.ndarray | None:
+    """Corners on each of ``n`` f lines given as ``left`` (their text without digits and signs):
+    every line must be ``f``, whole corner ``shape``s (at least 3) and ``end``; else None.
+    ``corners``: the first line's count (one comparison when every line has it)."""
+    if left == (b"f" + shape * corners + end) * n:
+        return np.broadcast_to(np.int64(corners), (n,))  # one size: no per-line array
+    if left.replace(shape, b"") not in ((b"f" + end) * n, b"f\n" * n):  # a ' ' end goes with ' ' shapes
+        return None
+    ends = np.flatnonzero(np.frombuffer(left, np.uint8) == 10)
+    k = (np.diff(ends, prepend=-1) - 1 - len(end)) // len(shape)  # line = 'f' + k shapes + end
+    return None if (k < 3).any() else k
+
+
 def _uniform_faces(text: bytes, nl: np.ndarray):
     """The general_faces tuple when every f line is ``f c c ...`` (at least 3 corners), every
     corner of the first one's form (v, v/vt, v//vn, v/vt/vn), single spaces; else None.
@@ -463,18 +476,9 @@ def _uniform_faces(text: bytes, nl: np.ndarray):
     if n_slash > 2:
         return None
     shape = b" " + b"/" * n_slash  # what is left of a corner: its space and slashes
-    left = text.translate(None, _DIGITS)
-    if left == (b"f" + shape * len(head) + b"\n") * n:
-        k = np.full(n, len(head), np.int64)
-    elif left.replace(shape, b"") == b"f\n" * n:  # 'f', whole corner shapes, a newline
-        ends = np.flatnonzero(np.frombuffer(left, np.uint8) == 10)
-        k = (np.diff(ends, prepend=-1) - 2) // len(shape)  # line = 'f' + k shapes + newline
-        if (k < 3).any():
-            return None
-        del ends
-    else:
+    k = polygon_sizes(text.translate(None, _DIGITS), shape, len(head), n)
+    if k is None:
         return None
-    del left
     total = int(k.sum())
     # 'a/b/c' has at most 3 fields; '//' in every corner rules out 'a/b/c' among 'a//c' ones
     if dbl and text.count(b"//") != total:

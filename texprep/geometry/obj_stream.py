@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry.obj import ObjMesh, assemble, name_entry, names_per_triangle
+from texprep.geometry.obj import ObjMesh, assemble, name_entry, names_per_triangle, polygon_sizes
 
 CHUNK = 1 << 20  # bytes read at a time: bounds the text held; 1-2 MB measured fastest (cache)
 _NUMBER = b"0123456789.eE+-"  # the characters of a number as np.fromstring reads it
@@ -227,17 +227,9 @@ class _Reader:
         end = _line_end(text, nl, n)
         if end is None:
             return None
-        left = text.translate(None, _DIGITS)
-        if left == (b"f" + shape * len(head) + end) * n:
-            k = np.broadcast_to(np.int64(len(head)), (n,))  # one size: no per-line array
-        elif left.replace(shape, b"") in ((b"f" + end) * n, b"f\n" * n):  # (' ' ends: 'f\n')
-            ends = np.flatnonzero(np.frombuffer(left, np.uint8) == 10)
-            k = (np.diff(ends, prepend=-1) - 1 - len(end)) // len(shape)
-            if (k < 3).any():
-                return None
-        else:
+        k = polygon_sizes(text.translate(None, _DIGITS), shape, len(head), n, end)
+        if k is None:
             return None
-        del left
         total = int(k.sum())
         if dbl and text.count(b"//") != total:
             raise _GiveUp
