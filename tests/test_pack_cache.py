@@ -15,8 +15,7 @@ from texprep.stages.material import IngestOptions, cached_ingest
 
 def _ingest(tmp_path, cache, name, size):
     raw = write_sample_pack(tmp_path / f"raw-{name}", size=size, normal="dx")
-    pack = cached_ingest(raw, name, IngestOptions(pack=raw), cache)
-    return pack.root if hasattr(pack, "root") else next((cache / "packs").glob(f"{name}-*"))
+    return cached_ingest(raw, name, IngestOptions(pack=raw), cache).root
 
 
 def _age(entry, seconds):
