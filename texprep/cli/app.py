@@ -8,7 +8,6 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-import click
 import typer
 from rich.console import Console
 from typer.core import TyperGroup
@@ -35,7 +34,7 @@ class _Console(Console):
 class _Group(TyperGroup):
     """Accepts --debug anywhere on the command line, not only before the command."""
 
-    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:  # typer's own click.Context
         end = args.index("--") if "--" in args else len(args)
         _state["debug"] = "--debug" in args[:end]
         args = [a for i, a in enumerate(args) if i >= end or a != "--debug"]
