@@ -214,3 +214,33 @@ def test_rows_grouped_by_hash_are_the_bit_identical_groups_of_np_unique():
     _, f0, i0 = np.unique(rows.view(np.dtype((np.void, 48))).ravel(), return_index=True, return_inverse=True)
     assert np.array_equal(first[inverse], f0[i0.ravel()])  # same partition, same first copy
     assert np.array_equal(rows[first[inverse]].view(np.uint32), rows.view(np.uint32))
+
+
+@pytest.mark.parametrize("model", ["max-planck.obj", "suzanne.obj", "xatlas-edge-cases"])
+def test_edges_are_np_uniques_edges_and_slots(data_dir, model):
+    """The packed-sort edge list is np.unique's: same sorted edges, same slot -> edge ids."""
+    from texprep.geometry.io import load_mesh
+    from texprep.geometry.subdivide import _edges
+
+    paths = sorted((data_dir / "models" / model).glob("*.obj")) if "." not in model else [data_dir / "models" / model]
+    rng = np.random.default_rng(3)
+    for path in paths:
+        mesh = load_mesh(path)
+        faces = mesh.indices
+        if len(faces) > 2:  # duplicate faces and a collapsed edge: edges shared by 3+ slots
+            faces = np.concatenate([faces, faces[rng.integers(0, len(faces), 3)], faces[:1, [0, 0, 1]]])
+        n = mesh.n_vertices
+        key = np.minimum(faces, faces[:, [1, 2, 0]]).astype(np.int64) * n + np.maximum(faces, faces[:, [1, 2, 0]])
+        uniq, inv = np.unique(key.ravel(), return_inverse=True)
+        edges, slots = _edges(faces, n)
+        assert np.array_equal(edges, np.column_stack([uniq // n, uniq % n])), path.name
+        assert np.array_equal(slots, inv.reshape(-1, 3)), path.name
+
+
+def test_the_jobs_bake_error_is_the_displace_stages(baked):
+    """bake_error_of(before, after) (the job measures in a thread) equals displace's in-stage figure."""
+    from texprep.stages.bake import bake_error_of
+
+    for pack, (before, after, _) in baked.items():
+        assert after.meta["bake_error"]["rms"] > 0, pack
+        assert bake_error_of(before, after) == after.meta["bake_error"], pack

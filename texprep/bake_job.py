@@ -19,6 +19,7 @@ from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.unwrap import UnwrapOptions
 from texprep.select import uv_stage
+from texprep.stages.bake import bake_error_of
 from texprep.types import Asset, Mesh
 from texprep.unwrap_job import literal, model_stages
 
@@ -97,6 +98,11 @@ def _l2_stretch(asset: Asset) -> float | None:
         return None
 
 
+def _unmeasured(stage: registry.Stage) -> registry.Stage:
+    """``stage`` (displace) with its in-stage bake error off: the job measures it in a thread."""
+    return replace(stage, options=replace(stage.options, measure=False))
+
+
 def bake_file(
     model: str | Path,
     out: str | Path,
@@ -134,13 +140,18 @@ def bake_file(
         unwrapped = registry.run(stages[:split], None, run_ctx)
         run_ctx.say("measure")
         l2_unwrap = _l2_stretch(unwrapped)  # the chart method's own figure, before any relief
-        baked = registry.run(stages[split:-1], unwrapped, run_ctx)
-        # the L2 of the baked mesh and the glb's writing read the same asset: run them side by side
-        with ThreadPoolExecutor(1) as pool:
+        at = next(i for i, s in enumerate(stages) if s.name == "displace")
+        subdivided = registry.run(stages[split:at], unwrapped, run_ctx)
+        displaced = registry.run([_unmeasured(stages[at])], subdivided, run_ctx)
+        # the bake error (a report figure) is measured beside tangents, weld and textures, and the
+        # baked mesh's L2 beside the glb's writing: they read assets no later stage changes
+        with ThreadPoolExecutor(2) as pool:
+            err_later = pool.submit(bake_error_of, subdivided, displaced)
+            baked = registry.run(stages[at + 1:-1], displaced, run_ctx)
             l2_later = pool.submit(_l2_stretch, baked)
             asset = registry.run(stages[-1:], baked, run_ctx)
-            l2_displaced = l2_later.result()
-    sub, err, dinfo = asset.meta["subdivide"], asset.meta.get("bake_error"), asset.meta.get("displacement")
+            l2_displaced, err = l2_later.result(), err_later.result()
+    sub, dinfo = asset.meta["subdivide"], asset.meta.get("displacement")
     notes = list(asset.meta.get("notes", ()))
     summary = {
         "model": str(model), "output": str(out), "method": asset.meta["method"],

@@ -111,11 +111,15 @@ class Displaced:
     positions: np.ndarray  # welded, displaced
     normals: np.ndarray  # welded, recomputed after displacement
     offset: np.ndarray  # welded: signed distance moved along the smooth normal
-    error: dict
+    error: dict | None  # None when displace was asked not to measure
 
 
-def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float) -> Displaced:
-    """Displace ``s``'s welded vertices; seam copies average their heights (one rule)."""
+def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float, measure: bool = True) -> Displaced:
+    """Displace ``s``'s welded vertices; seam copies average their heights (one rule).
+
+    ``measure``: compute the bake error now (else ``error`` is None and ``bake_error`` can be
+    called later on the same inputs, e.g. in a thread beside the next stages).
+    """
     if not (math.isfinite(scale) and math.isfinite(midlevel)):
         raise InputError(f"displacement scale and midlevel must be finite, got {scale}, {midlevel}")
     n = len(s.positions)
@@ -126,7 +130,7 @@ def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float) ->
     offset = (h - midlevel) * scale
     pos = s.positions + base_normals * offset[:, None]
     normals = smooth_normals(pos, s.faces)
-    error = bake_error(s, base_normals, pos, height, scale, midlevel)
+    error = bake_error(s, base_normals, pos, height, scale, midlevel) if measure else None
     return Displaced(pos, normals, offset, error)
 
 

@@ -53,10 +53,29 @@ def weld(mesh: Mesh, by: str = "position") -> Subdivided:
 
 
 def _edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unique undirected edges (E, 2) and, per face slot (F, 3), its edge id; slot k = (k, k+1)."""
+    """Unique undirected edges (E, 2) and, per face slot (F, 3), its edge id; slot k = (k, k+1).
+
+    np.unique(key, return_inverse=True)'s result, by sorting (key, slot) packed in one int64:
+    a value sort is about 1.5x faster than np.unique's argsort (tests/test_bake.py compares).
+    """
     a, b = faces, faces[:, [1, 2, 0]]
-    key = np.minimum(a, b) * n + np.maximum(a, b)
-    uniq, inv = np.unique(key.ravel(), return_inverse=True)
+    key = (np.minimum(a, b).astype(np.int64) * n + np.maximum(a, b)).ravel()
+    m = len(key)
+    shift = max(1, (m - 1).bit_length())
+    if m == 0 or max(n * n - 1, 1).bit_length() + shift > 63:
+        uniq, inv = np.unique(key, return_inverse=True)
+        return np.column_stack([uniq // n, uniq % n]), inv.reshape(-1, 3)
+    packed = key << shift
+    packed |= np.arange(m, dtype=np.int64)
+    packed.sort()
+    slot = packed & ((1 << shift) - 1)
+    packed >>= shift
+    new = np.empty(m, bool)
+    new[0] = True
+    np.not_equal(packed[1:], packed[:-1], out=new[1:])
+    inv = np.empty(m, np.int64)
+    inv[slot] = np.cumsum(new) - 1
+    uniq = packed[new]
     return np.column_stack([uniq // n, uniq % n]), inv.reshape(-1, 3)
 
 

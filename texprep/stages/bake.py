@@ -105,6 +105,7 @@ class DisplaceOptions:
     midlevel: float | None = None
     scale_with_repeat: bool = False
     weld: str = "source"
+    measure: bool = True  # the bake error in meta; False leaves it to ``bake_error_of`` (a job's thread)
 
     def __post_init__(self) -> None:
         one_of("weld", self.weld, ("position", "source"))
@@ -175,13 +176,29 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
     if height.bit_depth < 16:
         notes.append(f"warning: the displacement map is {height.bit_depth}-bit: expect banding "
                      f"(steps of {abs(scale) / 255:.3g} model units); a 16-bit map bakes smoothly")
-    out = disp.displace(welded, height, scale, midlevel)
+    out = disp.displace(welded, height, scale, midlevel, measure=options.measure)
     mesh = sub.Subdivided(out.positions, welded.faces, welded.uvs, welded.uv_faces, welded.uv_to_pos).mesh(
         asset.mesh.name, normals=out.normals)
     info = {"map": dmap.path.name, "bit_depth": height.bit_depth, "scale": scale, "midlevel": midlevel,
-            "offset_min": float(out.offset.min()), "offset_max": float(out.offset.max())}
+            "weld": options.weld, "offset_min": float(out.offset.min()), "offset_max": float(out.offset.max())}
     return asset.replace(mesh=mesh, meta={"notes": tuple(notes), "displacement": info, "bake_error": out.error,
                                           "source_vertex": mesh.source_vertex})
+
+
+def bake_error_of(before: Asset, after: Asset) -> dict | None:
+    """The bake error ``displace`` (measure=True) puts in meta, from its input and output assets:
+    the same numbers (tests/test_bake.py), for a job that measures beside the next stages."""
+    from texprep.geometry import displace as disp
+    from texprep.geometry import subdivide as sub
+
+    info = after.meta.get("displacement")
+    if not info:
+        return None
+    welded = sub.weld(before.mesh, info["weld"])
+    baked = sub.weld(after.mesh, "source").positions  # its source_vertex is the welded vertex
+    height = disp.load_height(after.material.get("displacement").path)
+    normals = sub.smooth_normals(welded.positions, welded.faces)
+    return disp.bake_error(welded, normals, baked, height, info["scale"], info["midlevel"])
 
 
 @dataclass(frozen=True)
