@@ -48,3 +48,16 @@ def test_bad_option_value_is_exit_2(tmp_path):
     (tmp_path / "t.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     res = _run("unwrap", str(tmp_path / "t.obj"), "--method", "planar")
     assert res.returncode == 2 and "unknown UV method" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_file_names_with_colon_words_print_as_they_are(tmp_path, data_dir):
+    """rich would turn ":fire:" into an emoji: the summary and the error name the user's file."""
+    import shutil
+
+    model = tmp_path / "a:fire:b.obj"
+    shutil.copy(data_dir / "models/suzanne.obj", model)
+    res = _run("unwrap", str(model), "--method", "box", "-o", str(tmp_path / "x:smile:.glb"))
+    assert res.returncode == 0, res.stderr
+    assert "a:fire:b.obj" in res.stdout and "x:smile:.glb" in res.stdout
+    res = _run("unwrap", str(tmp_path / "no:fire:.obj"), "-o", str(tmp_path / "y.glb"))
+    assert res.returncode == 2 and "no:fire:.obj" in res.stderr

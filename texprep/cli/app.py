@@ -49,8 +49,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     cls=_Group,
 )
-console = _Console(soft_wrap=True)
-err_console = _Console(stderr=True, highlight=False, soft_wrap=True)
+# emoji off: a file named "a:fire:b.obj" prints as it is (and rich's emoji table is not loaded)
+console = _Console(soft_wrap=True, emoji=False)
+err_console = _Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)
 
 
 @app.callback()
