@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +97,35 @@ def test_the_uv_stage_imports_no_scipy():
     got = subprocess.run([sys.executable, "-c", UV_STAGE], capture_output=True, text=True, timeout=120, check=True)
     result = json.loads(got.stdout.strip().splitlines()[-1])
     assert result["seams"] > 0 and result["scipy"] is False
+
+
+QUICK = """
+import atexit, sys, threading
+from texprep.cli import quick_exit
+atexit.register(lambda: print("atexit ran", end=""))
+print("out-", end="")
+sys.stderr.write("err-")
+if sys.argv[1] == "thread":
+    stop = threading.Event()
+    threading.Thread(target=stop.wait, args=(0.3,)).start()
+quick_exit(int(sys.argv[2]) if sys.argv[2].isdigit() else sys.argv[2])
+"""
+
+
+@pytest.mark.parametrize("mode, code, rc", [("plain", "0", 0), ("plain", "3", 3), ("thread", "2", 2), ("plain", "oops", 1)])
+def test_quick_exit_keeps_the_exit_code_the_streams_and_atexit(mode, code, rc):
+    """The process entry's quick exit flushes both streams, runs atexit handlers and keeps the
+    code; with another thread alive (or a message for a code) it is Python's normal exit."""
+    got = subprocess.run([sys.executable, "-c", QUICK, mode, code], capture_output=True, text=True, timeout=60)
+    assert got.returncode == rc
+    assert got.stdout == "out-atexit ran"
+    assert got.stderr.startswith("err-") and (code != "oops" or "oops" in got.stderr)
+
+
+def test_the_console_script_and_python_m_use_the_quick_entry():
+    from importlib.metadata import entry_points
+
+    (script,) = [e for e in entry_points(group="console_scripts") if e.name == "texprep"]
+    assert script.value == "texprep.cli:entry"
+    src = Path(__file__).resolve().parents[1] / "texprep" / "__main__.py"
+    assert "entry()" in src.read_text()

@@ -1,3 +1,3 @@
-from texprep.cli import main
+from texprep.cli import entry
 
-main()
+entry()

@@ -25,12 +25,46 @@ def small_pages() -> None:
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """The command line as a function: runs ``sys.argv`` and raises SystemExit like any click app."""
     small_pages()
     app(prog_name="texprep")
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+def entry() -> None:
+    """The ``texprep`` process: ``main``, then a quick exit (``quick_exit``)."""
+    try:
+        main()
+    except SystemExit as exc:
+        quick_exit(exc.code)
+    quick_exit(0)
 
-__all__ = ["app", "main", "small_pages"]
+
+def quick_exit(code: object) -> None:
+    """Exit with ``code`` without tearing the interpreter's objects down one by one.
+
+    With numpy and scipy loaded that teardown takes 0.05-0.1 s (more on a loaded machine) and
+    frees nothing the kernel would not. atexit handlers (weakref finalizers, multiprocessing's
+    joins, logging) still run and the streams are flushed; with another thread alive, or a
+    stream that cannot flush, this is a normal exit (docs/loading.md).
+    """
+    import atexit
+    import os
+    import threading
+
+    if code is None:
+        code = 0
+    if not isinstance(code, int) or threading.active_count() > 1:
+        raise SystemExit(code)
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # e.g. a closed pipe: let Python report it as it does
+        raise SystemExit(code) from None
+    os._exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()
+
+__all__ = ["app", "entry", "main", "quick_exit", "small_pages"]
