@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import best_of, installed_like_env
+from timing import best_of, installed_like_env, machine_reference
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -173,7 +173,8 @@ def main() -> None:
     st = _child(_job_stages, model, pack, str(warm), a.repeat)
     print(f"  in process, warm cache: {st['total']:.2f} s; stages: "
           + ", ".join(f"{n} {t:.3f}" for n, t in st["stages"].items()))
-    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}; machine yardstick: python -c 'import numpy' "
+          f"{machine_reference():.3f} s (0.090 s on a fast hour)")
 
 
 if __name__ == "__main__":

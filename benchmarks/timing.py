@@ -30,3 +30,17 @@ def installed_like_env(root) -> dict[str, str]:
     compileall.compile_dir(sysconfig.get_paths()["purelib"], quiet=2, workers=0)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     return dict(env)
+
+
+def machine_reference(repeat: int = 5) -> float:
+    """Best wall time of a fresh ``python -c "import numpy"``: a yardstick printed beside absolute
+    targets, since this VM's speed drifts by up to 1.8x over a day (0.090 s on a fast hour)."""
+    import subprocess
+    import sys
+
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import numpy"], check=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
