@@ -2,6 +2,7 @@
 
 Run: .venv/bin/python benchmarks/bench_atlas.py [--data DIR] [--big FILE] [--skip-xatlas-over N]
      [--only NAME] [--repeat N]
+     .venv/bin/python benchmarks/bench_atlas.py --baseline OLD_CHECKOUT [--only NAME] [--repeat N] [--calls N]
 
 For spot, max-planck, stanford-bunny, igea and a 1M-triangle bunny (``--big``, e.g. the file
 ``benchmarks/bench_io.py --keep DIR`` writes) it prints faces, raw xatlas seconds, atlas
@@ -11,6 +12,13 @@ centred and scaled to 64 units so xatlas's absolute epsilons fit). Each run is a
 process; peak memory is its VmHWM. Raw xatlas is skipped above ``--skip-xatlas-over`` faces
 (default 300k: measured 200-350 s on the 268k igea, and its time grows faster than linearly, so
 the 1.1M mesh would pass 10 minutes; not measured).
+
+``--baseline DIR`` instead times this tree's atlas unwrap (``uv_space="tiles"``, as the bake
+calls it) against the texprep of another checkout DIR (e.g. ``git worktree add /tmp/old HEAD``
+before a change), in the same run: fresh children alternate old and new ``--repeat`` times,
+each timing ``--calls`` calls after one warm-up call (imports and first-touch pages are not
+timed). It prints the best and median wall and CPU seconds per call, new / old, and whether
+the two trees give the same bytes (UVs, indices, vmapping, chart ids).
 """
 
 from __future__ import annotations
@@ -70,10 +78,39 @@ def _child(path: str, method: str, queue) -> None:
     })  # fmt: skip
 
 
-def run(path: str, method: str, timeout: float) -> dict | None:
+def _tree_child(root: str, path: str, calls: int, queue) -> None:
+    """Time ``calls`` atlas unwraps by the texprep of checkout ``root`` ('' = this tree)."""
+    import hashlib
+
+    if root:  # the editable install's finder would win over sys.path: drop it
+        sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+        sys.path.insert(0, root)
+    import texprep
+
+    want = Path(root or REPO).resolve()
+    if want not in Path(texprep.__file__).resolve().parents:
+        raise SystemExit(f"imported {texprep.__file__}, not the tree {want}")
+    from texprep.cli import small_pages
+    from texprep.geometry.atlas import atlas_layout
+    from texprep.geometry.io import load_mesh
+
+    small_pages()  # numpy's page advice as the command line sets it
+    mesh = load_mesh(path)
+    lay = atlas_layout(mesh)
+    digest = hashlib.sha256(b"".join(a.tobytes() for a in (lay.uv, lay.indices, lay.vmapping, lay.chart_ids)))
+    wall, cpu = [], []
+    for _ in range(calls):
+        t0, c0 = time.perf_counter(), time.process_time()
+        atlas_layout(mesh)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    queue.put({"wall": wall, "cpu": cpu, "digest": digest.hexdigest(), "faces": mesh.n_faces})
+
+
+def _child_result(target, args, timeout: float) -> dict | None:
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
-    p = ctx.Process(target=_child, args=(path, method, q))
+    p = ctx.Process(target=target, args=(*args, q))
     p.start()
     p.join(timeout)
     if p.is_alive():
@@ -81,6 +118,36 @@ def run(path: str, method: str, timeout: float) -> dict | None:
         p.join()
         return None
     return q.get() if not q.empty() else None
+
+
+def baseline(files: list[Path], old_root: str, repeat: int, calls: int, timeout: float) -> None:
+    """This tree's atlas unwrap against checkout ``old_root``'s, alternating fresh children."""
+    print(f"{'mesh':<24}{'faces':>8}  {'old wall best/med':>18} {'new wall best/med':>18} {'new/old':>8}"
+          f"  {'old CPU best/med':>17} {'new CPU best/med':>17} {'new/old':>8}  same bytes")
+    for f in files:
+        runs: dict[str, dict] = {"old": {"wall": [], "cpu": []}, "new": {"wall": [], "cpu": []}}
+        digests, faces = {}, 0
+        for i in range(repeat):
+            for name in ("old", "new") if i % 2 == 0 else ("new", "old"):  # alternate: drift hits both
+                r = _child_result(_tree_child, (old_root if name == "old" else "", str(f), calls), timeout)
+                if r is None:
+                    raise SystemExit(f"{f.name}: the {name} tree's run failed or timed out")
+                runs[name]["wall"] += r["wall"]
+                runs[name]["cpu"] += r["cpu"]
+                digests[name], faces = r["digest"], r["faces"]
+
+        def fig(name, key, runs=runs):
+            v = sorted(runs[name][key])
+            return min(v), v[len(v) // 2]
+
+        (ow, owm), (nw, nwm), (oc, ocm), (nc, ncm) = fig("old", "wall"), fig("new", "wall"), fig("old", "cpu"), fig("new", "cpu")
+        print(f"{f.stem:<24}{faces:>8}  {ow:8.3f}/{owm:<9.3f} {nw:8.3f}/{nwm:<9.3f} {nw / ow:5.2f}/{nwm / owm:<4.2f}"
+              f"  {oc:8.3f}/{ocm:<8.3f} {nc:8.3f}/{ncm:<8.3f} {nc / oc:5.2f}/{ncm / ocm:<4.2f}  "
+              f"{'yes' if digests['old'] == digests['new'] else 'NO'}", flush=True)
+
+
+def run(path: str, method: str, timeout: float) -> dict | None:
+    return _child_result(_child, (path, method), timeout)
 
 
 def main() -> None:
@@ -91,6 +158,8 @@ def main() -> None:
     ap.add_argument("--timeout", type=float, default=600.0)
     ap.add_argument("--only", help="only the meshes whose file name contains this")
     ap.add_argument("--repeat", type=int, default=1, help="best seconds of N runs each (xatlas and atlas alternate)")
+    ap.add_argument("--baseline", metavar="DIR", help="time against the texprep of this checkout instead of xatlas")
+    ap.add_argument("--calls", type=int, default=5, help="--baseline: timed calls per child (after one warm-up)")
     args = ap.parse_args()
     models = Path(args.data) / "models"
     files = [models / "spot" / "spot_triangulated.obj", models / "max-planck.obj",
@@ -100,6 +169,10 @@ def main() -> None:
     if args.only:
         files = [f for f in files if args.only in f.name]
     print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
+    if args.baseline:
+        baseline(files, str(Path(args.baseline).resolve()), max(args.repeat, 2), args.calls, args.timeout)
+        print(f"load average at end {os.getloadavg()[0]:.2f}")
+        return
     head = f"{'mesh':<24}{'faces':>9} {'xatlas s':>9} {'atlas s':>8} {'ratio':>6}  {'L2 x/a':>15} {'Linf x/a':>13} {'charts x/a':>11} {'seam x/a':>15} {'pack x/a':>11} {'MB x/a':>11}"
     print(head)
     for f in files:

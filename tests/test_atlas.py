@@ -145,9 +145,10 @@ def test_cli_unwrap_atlas_writes_a_valid_glb(data_dir, tmp_path):
     assert problems(rep) == []
 
 
-def test_two_thread_lscm_is_the_same_solve_every_time(data_dir, monkeypatch):
-    """Above SPLIT_FACES the charts are solved as two halves in two threads: same bytes each
-    run, and the same solution as one system."""
+def test_lscm_in_parts_and_threads_gives_the_bytes_of_one_system(data_dir, monkeypatch):
+    """The charts are solved in parts (cut by chart id), above SPLIT_FACES in two threads: a
+    chart's solution does not depend on the other charts of its system, so every split gives
+    the same bytes as one system."""
     import texprep.geometry.atlas_flatten as flat
     from texprep.geometry.atlas_seeds import _graph, _grid_seeds, _partition
 
@@ -155,8 +156,93 @@ def test_two_thread_lscm_is_the_same_solve_every_time(data_dir, monkeypatch):
     cm = ChartMesh(mesh.positions, mesh.indices)
     label = _partition(_graph(cm), _grid_seeds(cm, 48), cm.nf)
     faces = np.flatnonzero(label >= 0)
-    whole = flat._lscm(cm, faces, label)
-    monkeypatch.setattr(flat, "SPLIT_FACES", 1000)
-    one, two = flat.lscm(cm, faces, label), flat.lscm(cm, faces, label)
-    assert one.tobytes() == two.tobytes()
-    assert np.abs(one - whole).max() <= 1e-9 * np.abs(whole).max()
+    whole = flat._lscm(cm, faces, label).tobytes()
+    for part_faces, split_faces in ((1000, 10**9), (1000, 1000), (7000, 1000)):
+        monkeypatch.setattr(flat, "PART_FACES", part_faces)
+        monkeypatch.setattr(flat, "SPLIT_FACES", split_faces)
+        assert flat.lscm(cm, faces, label).tobytes() == whole
+
+
+def test_directed_search_on_the_symmetric_dual_graph_is_the_undirected_one(data_dir):
+    """_partition searches the (symmetric) dual graph as directed: the same sources as an
+    undirected search, ties included (the sphere is full of equal distances)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from texprep.geometry.atlas_seeds import _graph, _grid_seeds, _partition
+
+    for name in ("sphere.ply", "max-planck.obj"):
+        mesh = load_mesh(data_dir / "models" / name)
+        cm = ChartMesh(mesh.positions, mesh.indices)
+        graph, seeds = _graph(cm), _grid_seeds(cm, 48)
+        _, _, src = dijkstra(graph, directed=False, indices=seeds, min_only=True, return_predecessors=True)
+        assert np.array_equal(_partition(graph, seeds, cm.nf), src)
+
+
+def test_corner_angles_are_the_angle_formula_bit_for_bit():
+    """uv_corner_angles and corner_angle (one corner each) give the numbers of the plain formula
+    atan2(|n x p|, n . p) over the edges to the next and previous corner (np.roll, np.sum), bit
+    for bit, degenerate faces included (a -0 dot product would turn 0 into pi)."""
+    from texprep.geometry.atlas_mesh import corner_angle, uv_corner_angles
+
+    rng = np.random.default_rng(3)
+    cuv = rng.normal(size=(3000, 3, 2))
+    cuv[::7, 1] = cuv[::7, 0]  # a zero-length edge
+    cuv[::11] = 0.0  # a face collapsed to a point
+    cuv[::13, 2] = -0.0
+    cuv[::17, :, 0] = 1.0  # a face on a line
+    nxt = np.roll(cuv, -1, axis=1) - cuv
+    prv = np.roll(cuv, 1, axis=1) - cuv
+    cross = nxt[..., 0] * prv[..., 1] - nxt[..., 1] * prv[..., 0]
+    want = np.arctan2(np.abs(cross), (nxt * prv).sum(-1))
+    assert uv_corner_angles(cuv).tobytes() == want.tobytes()
+    corner = rng.integers(0, 3 * len(cuv), 5000)
+    assert corner_angle(cuv, corner).tobytes() == want.reshape(-1)[corner].tobytes()
+
+
+def test_crossings_count_what_a_test_of_every_pair_counts():
+    """The hashed grid finds exactly the crossing pairs an all-pairs test finds, joined ends
+    (the same vertex at the same UV) excepted and the same vertex at two UVs (a slit) counted."""
+    from texprep.geometry.atlas_overlap import _cross, crossings
+
+    rng = np.random.default_rng(5)
+    n = 400
+    group = rng.integers(0, 3, n)
+    side = rng.integers(0, 2, n)
+    a = rng.random((n, 2))
+    b = a + rng.normal(scale=0.05, size=(n, 2))
+    va, vb = rng.integers(0, 60, n), rng.integers(60, 120, n)
+    b[1::9], vb[1::9] = a[::9][: len(b[1::9])], va[::9][: len(b[1::9])]  # chains: joined ends
+    vb[2::9] = va[::9][: len(vb[2::9])]  # the same vertex at another UV: not joined
+    p, q = np.triu_indices(n, 1)
+    pick = (group[p] == group[q]) & (side[p] != side[q])
+    p, q = p[pick], q[pick]
+
+    def joined(x, y, ux, uy):
+        return (x == y) & np.all(ux == uy, axis=1)
+
+    ok = ~(joined(va[p], va[q], a[p], a[q]) | joined(va[p], vb[q], a[p], b[q])
+           | joined(vb[p], va[q], b[p], a[q]) | joined(vb[p], vb[q], b[p], b[q]))
+    p, q = p[ok], q[ok]
+    want = np.bincount(group[p[_cross(a[p], b[p], a[q], b[q])]], minlength=3)
+    assert want.sum() > 10  # the case is not trivial
+    assert np.array_equal(crossings(group, side, a, b, va, vb, 3), want)
+
+
+def test_merge_tests_only_border_faces_and_loses_nothing(data_dir, monkeypatch):
+    """The merge checks crossings on border faces only (a union's boundary lies on its parts'
+    borders): the same charts and bytes as checking every face of every union."""
+    import texprep.geometry.atlas_merge as merge
+    from texprep.geometry.atlas_seeds import initial_charts
+
+    mesh = load_mesh(data_dir / "models" / "max-planck.obj")
+    cm = ChartMesh(mesh.positions, mesh.indices)
+    o = AtlasOptions()
+    chart, cuv = initial_charts(cm, faces_per_seed=o.faces_per_seed, max_angle=o.max_angle, max_l2=o.max_l2,
+                                max_linf=o.max_linf)
+    kw = {"max_l2": o.max_l2, "max_linf": o.max_linf, "min_fill": o.min_fill}
+    border = merge.merge_charts(cm, chart, cuv, **kw)
+    glue = merge._glue  # every round: every face a border face
+    monkeypatch.setattr(merge, "_glue", lambda cm, *rest: glue(cm, *rest[:-1], np.ones(cm.nf, dtype=bool)))
+    every = merge.merge_charts(cm, chart, cuv, **kw)
+    assert border[0].tobytes() == every[0].tobytes() and border[1].tobytes() == every[1].tobytes()
+    assert len(np.unique(border[0])) < len(np.unique(chart)) / 5  # the merge did merge

@@ -132,9 +132,9 @@ def _charts(mesh: Mesh, options: AtlasOptions, tile_size: float, uv_space: str, 
     n_seed = int(chart.max()) + 1
     chart, cuv = merge_charts(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf,
                               min_fill=options.min_fill)
-    chart, cuv = smooth_borders(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf)
+    chart, cuv, fs = smooth_borders(cm, chart, cuv, max_l2=options.max_l2, max_linf=options.max_linf)
     chart = np.unique(chart, return_inverse=True)[1] - (1 if (chart < 0).any() else 0)
-    cuv = normalise(cm, chart, cuv)
+    cuv = normalise(cm, chart, cuv, fs)
     n_charts = int(chart.max()) + 1
     unused = chart < 0  # zero-area faces: a chart each, all corners at the origin
     chart = np.where(unused, n_charts + np.cumsum(unused) - 1, chart)
@@ -176,7 +176,7 @@ def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> 
     ids, n = group_ids(corner_chart, src, bits[:, 0], bits[:, 1])
     first = np.full(n, len(src), dtype=np.int64)
     np.minimum.at(first, ids, np.arange(len(src)))
-    order = np.argsort(first, kind="stable")  # output vertices in order of first use
+    order = np.argsort(first)  # output vertices in order of first use (first corners are distinct)
     rank = np.empty(n, dtype=np.int64)
     rank[order] = np.arange(n)
     corners = first[order]

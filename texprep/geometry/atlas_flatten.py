@@ -8,9 +8,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from texprep.geometry.atlas_mesh import ChartMesh
+from texprep.geometry.atlas_mesh import ChartMesh, group_extreme, sorted_unique, stable_argsort
 
-SPLIT_FACES = 20_000  # above this many faces the charts are solved as two systems, in parallel
+SPLIT_FACES = 20_000  # above this many faces the parts are solved in two threads
+PART_FACES = 2_500  # charts are solved in systems of about this many faces
 
 
 def lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
@@ -18,23 +19,34 @@ def lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
 
     Each chart pins the two vertices farthest apart along its main in-plane direction at their
     orthographic projection, so the solution has the chart's true size and orientation. The
-    charts form block-diagonal least-squares systems solved with SuperLU: one, or two halves
-    (split by chart id, so the result does not depend on the cores) in two threads.
+    charts form block-diagonal least-squares systems solved with SuperLU in parts of about
+    PART_FACES faces (whole charts, cut by chart id), above SPLIT_FACES faces in two threads. A
+    chart's solution does not depend on the other charts of its system (the same bytes as one
+    system, tested), so neither the parts nor the cores change the result; SuperLU's ordering
+    costs less on small systems.
     """
-    if len(faces) <= SPLIT_FACES:
-        return _lscm(cm, faces, label)
-    from concurrent.futures import ThreadPoolExecutor
-
     lab = label[faces]
-    order = np.argsort(lab, kind="stable")
-    cut = np.searchsorted(lab[order], lab[order][len(order) // 2])  # no chart cut in two
-    if cut == 0:
+    order = stable_argsort(lab)
+    sorted_lab = lab[order]
+    n_parts = max(round(len(faces) / PART_FACES), 1)
+    cuts = np.searchsorted(sorted_lab, sorted_lab[len(order) * np.arange(1, n_parts) // n_parts])
+    cuts = sorted_unique(cuts[cuts > 0])  # a part starts at a chart's first face
+    if not len(cuts):
         return _lscm(cm, faces, label)
-    halves = (order[:cut], order[cut:])
-    with ThreadPoolExecutor(2) as pool:  # SuperLU releases the GIL
-        parts = list(pool.map(lambda idx: _lscm(cm, faces[idx], label), halves))
+    parts = np.split(order, cuts)
+
+    def solve(idx: np.ndarray) -> np.ndarray:
+        return _lscm(cm, faces[idx], label)
+
+    if len(faces) > SPLIT_FACES:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(2) as pool:  # SuperLU releases the GIL
+            solved = list(pool.map(solve, parts))
+    else:
+        solved = [solve(idx) for idx in parts]
     out = np.empty((len(faces), 3, 2))
-    for idx, part in zip(halves, parts, strict=True):
+    for idx, part in zip(parts, solved, strict=True):
         out[idx] = part
     return out
 
@@ -50,7 +62,10 @@ def _lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
     uniq, inverse = np.unique(key.reshape(-1), return_inverse=True)
     cv = inverse.reshape(-1, 3)  # chart vertex of each corner
     nv = len(uniq)
-    charts, vchart = np.unique(uniq // n_pos, return_inverse=True)
+    vchart = uniq // n_pos  # sorted: chart ids by a running count
+    starts = np.r_[True, vchart[1:] != vchart[:-1]]
+    charts = vchart[starts]
+    vchart = np.cumsum(starts) - 1
     vpos = cm.P[uniq % n_pos]
     root = np.sqrt(cm.area[faces])[:, None]
     a, b = cm.gx[faces] * root, cm.gy[faces] * root  # Cauchy-Riemann residuals weighted by area
@@ -63,10 +78,8 @@ def _lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
     u_axis, v_axis = _chart_axes(cm, faces, np.searchsorted(charts, lab), len(charts))
     pu = np.einsum("ij,ij->i", vpos, u_axis[vchart])
     pv = np.einsum("ij,ij->i", vpos, v_axis[vchart])
-    order = np.lexsort((pu, vchart))
-    first = np.r_[True, vchart[order][1:] != vchart[order][:-1]]
-    last = np.r_[first[1:], True]
-    pins = np.concatenate([order[first], order[last]])
+    n_charts = len(charts)  # pins: each chart's vertices of least and of largest pu
+    pins = np.concatenate([group_extreme(pu, vchart, n_charts), group_extreme(pu, vchart, n_charts, largest=True)])
     pinned = np.zeros(2 * nv, dtype=bool)
     pinned[pins] = pinned[pins + nv] = True
     x = np.zeros(2 * nv)
@@ -74,15 +87,22 @@ def _lscm(cm: ChartMesh, faces: np.ndarray, label: np.ndarray) -> np.ndarray:
     free = ~pinned
     Mf, Mp = M[:, free], M[:, pinned]
     rhs = -(Mf.T @ (Mp @ x[pinned]))
-    x[free] = spsolve((Mf.T @ Mf).tocsc(), rhs, permc_spec="MMD_AT_PLUS_A")
+    normal = (Mf.T @ Mf).tocsr()  # exactly symmetric (the same products summed in the same order),
+    normal = sp.csc_matrix((normal.data, normal.indices, normal.indptr), shape=normal.shape)  # so CSR is sorted CSC
+    x[free] = spsolve(normal, rhs, permc_spec="MMD_AT_PLUS_A")
     uv = np.stack([x[:nv], x[nv:]], 1)
     return uv[cv]
 
 
+def area_normals(cm: ChartMesh, faces: np.ndarray, lab: np.ndarray, k: int) -> np.ndarray:
+    """Per chart, the sum of its faces' normals times their areas (k, 3)."""
+    w = cm.normal[faces] * cm.area[faces][:, None]
+    return np.stack([np.bincount(lab, w[:, d], k) for d in range(3)], 1)
+
+
 def _chart_axes(cm: ChartMesh, faces: np.ndarray, lab: np.ndarray, k: int):
     """Two orthonormal in-plane axes per chart, around its area-weighted mean normal."""
-    n = np.zeros((k, 3))
-    np.add.at(n, lab, cm.normal[faces] * cm.area[faces][:, None])
+    n = area_normals(cm, faces, lab, k)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     ref = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     u = np.cross(n, ref)

@@ -17,18 +17,20 @@ from texprep.geometry.atlas_flatten import ChartSums, FaceStretch, chart_sums, f
 from texprep.geometry.atlas_mesh import (
     FULL_TURN,
     ChartMesh,
-    VertexCorners,
     boundary_segments,
-    uv_corner_angles,
+    corner_angle,
+    sorted_unique,
 )
 from texprep.geometry.atlas_overlap import crossings
 
 
-def normalise(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray) -> np.ndarray:
-    """Each chart scaled to its 3D area and mirrored (u -> -u) if it was laid out clockwise."""
+def normalise(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray, fs: FaceStretch | None = None) -> np.ndarray:
+    """Each chart scaled to its 3D area and mirrored (u -> -u) if it was laid out clockwise.
+    ``fs``: every face's stretch terms at ``cuv`` when the caller has them."""
     faces = np.flatnonzero(label >= 0)
     k = int(label.max()) + 1 if len(faces) else 0
-    sums = chart_sums(cm, faces, label[faces], k, face_stretch(cm, faces, cuv[faces]))
+    fs = face_stretch(cm, faces, cuv[faces]) if fs is None else FaceStretch(*(a[faces] for a in fs))
+    sums = chart_sums(cm, faces, label[faces], k, fs)
     scale = np.sqrt(sums.area / np.maximum(np.abs(sums.uv_area), 1e-300))
     scale[sums.area <= 0] = 1.0
     out = cuv.copy()
@@ -52,12 +54,13 @@ def merge_charts(
     """Merged chart ids (compact, -1 kept) and corner UVs; the inputs are not modified."""
     label = label.copy()
     cuv = normalise(cm, label, cuv)
-    corners = VertexCorners(cm)
+    corners = cm.corners
     live = np.flatnonzero(label >= 0)
     k = int(label.max()) + 1 if len(live) else 0
     fs = face_stretch(cm, np.arange(cm.nf), cuv)
     sums = chart_sums(cm, live, label[live], k, FaceStretch(*(a[live] for a in fs)))
     fs = FaceStretch(*(a.copy() for a in fs))
+    border = _border_faces(cm, label)  # only these can hold a union's boundary (merging only removes border)
     rejected = np.zeros(0, dtype=np.int64)  # pair keys lo * k + hi of failed unions
     moments = _moments(cm, label, cuv, k) if min_fill > 0 else None
     for _ in range(max_rounds):
@@ -72,7 +75,7 @@ def merge_charts(
         sel = np.flatnonzero(allowed)[sel]
         keep, absorb, rot, zm, wm = keep[sel], absorb[sel], rot[sel], zm[sel], wm[sel]
         label, cuv, fs, sums, newid, ok = _glue(cm, corners, label, cuv, fs, sums, k, keep,
-                                                absorb, rot, zm, wm, max_l2, max_linf)
+                                                absorb, rot, zm, wm, max_l2, max_linf, border)
         rejected = _remap(np.r_[rejected, key[sel][~ok]], k, newid)
         if moments is not None:  # a union's moments are its parts' moved by the rigid fit
             alive = np.ones(k, dtype=bool)
@@ -80,6 +83,12 @@ def merge_charts(
             moments = tuple(_updated(m, keep[ok], u[sel][ok])[alive] for m, u in zip(moments, union_m, strict=True))
         k = len(sums.area)
     return label, cuv
+
+
+def _border_faces(cm: ChartMesh, label: np.ndarray) -> np.ndarray:
+    """Faces with an edge on their chart's boundary (a cut, or a neighbour in another chart)."""
+    other = np.append(label, -2)[cm.twin_face].reshape(-1, 3)  # no face across: -2
+    return (other != label[:, None]).any(axis=1)
 
 
 def _updated(values: np.ndarray, idx: np.ndarray, new: np.ndarray) -> np.ndarray:
@@ -99,8 +108,7 @@ def _pairs(cm, label, cuv, sums: ChartSums, k, min_fill: float = 0.0, moments=No
     keep = np.where(big_a, la, lb)
     absorb = np.where(big_a, lb, la)
     flat = cuv.reshape(-1, 2)
-    ca = np.stack([cm.c1a[cross], cm.c1b[cross]], 1)
-    cb = np.stack([cm.c2a[cross], cm.c2b[cross]], 1)
+    ca, cb = cm.c1[cross], cm.c2[cross]
     wc = np.where(big_a[:, None], ca, cb).ravel()  # corners on the kept side
     zc = np.where(big_a[:, None], cb, ca).ravel()
     w = flat[wc, 0] + 1j * flat[wc, 1]
@@ -186,8 +194,9 @@ def _matching(keep: np.ndarray, absorb: np.ndarray, prio: np.ndarray, k: int) ->
     return np.array(chosen, dtype=np.int64)
 
 
-def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l2, max_linf):
-    """Try every selected pair at once; commit the unions that pass. Returns the new state."""
+def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l2, max_linf, border):
+    """Try every selected pair at once; commit the unions that pass. Returns the new state
+    (``fs`` and ``border``, the faces on a chart's border, are updated in place)."""
     target = np.arange(k)
     target[absorb] = keep
     cand = np.where(label >= 0, target[np.maximum(label, 0)], -1)
@@ -207,7 +216,7 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     joined &= cand[cm.f1] == cand[cm.f2]
     verts = np.r_[cm.tri.reshape(-1)[cm.c1a[joined]], cm.tri.reshape(-1)[cm.c1b[joined]]]
     owner = np.r_[cand[cm.f1[joined]], cand[cm.f1[joined]]]
-    sv = np.unique(owner.astype(np.int64) * len(cm.P) + verts)
+    sv = sorted_unique(owner.astype(np.int64) * len(cm.P) + verts)
     # one shared chain keeps a disk a disk (V - E = 1); two would close a ring, which overlaps
     chains = np.bincount(sv // len(cm.P), minlength=k) - np.bincount(cand[cm.f1[joined]], minlength=k)
     row, corner = corners.expand(sv % len(cm.P))
@@ -217,7 +226,7 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     cnt = np.bincount(row, minlength=len(sv))
     mean = np.stack([np.bincount(row, flat[corner, 0], len(sv)), np.bincount(row, flat[corner, 1], len(sv))], 1)
     flat[corner] = mean[row] / cnt[row][:, None]
-    changed = np.unique(corner // 3)
+    changed = np.flatnonzero(_mask(corner // 3, cm.nf))  # sorted, each face once
     fs_new = face_stretch(cm, changed, new[changed])
     lc = cand[changed]
     good = cm.good[changed]
@@ -238,14 +247,14 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     l2, linf = l2_linf(union)
     ok = (flips[keep] == 0) & (l2[keep] <= max_l2) & (linf[keep] <= max_linf)
     # the glued pieces must not overlap: no boundary of one may cross the other's
-    in_union = np.flatnonzero((cand >= 0) & _mask(keep[ok], k + 1)[np.where(cand >= 0, cand, k)])
+    in_union = np.flatnonzero(border & (cand >= 0) & _mask(keep[ok], k + 1)[np.where(cand >= 0, cand, k)])
     h, a, b, va, vb = boundary_segments(cm, cand, in_union, new)
     group, side = cand[h // 3], is_abs[label[h // 3]].astype(np.int64)
     near = _near_other_side(group, side, a, b, k)
     cross = crossings(group[near], side[near], a[near], b[near], va[near], vb[near], k)
     ok &= cross[keep] == 0
     # nor fold over each other around a glued vertex (wedges sharing it: more than a full turn)
-    angle = uv_corner_angles(new[corner // 3])[np.arange(len(corner)), corner % 3]
+    angle = corner_angle(new, corner)
     turn = np.bincount(row, angle, len(sv))
     over = np.zeros(k, dtype=bool)
     over[(sv // len(cm.P))[turn > FULL_TURN]] = True
@@ -253,6 +262,8 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
     # commit the accepted unions
     accept = np.zeros(k, dtype=bool)
     accept[keep[ok]] = True
+    border[in_union[accept[cand[in_union]]]] = False  # a committed union's border: its segments' faces
+    border[(h // 3)[accept[group]]] = True
     commit = np.flatnonzero((cand >= 0) & accept[np.maximum(cand, 0)] & (is_abs[label] | _mask(changed, cm.nf)))
     cuv[commit] = new[commit]
     take = accept[lc]
@@ -277,13 +288,14 @@ def _glue(cm, corners, label, cuv, fs, sums, k, keep, absorb, rot, zm, wm, max_l
 def _near_other_side(group, side, a, b, k) -> np.ndarray:
     """Segments whose box meets the box of the other part's boundary (only those can cross)."""
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    box_lo = np.full((k, 2, 2), np.inf)
-    box_hi = np.full((k, 2, 2), -np.inf)
+    part = 2 * group + side  # flat (chart, side) index: ufunc.at is fast on one dimension
+    box_lo = np.full((2 * k, 2), np.inf)
+    box_hi = np.full((2 * k, 2), -np.inf)
     for d in range(2):
-        np.minimum.at(box_lo[:, :, d], (group, side), lo[:, d])
-        np.maximum.at(box_hi[:, :, d], (group, side), hi[:, d])
-    other = 1 - side
-    olo, ohi = box_lo[group, other], box_hi[group, other]
+        np.minimum.at(box_lo[:, d], part, lo[:, d])
+        np.maximum.at(box_hi[:, d], part, hi[:, d])
+    other = part ^ 1
+    olo, ohi = box_lo[other], box_hi[other]
     return np.all((lo <= ohi) & (hi >= olo), axis=1)
 
 
@@ -311,4 +323,4 @@ def _remap(rejected: np.ndarray, k_old: int, newid: np.ndarray) -> np.ndarray:
     a, b = newid[rejected // k_old], newid[rejected % k_old]
     k_new = int(newid.max()) + 1 if len(newid) else 0
     keep = a != b
-    return np.unique(np.minimum(a, b)[keep].astype(np.int64) * k_new + np.maximum(a, b)[keep])
+    return sorted_unique(np.minimum(a, b)[keep].astype(np.int64) * k_new + np.maximum(a, b)[keep])

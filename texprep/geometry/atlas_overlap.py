@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from texprep.geometry.atlas_mesh import sorted_unique
+
 
 def crossings(group: np.ndarray, side: np.ndarray, a: np.ndarray, b: np.ndarray,
               va: np.ndarray, vb: np.ndarray, n_groups: int) -> np.ndarray:
@@ -35,7 +37,7 @@ def crossings(group: np.ndarray, side: np.ndarray, a: np.ndarray, b: np.ndarray,
     cx = c0[seg, 0] + k % span[seg, 0]
     cy = c0[seg, 1] + k // span[seg, 0]
     key = _cell_key(group[seg], cx, cy)
-    order = np.lexsort((seg, key))
+    order = np.argsort(key)  # any order within a cell: its pairs are deduplicated and counted
     key, seg = key[order], seg[order]
     start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
     size = np.diff(np.r_[start, len(key)])
@@ -49,17 +51,25 @@ def crossings(group: np.ndarray, side: np.ndarray, a: np.ndarray, b: np.ndarray,
     r = np.arange(int(pairs_per.sum())) - np.repeat(np.cumsum(pairs_per) - pairs_per, pairs_per)
     i, j = _pair_index(r, n[cell_of])
     p, q = seg[s[cell_of] + i], seg[s[cell_of] + j]
-    def meet(x, y):  # the same vertex at the same UV: the segments are joined there
-        return np.all(x == y, axis=1)
-
-    keep = side[p] != side[q]
-    keep &= ~(((va[p] == va[q]) & meet(a[p], a[q])) | ((va[p] == vb[q]) & meet(a[p], b[q]))
-              | ((vb[p] == va[q]) & meet(b[p], a[q])) | ((vb[p] == vb[q]) & meet(b[p], b[q])))
-    p, q = p[keep], q[keep]
-    pair = np.unique(np.minimum(p, q) * len(group) + np.maximum(p, q))  # a pair in two cells once
+    mixed = side[p] != side[q]
+    p, q = p[mixed], q[mixed]
+    pair = sorted_unique(np.minimum(p, q) * len(group) + np.maximum(p, q))  # a pair in two cells once
     p, q = pair // len(group), pair % len(group)
+    pa, pb, qa, qb = va[p], vb[p], va[q], vb[q]
+    keep = ~(_joined(pa, qa, a, a, p, q) | _joined(pa, qb, a, b, p, q)
+             | _joined(pb, qa, b, a, p, q) | _joined(pb, qb, b, b, p, q))
+    p, q = p[keep], q[keep]
     hit = _cross(a[p], b[p], a[q], b[q])
     np.add.at(out, group[p[hit]], 1)
+    return out
+
+
+def _joined(vx: np.ndarray, vy: np.ndarray, ux: np.ndarray, uy: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Pairs (i, j) whose ends (mesh vertices vx, vy; UVs ux[i], uy[j]) are the same vertex at the
+    same UV: the segments are joined there. UVs are compared only where the vertices match."""
+    out = vx == vy
+    same = np.flatnonzero(out)
+    out[same] = np.all(ux[i[same]] == uy[j[same]], axis=1)
     return out
 
 

@@ -14,8 +14,14 @@ import math
 
 import numpy as np
 
-from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf, lscm
-from texprep.geometry.atlas_mesh import FULL_TURN, ChartMesh, boundary_segments, uv_corner_angles
+from texprep.geometry.atlas_flatten import area_normals, chart_sums, face_stretch, l2_linf, lscm
+from texprep.geometry.atlas_mesh import (
+    FULL_TURN,
+    ChartMesh,
+    boundary_segments,
+    group_extreme,
+    uv_corner_angles,
+)
 from texprep.geometry.atlas_overlap import crossings
 
 BEND_PENALTY = 8.0  # cost of crossing an edge grows with 1 - cos(dihedral) times this
@@ -51,7 +57,9 @@ def _partition(graph, seeds: np.ndarray, nf: int) -> np.ndarray:
     """Seed face id of every face (-1 where no seed reaches)."""
     from scipy.sparse.csgraph import dijkstra
 
-    _, _, src = dijkstra(graph, directed=False, indices=seeds, min_only=True, return_predecessors=True)
+    # the graph is symmetric: a directed search sees each edge once (an undirected one also walks
+    # the transpose, which it builds per call) and reaches the same distances and sources
+    _, _, src = dijkstra(graph, directed=True, indices=seeds, min_only=True, return_predecessors=True)
     return src.astype(np.int64)
 
 
@@ -80,8 +88,10 @@ def initial_charts(
             seeds = np.union1d(seeds, _component_seeds(graph, lost))
             continue
         new[~good] = -1
-        changed_seeds = np.union1d(src[good & (src != new)], new[good & (src != new)])
-        dirty = np.isin(new, changed_seeds) | ~solved
+        moved = good & (src != new)
+        changed_seed = np.zeros(cm.nf + 1, dtype=bool)  # by seed face id; index -1: the last
+        changed_seed[src[moved]] = changed_seed[new[moved]] = True
+        dirty = changed_seed[new] | ~solved
         dirty &= good
         src = new
         if not dirty.any():
@@ -121,10 +131,11 @@ def _component_seeds(graph, lost: np.ndarray) -> np.ndarray:
 def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf):
     """A new seed at the worst face of every chart of ``faces`` (whole charts) that bends too
     far or flattens badly, and the faces of every bad chart (fixable by a seed or not)."""
-    seeds, lab = np.unique(src[faces], return_inverse=True)
-    k = len(seeds)
-    n = np.zeros((k, 3))
-    np.add.at(n, lab, cm.normal[faces] * cm.area[faces][:, None])
+    rank = np.zeros(cm.nf + 1, dtype=np.int64)  # chart index of each seed, in seed order (no sort)
+    rank[src[faces]] = 1
+    k = int(rank.sum())
+    lab = (np.cumsum(rank) - 1)[src[faces]]
+    n = area_normals(cm, faces, lab, k)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     align = np.einsum("ij,ij->i", cm.normal[faces], n[lab])
     align[faces == src[faces]] = np.inf  # never pick a seed again
@@ -144,12 +155,9 @@ def _bad_chart_seeds(cm, src, cuv, faces, cos_max, max_l2, max_linf):
     euler = np.bincount(vid // len(cm.P), minlength=k) - (3 * n_faces + np.bincount(chart[h // 3], minlength=k)) // 2 + n_faces
     bad |= euler != 1  # a ring (or worse) cannot lie flat without overlap: split it
     # where it folds over a vertex, seed a face at that vertex (the fold is local)
-    folded = vid[turn > FULL_TURN]
-    at_fold = np.isin(key, folded).any(axis=1)
+    at_fold = (turn > FULL_TURN)[inv].reshape(-1, 3).any(axis=1)  # a corner at a folded vertex
     align[at_fold] -= 4.0  # ranks them worst
-    order = np.lexsort((align, lab))
-    first = np.r_[True, lab[order][1:] != lab[order][:-1]]
-    worst = order[first]
+    worst = group_extreme(align, lab, k)  # each chart's worst-aligned face
     bad |= align[worst] < cos_max
     bad &= n_faces > 1  # a single face is as flat as it gets
     bad_faces = faces[bad[lab]]

@@ -11,32 +11,36 @@ from __future__ import annotations
 
 import numpy as np
 
-from texprep.geometry.atlas_flatten import chart_sums, face_stretch, l2_linf
+from texprep.geometry.atlas_flatten import FaceStretch, chart_sums, face_stretch, l2_linf
 from texprep.geometry.atlas_mesh import (
     FULL_TURN,
     ChartMesh,
-    VertexCorners,
     boundary_segments,
+    corner_angle,
+    sorted_unique,
     uv_corner_angles,
 )
 from texprep.geometry.atlas_overlap import crossings
 
 
 def smooth_borders(cm: ChartMesh, label: np.ndarray, cuv: np.ndarray, *, max_linf: float,
-                   max_l2: float, passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
+                   max_l2: float, passes: int = 4) -> tuple[np.ndarray, np.ndarray, FaceStretch]:
+    """Labels and corner UVs after the ear moves, and every face's stretch terms at those UVs."""
     label, cuv = label.copy(), cuv.copy()
-    corners = VertexCorners(cm)
+    corners = cm.corners
+    # each face's stretch terms, kept with its UVs (a face's terms depend on its UVs alone)
+    fs = FaceStretch(*(np.array(a) for a in face_stretch(cm, np.arange(cm.nf), cuv)))
     for _ in range(passes):
-        moved = _one_pass(cm, label, cuv, max_linf, max_l2, corners)
+        moved = _one_pass(cm, label, cuv, max_linf, max_l2, corners, fs)
         if not moved:
             break
-    return label, cuv
+    return label, cuv, fs
 
 
-def _one_pass(cm, label, cuv, max_linf, max_l2, corners) -> int:
+def _one_pass(cm, label, cuv, max_linf, max_l2, corners, fs_all: FaceStretch) -> int:
     nf = cm.nf
     tw = cm.twin
-    other = np.where(tw >= 0, label[np.maximum(tw, 0) // 3], -1).reshape(nf, 3)
+    other = np.append(label, -1)[cm.twin_face].reshape(nf, 3)  # the chart across each edge, -1 none
     own = label[:, None]
     # the ear: edges e and e+1 (around corner e+1) border the same other chart, edge e+2 does not
     cand = []
@@ -82,6 +86,7 @@ def _one_pass(cm, label, cuv, max_linf, max_l2, corners) -> int:
     _, count = _chart_vertex(cm, corners, label, cuv, a_chart, cm.tri[f, e1])
     good &= count == 1
     f, new, a_chart, b_chart = f[good], new[good], a_chart[good], b_chart[good]
+    fs = FaceStretch(*(a[good] for a in fs))
     # one pass moves faces that share no vertex (deterministic order: face id)
     used = np.zeros(len(cm.P), dtype=bool)
     pick = []
@@ -95,18 +100,23 @@ def _one_pass(cm, label, cuv, max_linf, max_l2, corners) -> int:
     if not len(pick):
         return 0
     old_label, old_uv = label[f[pick]].copy(), cuv[f[pick]].copy()
+    old_fs = [a[f[pick]].copy() for a in fs_all]
     label[f[pick]] = b_chart[pick]
     cuv[f[pick]] = new[pick]
+    for arr, val in zip(fs_all, fs, strict=True):
+        arr[f[pick]] = val[pick]
     # both charts of a move must stay within the bounds (A can get worse by losing a good face)
     for _ in range(4):
-        bad = _over_bounds(cm, label, cuv, max_l2, max_linf, np.r_[a_chart[pick], b_chart[pick]])
-        bad |= _self_crossing(cm, label, cuv, np.unique(b_chart[pick]), len(bad))
+        bad = _over_bounds(cm, label, fs_all, max_l2, max_linf, np.r_[a_chart[pick], b_chart[pick]])
+        bad |= _self_crossing(cm, label, cuv, sorted_unique(b_chart[pick]), len(bad))
         undo = bad[a_chart[pick]] | bad[b_chart[pick]]
         undo &= label[f[pick]] == b_chart[pick]  # not undone yet
         if not undo.any():
             break
         label[f[pick[undo]]] = old_label[undo]
         cuv[f[pick[undo]]] = old_uv[undo]
+        for arr, val in zip(fs_all, old_fs, strict=True):
+            arr[f[pick[undo]]] = val[undo]
     return int(np.sum(label[f[pick]] == b_chart[pick]))
 
 
@@ -119,13 +129,13 @@ def _self_crossing(cm, label, cuv, charts: np.ndarray, k: int) -> np.ndarray:
     return crossings(label[h // 3], np.arange(len(h)), a, b, va, vb, k) > 0
 
 
-def _over_bounds(cm, label, cuv, max_l2, max_linf, charts: np.ndarray) -> np.ndarray:
+def _over_bounds(cm, label, fs: FaceStretch, max_l2, max_linf, charts: np.ndarray) -> np.ndarray:
     """Per chart id: True where one of ``charts`` now breaks a bound or has a flip."""
     k = int(label.max()) + 1
     mine = np.zeros(k + 1, dtype=bool)
     mine[charts] = True
     faces = np.flatnonzero(mine[np.where(label >= 0, label, k)])
-    sums = chart_sums(cm, faces, label[faces], k, face_stretch(cm, faces, cuv[faces]))
+    sums = chart_sums(cm, faces, label[faces], k, FaceStretch(*(a[faces] for a in fs)))
     l2, linf = l2_linf(sums)
     return ((l2 > max_l2) | (linf > max_linf) | (sums.flips > 0)) & mine[:k]
 
@@ -135,7 +145,7 @@ def _chart_vertex(cm, corners, label, cuv, chart: np.ndarray, vert: np.ndarray):
     row, corner = corners.expand(vert)
     mine = label[corner // 3] == chart[row]
     row, corner = row[mine], corner[mine]
-    angle = uv_corner_angles(cuv[corner // 3])[np.arange(len(corner)), corner % 3]
+    angle = corner_angle(cuv, corner)
     return np.bincount(row, angle, len(vert)), np.bincount(row, minlength=len(vert))
 
 
