@@ -296,3 +296,130 @@ def test_seam_and_pole_counts_follow_from_the_construction(method, rows, cols, o
     assert len(lay.uv) == mesh.n_vertices + (rows - 1) + 2 * (cols - 1)
     turn = 2 * np.pi * lay.stats["radius"] * lay.stats["tiles_per_unit"]
     assert u_extent(lay).max() <= turn / cols * (1 + 1e-9)  # no face wraps round the seam
+
+
+# -------------------------------------------- fast paths: the same arrays as the general rules
+
+
+def _brute_seam_faces(idx: np.ndarray, lon: np.ndarray, pole: np.ndarray) -> np.ndarray:
+    """The seam rule on every face: span over pi - 1e-9 or a pole corner."""
+    lc = lon[idx]
+    span = lc.max(axis=1) - lc.min(axis=1)
+    return np.flatnonzero((span > np.pi - 1e-9) | pole[idx].any(axis=1))
+
+
+def test_octant_screen_keeps_exactly_the_seam_faces(real):
+    for name in ("sphere.ply", "max-planck.obj", "spot/spot_triangulated.obj", "gazebo.obj"):
+        mesh = real[name]
+        for axis in ("auto", "x", "y", "z", [1.0, 1.0, 0.0]):
+            fr = P._Frame(mesh, None, axis)
+            lon = np.arctan2(fr.x, fr.y)
+            pole = fr.rho <= 0.05 * fr.rho.max()  # a wide pole: many pole faces too
+            found = P._seam_faces(fr.idx, lon, pole)
+            assert np.array_equal(found, _brute_seam_faces(fr.idx, lon, pole)), (name, axis)
+            assert len(found) > 0
+    # longitudes on the octant edges, at +-pi, NaN, and pairs just either side of pi - 1e-9
+    rng = np.random.default_rng(7)
+    edges = np.pi * np.arange(-4, 5) / 4
+    near = np.array([-0.5, -0.5 + np.pi - 1e-9, -0.5 + np.pi - 1.1e-9, -0.5 + np.pi - 0.9e-9])
+    lon = np.concatenate([rng.uniform(-np.pi, np.pi, 300), edges, np.nextafter(edges, 0), near, [np.nan]])
+    idx = rng.integers(0, len(lon), (20000, 3))
+    idx[:50] = rng.choice(len(lon) - len(near) - 1 + np.arange(len(near)), (50, 3))
+    pole = rng.random(len(lon)) < 0.01
+    found = P._seam_faces(idx, lon, pole)
+    assert np.array_equal(found, _brute_seam_faces(idx, lon, pole))
+    assert 0 < len(found) < len(idx)
+
+
+def _box_by_corners(mesh: Mesh, tile_size: float):
+    """box's layout the general way: per-corner UVs welded corner by corner (weld_flat)."""
+    from texprep.geometry.seams import weld_flat
+    from texprep.geometry.validate import face_cross_t
+
+    pos_t, idx_t = np.ascontiguousarray(mesh.positions.T), np.ascontiguousarray(mesh.indices.T)
+    cross = face_cross_t(pos_t, idx_t)
+    dom = np.argmax(np.abs(cross), axis=0)
+    chart = 2 * dom + (cross[dom, np.arange(mesh.n_faces)] < 0)
+    lo, hi = pos_t.min(axis=1), pos_t.max(axis=1)
+    uvs = []
+    for j in (0, 1):
+        ax, sg = P._BOX[chart, 2 * j], P._BOX[chart, 2 * j + 1]
+        coord = pos_t[ax[None, :], idx_t]
+        uvs.append((np.where(sg > 0, coord - lo[ax], hi[ax] - coord) / tile_size).ravel())
+    uv, out, vmap = weld_flat(uvs[0], uvs[1], idx_t.ravel(), np.tile(chart, 3))
+    return uv, out.reshape(3, -1).T, vmap, chart
+
+
+def test_box_weld_by_vertex_and_chart_equals_the_corner_weld(real):
+    meshes = [real[n] for n in REAL] + [_mesh(trimesh.creation.box()), samples.cylinder()]
+    for mesh in meshes:
+        for tile in (1.0, 0.3):
+            lay = P.box(mesh, tile_size=tile)
+            uv, out, vmap, chart = _box_by_corners(mesh, tile)
+            assert np.array_equal(lay.uv, uv) and np.array_equal(lay.indices, out), mesh.name
+            assert np.array_equal(lay.vmapping, vmap) and np.array_equal(lay.chart_ids, chart)
+    # a NaN or infinite coordinate takes the corner weld itself (NaN UVs never weld)
+    sphere = real["sphere.ply"]
+    for bad in (np.nan, np.inf):
+        pos = sphere.positions.copy()
+        pos[3, 0] = bad
+        mesh = Mesh(pos, sphere.indices)
+        with np.errstate(invalid="ignore"):
+            lay = P.box(mesh)
+            uv, out, vmap, _ = _box_by_corners(mesh, 1.0)
+        assert np.array_equal(lay.uv, uv, equal_nan=True) and np.array_equal(lay.indices, out)
+        assert np.array_equal(lay.vmapping, vmap)
+
+
+def test_bit_exact_helpers_keep_values_and_memory_layout(real):
+    mesh = real["max-planck.obj"]
+    pos_t = np.ascontiguousarray(mesh.positions.T)
+    sample = np.ascontiguousarray(mesh.indices[::3].T)
+    # the fits' matmuls sum in a layout-dependent order: same values and same strides
+    for fast, slow in zip(P._corners(pos_t, sample, mesh.positions), P._corners(pos_t, sample), strict=True):
+        assert np.array_equal(fast, slow) and fast.strides == slow.strides
+    a, b = P._corners(pos_t, sample)[:2]
+    fast, slow = P._cross_rows(a, b), np.cross(a, b, axis=0)
+    assert np.array_equal(fast, slow) and fast.strides == slow.strides
+    u, v = mesh.positions[:, 0], mesh.positions[:, 1]
+    assert np.array_equal(P._columns(u, v, 0.7), np.stack([u * 0.7, v * 0.7], axis=1))
+    assert np.array_equal(P._columns(u, v, 0.7, 3.0), np.stack([u * 0.7, v * 3.0], axis=1))
+
+
+def _collided(mesh: Mesh) -> Mesh:
+    """``mesh`` plus a copy of vertex 0 one float64 step away (one float32 point with it), used
+    by vertex 0's first face, and an unreferenced vertex."""
+    pos = np.vstack([mesh.positions, [np.nextafter(mesh.positions[0], np.inf)], [[9.0, 9.0, 9.0]]])
+    idx = mesh.indices.copy()
+    f = np.flatnonzero((idx == 0).any(axis=1))[0]
+    idx[f][idx[f] == 0] = mesh.n_vertices
+    uvs = None if mesh.uvs is None else np.vstack([mesh.uvs, mesh.uvs[:1] + 0.5, [[0.0, 0.0]]])
+    return Mesh(pos, idx, uvs=uvs, name=mesh.name)
+
+
+def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
+    from texprep.geometry.layout import as_written
+    from texprep.geometry.unwrap import UnwrapOptions, project, written_points
+    from texprep.metrics.charts import _bits, seam_vertex_count, weld_positions
+
+    cases = [real[n] for n in REAL[:8]] + [_collided(real["spot/spot_triangulated.obj"]), _collided(real["sphere.ply"])]
+    kinds = set()
+    for mesh in cases:
+        ids, n = written_points(mesh.positions)
+        kinds.add(ids is None)
+        exact = weld_positions(as_written(mesh.positions, None)[0])
+        assert n == exact.max() + 1
+        if ids is None:
+            assert n == mesh.n_vertices
+        else:  # the same partition: each id maps onto one exact id and back
+            pairs = np.unique(np.stack([ids, exact]), axis=1)
+            assert pairs.shape[1] == n == len(np.unique(pairs[0])) == len(np.unique(pairs[1]))
+        methods = ["spherical", "cylindrical", "box"] + (["as-is"] if mesh.uvs is not None else [])
+        methods += ["atlas"] if mesh.n_faces < 10000 else []  # a chart method: its own welding
+        for method in methods:
+            lay = project(mesh, UnwrapOptions(method=method))
+            pos, uv = as_written(mesh.positions[lay.vmapping], lay.uv)
+            assert lay.stats["seam_vertices"] == seam_vertex_count(pos, uv, lay.indices), (mesh.name, method)
+    assert kinds == {True, False}  # both the sort's shortcut and the grouping ran
+    assert written_points(np.array([[0.0, 1, 2], [-0.0, 1, 2]]))[1] == 1  # -0 and +0: one point
+    assert _bits(np.array([-0.0]))[0] == 0  # as seam_vertex_count has it

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from texprep.geometry.seams import weld_changed, weld_flat
+from texprep.geometry.seams import weld_changed, weld_flat, weld_groups
 from texprep.geometry.validate import corner_cross, face_cross_t
 from texprep.types import Mesh, UVLayout
 
@@ -55,13 +55,16 @@ def _auto_axis(pos_t, idx_t, cross, corners=None) -> tuple[np.ndarray, np.ndarra
     return _principal_axis(pos_t, idx_t, cross, corners), None
 
 
-def _corners(pos_t: np.ndarray, idx_t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _corners(pos_t: np.ndarray, idx_t: np.ndarray, positions: np.ndarray | None = None):
     """The (3, F) positions of corners 0, 1 and 2 of every face, gathered once for every fit.
 
-    Fancy indexing, not np.take: BLAS sums the fits' matmuls in an order that depends on the
-    memory layout, and fancy indexing's (F, 3) layout is the one the axes were always fitted on
-    (np.take's (3, F) rows change their last bits).
+    Each is the transpose of an (F, 3) C-ordered gather: BLAS sums the fits' matmuls in an
+    order that depends on the memory layout, and this is the one the axes were always fitted on
+    (np.take's (3, F) rows change their last bits). ``positions`` (the (N, 3) rows of pos_t,
+    when the caller has them) gives the same arrays faster: one row gather per corner.
     """
+    if positions is not None:
+        return tuple(np.take(positions, i, axis=0).T for i in idx_t)
     return tuple(pos_t[:, i] for i in idx_t)
 
 
@@ -81,13 +84,25 @@ def _revolution_axis(pos_t, idx_t, cross, corners=None) -> tuple[np.ndarray, np.
     f = (a + b + e) / 3.0
     c = (f @ twice) / total
     d = f - c[:, None]
-    m = np.cross(n, d, axis=0)
+    m = _cross_rows(n, d)
     moment = (m * twice) @ m.T
     spread = float(((d * d).sum(axis=0)) @ twice)
     ev, vec = np.linalg.eigh(moment)
     if not (ev[1] > REVOLUTION_MIN * spread and ev[0] <= REVOLUTION_RATIO * ev[1]):
         return None
     return vec[:, 0], c
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross(a, b, axis=0) of (3, F) arrays: its products into its (F, 3) buffer, returned as
+    the same (3, F) view, without its two input copies (the moment's matmul reads this layout)."""
+    cp = np.empty((a.shape[1], 3))
+    tmp = np.empty(a.shape[1])
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):  # cp_k = a_i b_j - a_j b_i
+        np.multiply(a[i], b[j], out=cp[:, k])
+        np.multiply(a[j], b[i], out=tmp)
+        cp[:, k] -= tmp
+    return cp.T
 
 
 def _snap(axis: np.ndarray) -> np.ndarray:
@@ -151,17 +166,22 @@ SAMPLE_FACES = 1 << 18
 
 
 class _Frame:
-    """Mesh in the projection frame: per-vertex height h along the axis and (x, y) across."""
+    """Mesh in the projection frame: per-vertex height h along the axis and (x, y) across.
+
+    Corner k of face f is flat corner 3 f + k: ``src`` is the mesh's own index buffer, so no
+    (3, F) copy of it is made and the output indices come out in (F, 3) order.
+    """
 
     def __init__(self, mesh: Mesh, center, axis) -> None:
-        self.pos_t, self.idx_t = _transposed(mesh)
+        self.pos_t = np.ascontiguousarray(mesh.positions.T)
+        self.idx = mesh.indices
         self.n_faces = mesh.n_faces
-        self.src = self.idx_t.ravel()
+        self.src = self.idx.reshape(-1)
         self.counts = np.bincount(self.src, minlength=mesh.n_vertices)
         self.used = self.counts > 0
         step = max(1, -(-mesh.n_faces // SAMPLE_FACES))
-        self.sample = np.ascontiguousarray(self.idx_t[:, ::step])  # contiguous: faster gathers
-        corners = _corners(self.pos_t, self.sample)
+        self.sample = np.ascontiguousarray(self.idx[::step].T)  # contiguous: faster gathers
+        corners = _corners(self.pos_t, self.sample, mesh.positions)
         self.sample_cross = corner_cross(*corners)
         on_axis = None
         if isinstance(axis, str) and axis == "auto":
@@ -199,12 +219,38 @@ class _Frame:
         return value if value > 0 else 1.0
 
     def flat(self, faces: np.ndarray) -> np.ndarray:
-        """Flat corner ids (corner k of face f is k * F + f) of all corners of ``faces``."""
-        return (np.arange(3)[:, None] * self.n_faces + faces).ravel()
+        """Flat corner ids 3 f + k of all corners of ``faces``, all corners 0 first, then 1, 2."""
+        return (3 * faces + np.arange(3)[:, None]).ravel()
 
 
 def _wrap(x: np.ndarray) -> np.ndarray:
     return x - TWO_PI * np.round(x / TWO_PI)
+
+
+# _seam_faces: longitude octants; a pole vertex's code is above every octant
+OCTANT = np.pi / 4
+POLE_CODE = 255
+
+
+def _seam_faces(idx: np.ndarray, lon: np.ndarray, pole: np.ndarray) -> np.ndarray:
+    """Faces (rows of ``idx``) spanning more than pi - 1e-9 in longitude or touching a pole.
+
+    A one-byte octant per vertex screens the faces first: corners at most two octants apart
+    span less than 3 pi / 4, so only the few faces with octants 3 or more apart (or a pole
+    code) get the exact float test, which is the same test on the same values.
+    """
+    with np.errstate(invalid="ignore"):  # a NaN's code is any: its faces fail the exact test
+        code = ((lon + np.pi) * (1.0 / OCTANT)).astype(np.uint8)  # 0..8
+    code[pole] = POLE_CODE
+    c = np.take(code, idx, mode="wrap")  # indices are valid: skip take's bounds checks
+    hi = np.maximum(np.maximum(c[:, 0], c[:, 1]), c[:, 2])
+    lo = np.minimum(np.minimum(c[:, 0], c[:, 1]), c[:, 2])
+    cand = np.flatnonzero((hi - lo >= 3) | (hi == POLE_CODE))
+    i = idx[cand].T
+    lc = np.take(lon, i)
+    span = np.maximum(np.maximum(lc[0], lc[1]), lc[2]) - np.minimum(np.minimum(lc[0], lc[1]), lc[2])
+    pc = np.take(pole, i)
+    return cand[(span > np.pi - 1e-9) | pc[0] | pc[1] | pc[2]]
 
 
 def _seam_corners(fr: _Frame, lon: np.ndarray, pole: np.ndarray, faces: np.ndarray | None):
@@ -213,21 +259,16 @@ def _seam_corners(fr: _Frame, lon: np.ndarray, pole: np.ndarray, faces: np.ndarr
     Returns flat corner ids, their new longitudes, whether each is a pole corner, and stats.
     Only faces spanning more than pi in longitude or touching a pole are looked at.
     """
-    idx_t = fr.idx_t if faces is None else fr.idx_t[:, faces]
-    faces = np.arange(idx_t.shape[1]) if faces is None else faces
-    lc = np.take(lon, idx_t)
-    span = np.maximum(np.maximum(lc[0], lc[1]), lc[2]) - np.minimum(np.minimum(lc[0], lc[1]), lc[2])
-    look = span > np.pi - 1e-9
-    if pole.any():
-        pc = np.take(pole, idx_t)
-        look |= pc[0] | pc[1] | pc[2]
-    work = np.flatnonzero(look)
-    lw = lc[:, work]
-    pw = np.take(pole, idx_t[:, work])
+    idx = fr.idx if faces is None else fr.idx[faces]
+    work = _seam_faces(idx, lon, pole)
+    face = work if faces is None else faces[work]
+    iw = idx[work].T
+    lw = np.take(lon, iw)
+    pw = np.take(pole, iw)
     # a face the axis passes through winds once around it: its nearest corner acts as a pole
     turn = _wrap(lw[1] - lw[0]) + _wrap(lw[2] - lw[1]) + _wrap(lw[0] - lw[2])
     pierced = np.flatnonzero(~pw.any(axis=0) & (np.abs(turn) > np.pi))
-    pw[np.argmin(fr.rho[idx_t[:, work[pierced]]], axis=0), pierced] = True
+    pw[np.argmin(fr.rho[iw[:, pierced]], axis=0), pierced] = True
 
     lo = np.where(pw, np.inf, lw).min(axis=0)
     hi = np.where(pw, -np.inf, lw).max(axis=0)
@@ -240,9 +281,18 @@ def _seam_corners(fr: _Frame, lon: np.ndarray, pole: np.ndarray, faces: np.ndarr
     lw = np.where(pw, mean, lw)
 
     changed = shift | pw
-    flat = (np.arange(3)[:, None] * fr.n_faces + faces[work])[changed]
+    # all corners 0 first, then 1 and 2: the order pole vertices are numbered in
+    flat = (3 * face + np.arange(3)[:, None])[changed]
     stats = {"seam_faces": int(seam.sum()), "pierced_faces": int(len(pierced))}
     return flat, lw[changed], pw[changed], stats
+
+
+def _columns(u: np.ndarray, v: np.ndarray, ku: float, kv: float | None = None) -> np.ndarray:
+    """np.stack([u * ku, v * kv], axis=1) (kv defaults to ku), written straight into its columns."""
+    out = np.empty((len(u), 2))
+    np.multiply(u, ku, out=out[:, 0])
+    np.multiply(v, ku if kv is None else kv, out=out[:, 1])
+    return out
 
 
 def _layout(fr: _Frame, uv, out, vmap, n_pole, changed, shifted, method, chart, extra):
@@ -257,9 +307,9 @@ def _layout(fr: _Frame, uv, out, vmap, n_pole, changed, shifted, method, chart, 
         "n_source_vertices": int(len(fr.used)),
         **extra,
     }
-    for fresh in (uv, vmap, chart):  # ours alone: read-only, UVLayout keeps them without a copy
+    for fresh in (uv, out, vmap, chart):  # ours alone: read-only, UVLayout keeps them without a copy
         fresh.setflags(write=False)
-    return UVLayout(uv, out.reshape(3, -1).T, vmap, method, chart, stats)
+    return UVLayout(uv, out.reshape(-1, 3), vmap, method, chart, stats)
 
 
 def spherical(
@@ -283,7 +333,7 @@ def spherical(
     k = radius * scale
 
     lon = np.arctan2(fr.x, fr.y)
-    base = np.stack([(lon + np.pi) * k, (np.arctan2(fr.h, fr.rho) + 0.5 * np.pi) * k], axis=1)
+    base = _columns((lon + np.pi), np.arctan2(fr.h, fr.rho) + 0.5 * np.pi, k)
     changed, new_lon, is_pole, seam = _seam_corners(fr, lon, fr.rho <= POLE_REL * radius, None)
     cv = base[fr.src[changed], 1]
     uv, out, vmap = weld_changed(
@@ -327,12 +377,12 @@ def cylindrical(
     k = radius * scale
 
     lon = np.arctan2(fr.x, fr.y)
-    h0 = fr.h[fr.used].min() if fr.used.any() else 0.0
-    base = np.stack([(lon + np.pi) * k, (fr.h - h0) * scale], axis=1)
+    h0 = (fr.h if fr.used.all() else fr.h[fr.used]).min() if fr.used.any() else 0.0
+    base = _columns(lon + np.pi, fr.h - h0, k, scale)
     chart = np.zeros(mesh.n_faces, np.int64)
     side = None
     if caps:
-        along = _along(face_cross_t(fr.pos_t, fr.idx_t), fr.axis)
+        along = _along(face_cross_t(fr.pos_t, np.ascontiguousarray(fr.idx.T)), fr.axis)
         cap_cos = np.cos(np.radians(CAP_ANGLE_DEG))
         chart[along >= cap_cos] = 1
         chart[along <= -cap_cos] = 2
@@ -382,26 +432,61 @@ _BOX = np.array(
 def box(mesh: Mesh, *, tile_size: float = 1.0) -> UVLayout:
     """Six planar charts by dominant face-normal axis, in world units, none mirrored."""
     _check_scale(tile_size, None)
-    pos_t, idx_t = _transposed(mesh)
-    cross = face_cross_t(pos_t, idx_t)
-    dom = np.argmax(np.abs(cross), axis=0)
-    chart = 2 * dom + (cross[dom, np.arange(mesh.n_faces)] < 0)
+    pos_t = np.ascontiguousarray(mesh.positions.T)
+    chart = box_charts(mesh.positions, mesh.indices)
     lo, hi = pos_t.min(axis=1), pos_t.max(axis=1)
-    uvs = []
-    for j in (0, 1):
-        ax, sg = _BOX[chart, 2 * j], _BOX[chart, 2 * j + 1]
-        coord = pos_t[ax[None, :], idx_t]
-        # measured from the side the axis points away from, so every chart starts near 0
-        uvs.append((np.where(sg > 0, coord - lo[ax], hi[ax] - coord) / tile_size).ravel())
-    uv, out, vmap = weld_flat(uvs[0], uvs[1], idx_t.ravel(), np.tile(chart, 3))
-    n_used = int((np.bincount(idx_t.ravel(), minlength=mesh.n_vertices) > 0).sum())
+    if np.isfinite((hi - lo) / tile_size).all():  # then every UV is finite: welds by (vertex, chart)
+        primary, pg, extra, eg, out = weld_groups(mesh.indices, chart.astype(np.int8), mesh.n_vertices)
+        n = len(primary)
+        uv = np.empty((n + len(extra), 2))
+        for j in (0, 1):
+            uv[:n, j] = _box_uv(pos_t, lo, hi, primary, pg, j, tile_size)
+            uv[n:, j] = _box_uv(pos_t, lo, hi, extra, eg, j, tile_size)
+        vmap = np.concatenate([primary, extra])
+        n_used = n
+    else:  # NaN or infinite coordinates: corners compared one by one, as weld_flat does
+        idx_t = np.ascontiguousarray(mesh.indices.T)
+        uvs = [_box_uv(pos_t, lo, hi, idx_t, chart, j, tile_size).ravel() for j in (0, 1)]
+        uv, out, vmap = weld_flat(uvs[0], uvs[1], idx_t.ravel(), np.tile(chart, 3))
+        out = np.ascontiguousarray(out.reshape(3, -1).T)
+        n_used = int((np.bincount(idx_t.ravel(), minlength=mesh.n_vertices) > 0).sum())
     stats = {
         "seam_vertices": int(len(uv) - n_used),
         "pole_vertices": 0,
         "n_split_vertices": int(len(uv) - n_used),
         "n_source_vertices": mesh.n_vertices,
-        "charts_used": sorted(int(k) for k in np.unique(chart)),
+        "charts_used": np.flatnonzero(np.bincount(chart, minlength=6)).tolist(),
         "tile_size": tile_size,
         "tiles_per_unit": 1.0 / tile_size,
     }
-    return UVLayout(uv, out.reshape(3, -1).T, vmap, "box", chart, stats)
+    for fresh in (uv, out, vmap, chart):  # ours alone: read-only, UVLayout keeps them without a copy
+        fresh.setflags(write=False)
+    return UVLayout(uv, out, vmap, "box", chart, stats)
+
+
+def _box_uv(pos_t, lo, hi, vertex, chart, j: int, tile_size: float) -> np.ndarray:
+    """Coordinate j (0 = u, 1 = v) of ``vertex`` in box chart ``chart`` (arrays of one shape)."""
+    ax, sg = _BOX[chart, 2 * j], _BOX[chart, 2 * j + 1]
+    coord = pos_t[ax, vertex]
+    # measured from the side the axis points away from, so every chart starts near 0
+    return np.where(sg > 0, coord - lo[ax], hi[ax] - coord) / tile_size
+
+
+# box_charts works through this many faces at a time (its temporaries stay in cache)
+CHART_BLOCK = 1 << 14
+
+
+def box_charts(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Per face the box chart 2 * axis + (normal along it < 0) of its dominant normal axis.
+
+    The normal is corner_cross's (b - a) x (c - a), the same operations on the same values in
+    cache-sized blocks; argmax keeps the first axis on a tie.
+    """
+    chart = np.empty(len(indices), np.int64)
+    for lo in range(0, len(indices), CHART_BLOCK):
+        tri = positions[indices[lo : lo + CHART_BLOCK]]  # (B, corner, xyz)
+        cross = corner_cross(tri[:, 0].T, tri[:, 1].T, tri[:, 2].T)
+        dom = np.argmax(np.abs(cross), axis=0)
+        neg = np.take_along_axis(cross, dom[None], axis=0)[0] < 0
+        chart[lo : lo + CHART_BLOCK] = 2 * dom + neg
+    return chart

@@ -100,7 +100,8 @@ def weld_changed(
     counts = np.bincount(src, minlength=n_src) if src_counts is None else src_counts
     has = counts > np.bincount(cs, minlength=n_src)
     primary = np.flatnonzero(has)
-    out = (np.cumsum(has) - 1)[src]
+    # every source vertex kept its place (the usual case): out starts as a plain copy of src
+    out = src.copy() if len(primary) == n_src else (np.cumsum(has) - 1)[src]
 
     # seam corners weld among themselves after a lexicographic sort
     rest = np.flatnonzero(free)
@@ -120,5 +121,35 @@ def weld_changed(
     out[changed[lone]] = len(primary) + len(firsts) + np.arange(len(lone))
 
     pick = np.concatenate([firsts, lone])
-    uv = np.concatenate([base_uv[primary], np.stack([cu[pick], cv[pick]], axis=1)])
+    n = len(primary)
+    uv = np.empty((n + len(pick), 2))  # filled in place: one copy of the base, not two
+    uv[:n] = base_uv if n == n_src else base_uv[primary]
+    uv[n:, 0], uv[n:, 1] = cu[pick], cv[pick]
     return uv, out, np.concatenate([primary, cs[pick]])
+
+
+def weld_groups(idx: np.ndarray, group: np.ndarray, n_src: int):
+    """weld_flat's vertices when a corner's UV is a function of (source vertex, face group) alone.
+
+    ``idx`` (F, 3) source indices, ``group`` (F,) small non-negative ids (box charts). Equal
+    (vertex, group) corners have bit-equal UVs and different groups never weld, so the vertices
+    are the distinct (vertex, group) pairs: no per-corner UVs are compared or even computed.
+    Same result as weld_flat on corner-major corners (k F + f): a vertex's own copy takes the
+    group of its last corner in that order, the other pairs follow sorted by (vertex, group).
+
+    Returns ``(primary, primary_group, extra, extra_group, out)``: the used vertices and their
+    groups, the extra copies' vertices and groups, and (F, 3) output indices.
+    """
+    rep = np.zeros(n_src, group.dtype)
+    used = np.zeros(n_src, bool)
+    for k in range(3):  # corner-major order: corner 2 of the last face writes last, as in weld_flat
+        rep[idx[:, k]] = group
+        used[idx[:, k]] = True
+    split = np.flatnonzero(rep[idx] != group[:, None])  # face-major corner ids 3 f + k
+    n_groups = int(group.max()) + 1 if len(group) else 1
+    key = idx.reshape(-1)[split] * n_groups + group[split // 3]
+    pairs, rank = np.unique(key, return_inverse=True)
+    primary = np.flatnonzero(used)
+    out = idx.copy() if len(primary) == n_src else (np.cumsum(used) - 1)[idx]
+    out.reshape(-1)[split] = len(primary) + rank
+    return primary, rep[primary], pairs // n_groups, pairs % n_groups, out

@@ -106,23 +106,32 @@ class UnwrapOptions:
         return out
 
 
+ANALYTIC = ("spherical", "cylindrical", "box")  # welded by position here, then projected
+
+
 def project(mesh: Mesh, options: UnwrapOptions | None = None, *, ctx: RunContext | None = None,
-            **kw: Any) -> UVLayout:
+            checked: bool = False, **kw: Any) -> UVLayout:
     """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions).
 
     ``ctx`` gives the run settings of xatlas (isolation, timeout, label). An analytic projection
     sees the mesh welded by position (the file's UV seams are gone); ``stats["seam_vertices"]``
     follows the one definition of seam_vertex_count. "auto" is selection: texprep.select.
+    ``checked``: the caller already ran check_unwrappable on ``mesh`` (the uv stages do).
     """
     opts = options or UnwrapOptions(**kw)
-    check_unwrappable(mesh)
+    if not checked:
+        check_unwrappable(mesh)
+    if opts.method == AUTO:
+        raise InputError("method auto measures every projection: use the uv.auto stage or texprep.select.auto_layout")
+    points = written_points(mesh.positions)
+    all_used = opts.method in ANALYTIC  # their layouts reference every vertex they make
     if opts.method == AS_IS:
         layout = _as_is(mesh)
-    elif opts.method == AUTO:
-        raise InputError("method auto measures every projection: use the uv.auto stage or texprep.select.auto_layout")
     else:
         if opts.method in CHART_METHODS:  # both weld colocal vertices themselves
             layout = _project(mesh, opts, ctx)
+        elif points[1] == mesh.n_vertices:  # distinct float32 positions: distinct float64 ones
+            layout = _project(mesh, opts)
         else:
             welded, ids = weld_for_projection(mesh)
             layout = _project(welded, opts)
@@ -130,12 +139,58 @@ def project(mesh: Mesh, options: UnwrapOptions | None = None, *, ctx: RunContext
                 layout = _unweld(mesh, layout)
         if opts.texel_aspect != 1.0 and opts.uv_space == "tiles":
             layout = _square_texels(layout, opts.texel_aspect)
-    from texprep.geometry.layout import as_written
-    from texprep.metrics.charts import seam_vertex_count
-
-    pos, uv = as_written(mesh.positions[layout.vmapping], layout.uv)
-    stats = {**layout.stats, "seam_vertices": seam_vertex_count(pos, uv, layout.indices)}
+    stats = {**layout.stats, "seam_vertices": seam_vertices(layout, points, all_used)}
     return UVLayout(layout.uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
+
+
+def written_points(positions: np.ndarray) -> tuple[np.ndarray | None, int]:
+    """(id per vertex, count) of the distinct positions a .glb stores (float32, -0 as +0).
+
+    The same partition as seam_vertex_count's welding of as_written positions, on two packed
+    columns (x and y bits in one word, z in the other) instead of three. Ids None: no two
+    vertices share a point, shown by one sort of a 64-bit mix of the three (distinct mixes are
+    distinct points; any equal pair, collision or not, takes the grouping).
+    """
+    from texprep.metrics.charts import group_ids
+
+    p = np.asarray(positions, np.float64).astype(np.float32)
+    p += np.float32(0.0)  # -0.0 + 0.0 = +0.0
+    w = p.view(np.uint32)
+    xy = w[:, 0].astype(np.uint64) << np.uint64(32)
+    xy |= w[:, 1]
+    mix = w[:, 2].astype(np.uint64)
+    mix *= np.uint64(0x9E3779B97F4A7C15)  # odd: z's bits spread over the word
+    mix ^= xy
+    mix.sort()
+    if not (mix[1:] == mix[:-1]).any():
+        return None, len(xy)
+    return group_ids(xy.view(np.int64), w[:, 2].astype(np.int64))
+
+
+def seam_vertices(layout: UVLayout, points: tuple[np.ndarray | None, int], all_used: bool = False) -> int:
+    """seam_vertex_count of ``layout`` as written, from ``written_points`` of its source mesh.
+
+    #distinct (position, u, v) - #distinct positions: a vertex alone at its point is one of
+    each, so only the vertices sharing a point (seam copies and their originals) are grouped.
+    ``all_used``: every layout vertex is referenced (else the unreferenced ones are skipped).
+    """
+    from texprep.geometry.layout import as_written
+    from texprep.metrics.charts import _bits, group_ids, used_vertices
+
+    pid, n_pid = points
+    vm, uv = layout.vmapping, layout.uv
+    if not all_used:
+        used = used_vertices(layout.indices, len(uv))
+        if len(used) < len(uv):
+            vm, uv = vm[used], uv[used]
+    p = vm if pid is None else pid[vm]
+    per_point = np.bincount(p, minlength=n_pid)
+    shared = np.flatnonzero(per_point[p] > 1)
+    n_uv = len(p) - len(shared)
+    if len(shared):
+        ub = _bits(as_written(np.zeros((0, 3)), uv[shared])[1])  # the UVs alone: no positions
+        n_uv += group_ids(p[shared], np.ascontiguousarray(ub[:, 0]), np.ascontiguousarray(ub[:, 1]))[1]
+    return int(n_uv - np.count_nonzero(per_point))
 
 
 def weld_for_projection(mesh: Mesh) -> tuple[Mesh, np.ndarray | None]:

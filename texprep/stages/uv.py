@@ -193,23 +193,37 @@ def apply(asset: Asset, layout: UVLayout, uv_set: int, requested: str, options: 
           texel_aspect: float = 1.0) -> Asset:
     """Split ``asset``'s mesh along ``layout`` and put its UVs into set ``uv_set``."""
     mesh = asset.mesh
-    before = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.n_vertices)
     if uv_set == 1 and mesh.uvs is None:
         raise InputError("uv_set 1 needs UV set 0 first: put a uv stage with uv_set = 0 before it", mesh.name)
     keep = mesh.uvs if uv_set == 1 else mesh.uvs1  # the other set, if the mesh has one
     if keep is None:
-        from texprep.geometry.layout import apply_layout
-
-        out = apply_layout(mesh, layout).replace(source_vertex=before[layout.vmapping])
+        out = _split(mesh, layout)
     else:
+        before = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.n_vertices)
         out = _split_both(mesh, layout, uv_set, before)
     info = {"method": layout.method, "requested_method": requested, "options": plain(options),
             "uv_stats": dict(layout.stats), "seam_vertices": int(layout.stats.get("seam_vertices", 0))}
     if uv_set == 1:
         return asset.replace(mesh=out, meta={"uv1": info, "source_vertex": out.source_vertex})
-    meta = {**info, "texel_aspect": texel_aspect, "source_vertices": int(before.max()) + 1 if len(before) else 0,
-            "source_vertex": out.source_vertex}
+    sources = mesh.n_vertices if mesh.source_vertex is None else int(mesh.source_vertex.max(initial=-1)) + 1
+    meta = {**info, "texel_aspect": texel_aspect, "source_vertices": sources, "source_vertex": out.source_vertex}
     return asset.replace(mesh=out, uv_layout=layout, meta=meta)
+
+
+def _split(mesh: Mesh, layout: UVLayout) -> Mesh:
+    """geometry.layout.apply_layout plus source_vertex, built as one Mesh (one index check).
+
+    Rows gathered with np.take (faster than fancy indexing for rows); no source_vertex yet
+    means each vertex is its own source, so the layout's vmapping is it.
+    """
+    vm = layout.vmapping
+    rows = [None if a is None else np.take(a, vm, axis=0) for a in (mesh.positions, mesh.normals)]
+    for fresh in rows:  # new and ours alone: Mesh keeps them without a copy
+        if fresh is not None:
+            fresh.setflags(write=False)
+    sv = vm if mesh.source_vertex is None else mesh.source_vertex[vm]
+    return Mesh(positions=rows[0], indices=layout.indices, normals=rows[1], uvs=layout.uv, source_vertex=sv,
+                name=mesh.name)
 
 
 def _split_both(mesh: Mesh, layout: UVLayout, uv_set: int, before: np.ndarray) -> Mesh:
@@ -242,7 +256,7 @@ def _project(method: str, asset: Asset | None, opts: Any, ctx: RunContext) -> As
 
     _model(asset, f"uv.{method}")
     uo = unwrap_options(method, opts, asset)
-    layout = project(asset.mesh, uo, ctx=run_ctx(asset, ctx))
+    layout = project(asset.mesh, uo, ctx=run_ctx(asset, ctx), checked=True)  # _model checked it
     return apply(asset, layout, getattr(opts, "uv_set", 0), method, opts, uo.texel_aspect)
 
 
@@ -285,7 +299,7 @@ def as_is(asset: Asset | None, options: AsIsOptions, ctx: RunContext) -> Asset:
     if asset.mesh.uvs is None:
         raise InputError("model has no UVs, so there is nothing to keep as-is; pick a projection",
                          asset.meta.get("model") or asset.mesh.name)
-    layout = project(asset.mesh, UnwrapOptions(method="as-is"))
+    layout = project(asset.mesh, UnwrapOptions(method="as-is"), checked=True)
     return apply(asset, layout, 0, "as-is", options)
 
 
