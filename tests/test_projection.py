@@ -423,3 +423,34 @@ def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
     assert kinds == {True, False}  # both the sort's shortcut and the grouping ran
     assert written_points(np.array([[0.0, 1, 2], [-0.0, 1, 2]]))[1] == 1  # -0 and +0: one point
     assert _bits(np.array([-0.0]))[0] == 0  # as seam_vertex_count has it
+
+
+BLAS_PROBE = """
+import hashlib, sys
+from texprep.geometry.io import load_mesh
+from texprep.geometry.unwrap import UnwrapOptions, project
+h = hashlib.sha256()
+for name in ("stanford-bunny.obj", "max-planck.obj"):
+    mesh = load_mesh(sys.argv[1] + "/models/" + name)
+    for method in ("spherical", "cylindrical", "box"):
+        lay = project(mesh, UnwrapOptions(method=method))
+        for a in (lay.uv, lay.indices, lay.vmapping):
+            h.update(a.tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_projections_do_not_depend_on_the_blas_thread_count(data_dir):
+    """The axis fit and the scale sum with numpy, not BLAS (whose split over threads changed the
+    last bits): one BLAS thread and as many as the machine has give the same bytes."""
+    import os
+    import subprocess
+    import sys
+
+    digests = set()
+    for threads in ("1", str(max(2, os.cpu_count() or 2))):
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
+        out = subprocess.run([sys.executable, "-c", BLAS_PROBE, str(data_dir)], env=env, capture_output=True,
+                             text=True, timeout=300, check=True)
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1

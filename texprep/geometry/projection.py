@@ -82,11 +82,11 @@ def _revolution_axis(pos_t, idx_t, cross, corners=None) -> tuple[np.ndarray, np.
     n = np.divide(cross, twice, out=np.zeros_like(cross), where=twice > 0)
     a, b, e = _corners(pos_t, idx_t) if corners is None else corners
     f = (a + b + e) / 3.0
-    c = (f @ twice) / total
+    c = _mv(f, twice) / total
     d = f - c[:, None]
     m = _cross_rows(n, d)
-    moment = (m * twice) @ m.T
-    spread = float(((d * d).sum(axis=0)) @ twice)
+    moment = _gram(m * twice, m)
+    spread = float(((d * d).sum(axis=0) * twice).sum())
     ev, vec = np.linalg.eigh(moment)
     if not (ev[1] > REVOLUTION_MIN * spread and ev[0] <= REVOLUTION_RATIO * ev[1]):
         return None
@@ -103,6 +103,23 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         np.multiply(a[j], b[i], out=tmp)
         cp[:, k] -= tmp
     return cp.T
+
+
+# Sums over faces by numpy, not BLAS: OpenBLAS splits a long dot product over its threads, so
+# its last bits (and every UV after) depended on the machine's core count (tested).
+def _mv(a: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """a (3, N) @ w (N,) as three numpy (pairwise) sums."""
+    return np.array([(a[i] * w).sum() for i in range(3)])
+
+
+def _gram(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a (3, N) @ b.T (N, 3) as nine numpy sums."""
+    return np.array([[(a[i] * b[j]).sum() for j in range(3)] for i in range(3)])
+
+
+def _dot3(v: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """v (3,) @ d (3, N), elementwise (no BLAS)."""
+    return v[0] * d[0] + v[1] * d[1] + v[2] * d[2]
 
 
 def _snap(axis: np.ndarray) -> np.ndarray:
@@ -126,9 +143,9 @@ def _principal_axis(pos_t: np.ndarray, idx_t: np.ndarray, cross: np.ndarray, cor
         return np.array([0.0, 1.0, 0.0])
     a, b, c = _corners(pos_t, idx_t) if corners is None else corners
     s = a + b + c
-    mean = (s @ area) / (3.0 * total)
+    mean = _mv(s, area) / (3.0 * total)
     # E[x x^T] over a triangle = (sum_i v_i v_i^T + s s^T) / 12 with s = v0 + v1 + v2
-    second = sum((p * area) @ p.T for p in (a, b, c, s))
+    second = sum(_gram(p * area, p) for p in (a, b, c, s))
     cov = second / (12.0 * total) - np.outer(mean, mean)
     ev, vec = np.linalg.eigh(cov)
     if ev[2] < AUTO_DOMINANCE * ev[1]:
@@ -193,7 +210,7 @@ class _Frame:
             # the bounding-box centre moved onto the found axis (it is off it when tilted)
             self.center = on_axis + ((self.center - on_axis) @ self.axis) * self.axis
         d = self.pos_t - self.center[:, None]
-        self.h, self.x, self.y = self.axis @ d, right @ d, front @ d
+        self.h, self.x, self.y = _dot3(self.axis, d), _dot3(right, d), _dot3(front, d)
         self.rho = np.hypot(self.x, self.y)
 
     def _center(self, center) -> np.ndarray:
@@ -214,7 +231,7 @@ class _Frame:
         w = w if weight is None else w * weight
         total = w.sum()
         if total > 0:
-            return float(per_face @ w / total)
+            return float((per_face * w).sum() / total)
         value = float(per_vertex[self.used].mean()) if self.used.any() else 0.0
         return value if value > 0 else 1.0
 
@@ -420,7 +437,7 @@ def cylindrical(
 def _along(cross: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Cosine between each face normal and the axis (0 for zero-area faces)."""
     twice_area = np.sqrt((cross * cross).sum(axis=0))
-    return np.divide(axis @ cross, twice_area, out=np.zeros(len(twice_area)), where=twice_area > 0)
+    return np.divide(_dot3(axis, cross), twice_area, out=np.zeros(len(twice_area)), where=twice_area > 0)
 
 
 # chart k = (+X, -X, +Y, -Y, +Z, -Z): (u axis, u sign, v axis, v sign) with u x v = normal
