@@ -477,7 +477,7 @@ def test_uv_topology_without_packed_sort_is_identical(monkeypatch):
     for pos, idx, uv in topology_cases():
         pid = charts.weld_positions(pos)
         fast = charts.uv_topology(idx, pid, uv)
-        monkeypatch.setattr(charts, "_sort_with_index", lambda key, bits: None)
+        monkeypatch.setattr(charts, "_sort_with_index", lambda key, bits, consume=False: None)
         slow = charts.uv_topology(idx, pid, uv)
         monkeypatch.undo()
         assert fast.n_charts == slow.n_charts and len(fast.seam_a) > 0
@@ -509,6 +509,165 @@ def test_seams_are_distinct_welded_edges_with_differing_sides():
                 counts[edge] = counts.get(edge, 0) + 1
         want = {e for e, s in sides.items() if counts[e] >= 2 and len(s) > 1}
         assert {tuple(e) for e in ends.tolist()} == want
+
+
+def reference_topology(idx, pid, uv):
+    """uv_topology by its definition, with dictionaries and a union-find over faces.
+
+    Charts: faces joined across a side whose two ends carry the same UV vertices (not collapsed
+    in 3D), numbered by their first face. Seams: welded edges of two or more sides whose UV
+    pairs differ, in position-pair key order, each named by the side before the first change
+    of UV pair along its sides in half-edge order (by UV pair, then half-edge, on edges of three
+    or more sides).
+    """
+    idx = np.asarray(idx)
+    n_faces, n_pos = len(idx), int(pid.max()) + 1
+    ub = charts._bits(uv)
+    uv_id = charts.group_ids(pid, ub[:, 0], ub[:, 1])[0]
+    parent = list(range(n_faces))
+
+    def root(f):
+        while parent[f] != f:
+            parent[f] = parent[parent[f]]
+            f = parent[f]
+        return f
+
+    by_uv, by_pos = {}, {}
+    for h in range(3 * n_faces):
+        f, e = divmod(h, 3)
+        a, b = idx[f, e], idx[f, (e + 1) % 3]
+        if pid[a] == pid[b]:
+            continue  # collapsed in 3D: joins nothing, never a seam
+        uv_pair = (min(uv_id[a], uv_id[b]), max(uv_id[a], uv_id[b]))
+        by_uv.setdefault(uv_pair, []).append(f)
+        by_pos.setdefault((min(pid[a], pid[b]), max(pid[a], pid[b])), []).append((uv_pair, h))
+    for faces in by_uv.values():
+        for f in faces[1:]:
+            parent[root(f)] = root(faces[0])
+    labels, chart = {}, np.empty(n_faces, dtype=np.int64)
+    for f in range(n_faces):
+        chart[f] = labels.setdefault(root(f), len(labels))
+    seams = []
+    for _, sides in sorted(by_pos.items(), key=lambda kv: kv[0][0] * n_pos + kv[0][1]):
+        if len(sides) >= 2 and len({s[0] for s in sides}) > 1:
+            sides = sorted(sides) if len(sides) > 2 else sorted(sides, key=lambda s: s[1])
+            seams.append(next(s[1] for s, t in zip(sides[:-1], sides[1:], strict=True) if s[0] != t[0]))
+    seam_h = np.array(seams, dtype=np.int64)
+    corners = idx.reshape(-1)
+    nxt = seam_h - seam_h % 3 + (seam_h % 3 + 1) % 3
+    return chart, len(labels), corners[seam_h], corners[nxt]
+
+
+def reference_cases(data_dir):
+    yield from topology_cases()
+    yield uv_sphere(8, 16)
+    rng = np.random.default_rng(5)
+    for trial in range(40):  # few distinct values: shared points, non-manifold and collapsed sides
+        n = int(rng.integers(3, 120))
+        pos = rng.integers(-1, 2, size=(n, 3)) * rng.choice([1.0, -1.0], size=(n, 3))
+        uv = rng.integers(0, 2 + trial % 3, size=(n, 2)) * rng.choice([1.0, -1.0], size=(n, 2))
+        yield pos, rng.integers(0, n, size=(int(rng.integers(1, 150)), 3)), uv
+    pos, idx = grid(3)  # a fin: a third face on a UV edge of the grid, sharing its UVs
+    fin = np.r_[pos, [[0.5, 0.0, 1.0]]]
+    yield fin, np.r_[idx, [[0, 1, len(pos)]]], np.r_[pos[:, :2], [[0.5, -1.0]]]
+    spot = read_obj(data_dir / "models" / "spot" / "spot_triangulated.obj")
+    yield spot.positions, spot.indices, spot.uvs
+
+
+def test_uv_topology_is_its_definition(data_dir, monkeypatch):
+    kinds = []
+    real = charts._components
+    monkeypatch.setattr(charts, "_components", lambda nbr, sym: kinds.append(sym) or real(nbr, sym))
+    for k, (pos, idx, uv) in enumerate(reference_cases(data_dir)):
+        pid = charts.weld_positions(np.asarray(pos, dtype=float))
+        got = charts.uv_topology(np.asarray(idx), pid, np.asarray(uv, dtype=float))
+        chart, n_charts, seam_a, seam_b = reference_topology(idx, pid, uv)
+        assert got.n_charts == n_charts, k
+        np.testing.assert_array_equal(got.chart_id, chart)
+        np.testing.assert_array_equal(got.seam_a, seam_a)
+        np.testing.assert_array_equal(got.seam_b, seam_b)
+    assert True in kinds and False in kinds  # both graph paths: symmetric and UV sides of 3+ faces
+
+
+def test_uv_topology_without_the_private_scipy_search_is_identical(data_dir, monkeypatch):
+    import types
+
+    import scipy.sparse.csgraph
+
+    cases = list(reference_cases(data_dir))
+    fast = [charts.uv_topology(np.asarray(i), charts.weld_positions(np.asarray(p, dtype=float)), uv + 0.0)
+            for p, i, uv in cases]
+
+    # the routine gone (AttributeError): the public connected_components gives the same charts
+    monkeypatch.setattr(scipy.sparse.csgraph, "_traversal", types.SimpleNamespace())
+    for (p, i, uv), want in zip(cases, fast, strict=True):
+        got = charts.uv_topology(np.asarray(i), charts.weld_positions(np.asarray(p, dtype=float)), uv + 0.0)
+        assert got.n_charts == want.n_charts
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_l2_and_flips_are_the_measures_figures(data_dir):
+    from texprep.metrics.distortion import l2_and_flips
+
+    both_signs = one_sign = 0
+    cases = list(random_map_cases(data_dir)) + [("sphere", *uv_sphere(16, 32))]
+    for name, pos, idx, uv in cases:
+        for aspect in (1.0, 2.5):
+            want = measure(pos, idx, uv, texel_aspect=aspect)
+            got = l2_and_flips(pos, idx, uv, texel_aspect=aspect)
+            assert got == {k: want[k] for k in ("l2_stretch", "flipped_faces", "faces")}, name
+            area = face_distortion(pos, idx, uv).area_uv
+            mixed = (area < 0).any() and (area > 0).any()
+            both_signs += mixed and want["flipped_faces"] > 0
+            one_sign += not mixed
+    assert both_signs and one_sign  # the topology path and the shortcut both ran
+
+
+def test_weighted_percentile_is_the_interpolation_over_every_sorted_value():
+    rng = np.random.default_rng(9)
+    for trial in range(300):
+        n = int(rng.integers(1, 400))
+        values = rng.integers(0, 1 + trial % 7, n) * 0.5 if trial % 2 else rng.normal(size=n)  # ties
+        weights = rng.choice([1e-20, 0.3, 1.0, 2.0], n)  # tiny weights tie cumulative positions
+        order = np.argsort(values)
+        w = weights[order]
+        c = np.cumsum(w)
+        mid = (c - 0.5 * w) / c[-1]
+        q = np.r_[0.0, 100.0, rng.uniform(0, 100, 4), 100.0 * mid[rng.integers(0, n, 3)]]
+        want = np.interp(q / 100.0, mid, values[order])
+        np.testing.assert_array_equal(weighted_percentile(values, weights, q), want)
+        assert weighted_percentile(values, weights, float(q[2])) == want[2]
+
+
+def test_packing_counts_only_the_uvs_faces_use():
+    pos, idx = grid(3)
+    inside = measure(pos, idx, pos[:, :2])
+    # an unused vertex with UVs outside the unit square changes nothing
+    far = measure(np.r_[pos, [[9.0, 9.0, 9.0]]], idx, np.r_[pos[:, :2], [[5.0, -2.0]]])
+    assert far == inside and inside["packing_efficiency"] == pytest.approx(1.0)
+    outside = measure(pos, idx, pos[:, :2] * 1.5)  # a used UV beyond 1: no packing figure
+    assert outside["packing_efficiency"] is None
+
+
+def test_float32_positions_measure_as_float64_ones(data_dir, monkeypatch):
+    from texprep.metrics import distortion
+
+    spot = read_obj(data_dir / "models" / "spot" / "spot_triangulated.obj")
+    narrowed = []
+    real = distortion._narrow
+    monkeypatch.setattr(distortion, "_narrow", lambda rows: narrowed.append(real(rows)) or narrowed[-1])
+    cases = [(spot.positions.astype(np.float32).astype(float), spot.uvs.astype(np.float32).astype(float)),
+             (spot.positions, spot.uvs), (np.r_[spot.positions, [[1e300, 0, 0]]], np.r_[spot.uvs, [[0, 0]]])]
+    fast = [(measure(p, spot.indices, uv), face_distortion(p, spot.indices, uv)) for p, uv in cases]
+    kinds = {r.dtype.name for rows in narrowed for r in rows}
+    monkeypatch.setattr(distortion, "_narrow", lambda rows: [np.ascontiguousarray(r) for r in rows])
+    for (p, uv), (m, fd) in zip(cases, fast, strict=True):  # the reference: float64 all the way
+        assert measure(p, spot.indices, uv) == m
+        ref = face_distortion(p, spot.indices, uv)
+        for field in ("area3d", "area_uv", "sigma1", "sigma2", "K", "log_area", "stretch"):
+            np.testing.assert_array_equal(getattr(fd, field), getattr(ref, field), err_msg=field)
+    assert kinds == {"float32", "float64"}
 
 
 # ---------------------------------------------------------------- layouts and meshes

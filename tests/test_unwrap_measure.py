@@ -1,8 +1,9 @@
 """The unwrap summary's fast paths give exactly what the reference paths give (issue 12).
 
 The measure runs on the uv stage's mesh in a thread beside tangents and export.glb; the box
-hint projects a position-welded sample; check_unwrappable stops at the first usable face; the
-seam count hashes (point id, u, v); the unwrap command turns numpy's huge pages off.
+hint projects a face sample as project() does a welded one and measures only its L2 and
+flips; check_unwrappable stops at the first usable face; the seam count hashes (point id, u,
+v); the unwrap command turns numpy's huge pages off.
 """
 
 from __future__ import annotations
@@ -35,8 +36,12 @@ from texprep.metrics.charts import seam_vertex_count
 from texprep.metrics.distortion import measure
 from texprep.types import Mesh
 from texprep.unwrap_job import (
+    WARN_FLIPPED,
+    WARN_L2,
+    _box_corners,
     _face_sample,
     _measure_written,
+    _quality_warning,
     _run_and_measure,
     literal,
     unwrap_file,
@@ -95,6 +100,49 @@ def test_the_box_hint_on_a_welded_sample_is_the_unwelded_one(stepped):
         lay = project(welded, opts)
         assert measure(welded.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=1.5) == reference, model
     assert strides >= {1, 3}
+
+
+def _reference_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:
+    """The box hint by the reference path: weld the sample, project() it, measure() all of it."""
+    flipped, l2 = metrics["flipped_faces"] / max(metrics["faces"], 1), metrics["l2_stretch"]
+    bad = ([f"L2 stretch {l2:.3g}"] if l2 > WARN_L2 else []) + (
+        [f"{metrics['flipped_faces']} flipped faces ({flipped:.1%})"] if flipped > WARN_FLIPPED else [])
+    if not bad:
+        return None
+    hint = "try --method xatlas"
+    if options.method not in ("box", "xatlas"):
+        try:
+            sample, stride = _face_sample(mesh)
+            sample = weld_for_projection(sample)[0]
+            lay = project(sample, replace(options.for_method("box"), texel_aspect=aspect))
+            box = measure(sample.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
+            if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:
+                flipped = f"{box['flipped_faces']} flipped" + (f", from 1 face in {stride}" if stride > 1 else "")
+                hint = f"try --method box (L2 {box['l2_stretch']:.3g}, {flipped}) or xatlas"
+        except InputError:
+            pass
+    return f"warning: {' and '.join(bad)}: {hint}"
+
+
+def test_the_box_hint_is_the_reference_paths(stepped):
+    from texprep.metrics.distortion import l2_and_flips
+
+    hinted = 0
+    for model, opts, projected, _, _ in stepped:
+        bare = Mesh(projected.mesh.positions, projected.mesh.indices)
+        sample = _face_sample(bare)[0]
+        for aspect in (1.0, 1.5):
+            box = replace(opts.for_method("box"), texel_aspect=aspect)
+            welded = weld_for_projection(sample)[0]
+            lay = project(welded, box)
+            want = measure(welded.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
+            got = l2_and_flips(*_box_corners(sample, box), texel_aspect=aspect)
+            assert got == {k: want[k] for k in ("l2_stretch", "flipped_faces", "faces")}, (model, aspect)
+            metrics = _measure_written(projected, opts, aspect)[0]
+            warning = _quality_warning(bare, metrics, opts, aspect)
+            assert warning == _reference_warning(bare, metrics, opts, aspect), (model, aspect)
+            hinted += warning is not None and "--method box" in warning
+    assert hinted >= 4
 
 
 def test_unwrap_file_reports_the_metrics_of_the_glb_it_wrote(data_dir, tmp_path):

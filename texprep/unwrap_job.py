@@ -212,7 +212,7 @@ def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float) -> tup
     except InputError as exc:  # e.g. every face lost its UV area: say so, the glb is written
         return None, f"warning: the UVs could not be measured ({exc.message})"
     # as-is UVs are the ones the file's textures were painted on: no projection to advise
-    bare = Mesh(out.positions, out.indices, name=out.name)  # box welds by position: seams do not matter
+    bare = Mesh(out.positions, out.indices, name=out.name)  # box maps faces on their own: seams do not matter
     return metrics, None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
 
 
@@ -233,6 +233,24 @@ def _face_sample(mesh: Mesh) -> tuple[Mesh, int]:
     return Mesh(mesh.positions[used], remap[faces], name=mesh.name), stride
 
 
+def _box_corners(mesh: Mesh, options: UnwrapOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions, indices, uv) of project(mesh, options) for box, with every corner's values
+    those of the mesh welded first, without project's weld and seam count (tested).
+
+    Box maps each face on its own from its corners' positions, so welding moves no corner's
+    value (bit-equal positions; -0.0 and 0.0 change no measured figure).
+    """
+    from texprep.geometry import projection
+    from texprep.geometry.validate import check_unwrappable
+
+    check_unwrappable(mesh)
+    lay = projection.box(mesh, tile_size=options.tile_size)
+    uv = lay.uv
+    if options.texel_aspect != 1.0 and options.uv_space == "tiles":  # project's square texels
+        uv = uv * np.array([1.0, options.texel_aspect])
+    return mesh.positions[lay.vmapping], lay.indices, uv
+
+
 def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:
     """One clause naming what is extreme and a better method (box is measured: it is cheap)."""
     flipped, l2 = metrics["flipped_faces"] / max(metrics["faces"], 1), metrics["l2_stretch"]
@@ -242,15 +260,12 @@ def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: 
         return None
     hint = "try --method xatlas"
     if options.method not in ("box", "xatlas"):
-        from texprep.geometry.unwrap import project, weld_for_projection
-        from texprep.metrics.distortion import measure
+        from texprep.metrics.distortion import l2_and_flips
 
         try:
             sample, stride = _face_sample(mesh)
-            # welded first, so project has no seams to carry back (box maps faces on their own)
-            sample = weld_for_projection(sample)[0]
-            lay = project(sample, replace(options.for_method("box"), texel_aspect=aspect))
-            box = measure(sample.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
+            corners = _box_corners(sample, replace(options.for_method("box"), texel_aspect=aspect))
+            box = l2_and_flips(*corners, texel_aspect=aspect)
             if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:
                 flipped = f"{box['flipped_faces']} flipped" + (f", from 1 face in {stride}" if stride > 1 else "")
                 hint = f"try --method box (L2 {box['l2_stretch']:.3g}, {flipped}) or xatlas"

@@ -29,16 +29,21 @@ def _bits(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x + 0.0, dtype=np.float64).view(np.int64)
 
 
-def _sort_with_index(key: np.ndarray, bits: int) -> tuple[np.ndarray, np.ndarray] | None:
+def _sort_with_index(key: np.ndarray, bits: int, consume: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
     """Stable argsort of non-negative int64 ``key`` (< 2**bits) as (order, key[order]).
 
     Packs each key with its index into one int64 and sorts the values (SIMD np.sort is several
-    times faster than argsort); None when the pair does not fit in 63 bits.
+    times faster than argsort); None when the pair does not fit in 63 bits. ``consume``: pack
+    in ``key`` itself (one array less to allocate; the caller's key is gone).
     """
     nb = max(1, (len(key) - 1).bit_length())
     if bits + nb > 63:
         return None
-    packed = key << nb
+    if consume:
+        packed = key
+        packed <<= nb
+    else:
+        packed = key << nb
     packed |= np.arange(len(key), dtype=np.int64)
     packed.sort()
     order = packed & ((1 << nb) - 1)
@@ -97,14 +102,103 @@ def weld_positions(positions: np.ndarray) -> np.ndarray:
     return group_ids(b[:, 0], b[:, 1], b[:, 2])[0]
 
 
-def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTopology:
-    """Charts (UV-edge-connected faces) and seam edges for a triangle list."""
-    n_faces = len(indices)
-    n_half = 3 * n_faces
+def _next_corner(h: np.ndarray) -> np.ndarray:
+    """The half-edge after h = 3 f + e in its face (corner e + 1, wrapping)."""
+    return h - h % 3 + (h % 3 + 1) % 3
+
+
+def _ends(a: np.ndarray) -> np.ndarray:
+    """Per half-edge h = 3 f + e, the value of the corner it runs to (a[next corner of h])."""
+    b = np.empty_like(a)
+    b[:-1] = a[1:]
+    b[2::3] = a[::3]
+    return b
+
+
+def _pair_keys(a: np.ndarray, n_ids: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unordered end pairs min * n + max of the half-edges (``a``: the ids of their corners)."""
+    b = _ends(a)
+    same = a == b
+    key = np.minimum(a, b, dtype=np.int64)
+    key *= n_ids
+    key += np.maximum(a, b, out=b)
+    return key, same
+
+
+def _stable_order(key: np.ndarray, bits: int) -> tuple[np.ndarray, np.ndarray]:
+    """(order, key[order]) of a stable sort of non-negative ``key`` < 2**bits; ``key`` is
+    consumed."""
+    sorted_ = _sort_with_index(key, bits, consume=True)
+    if sorted_ is None:
+        order = np.argsort(key, kind="stable")
+        return order, key[order]
+    return sorted_
+
+
+def _seam_sides(h: np.ndarray, a: np.ndarray, b: np.ndarray, n_pos: int, uv_key: np.ndarray) -> np.ndarray:
+    """The seam edges among half-edges ``h`` (every side of their edges), one half-edge each.
+
+    ``a``, ``b``: position ids of each one's ends; ``uv_key``: its unordered UV pair. Edges in
+    position-pair key order, each named by the side before the first change of UV pair along
+    its sides in half-edge order (sorted by UV pair on edges of three or more sides), as the
+    full sort did; an edge collapsed in 3D is never a seam.
+    """
+    key = np.minimum(a, b).astype(np.int64)
+    key *= n_pos
+    key += np.maximum(a, b)
+    collapsed = np.flatnonzero(a == b)
+    if len(collapsed):  # an edge collapsed in 3D joins nothing: give each a unique key
+        key[collapsed] = n_pos * n_pos + np.arange(len(collapsed))
+    order, ks = _stable_order(key, (n_pos * n_pos + len(collapsed)).bit_length())
+    same_key = ks[1:] == ks[:-1]
+    triple = np.nonzero(same_key[1:] & same_key[:-1])[0]
+    if len(triple):  # non-manifold: sort the sides of those edges by UV pair
+        big = np.unique(np.concatenate([triple, triple + 1, triple + 2]))  # whole groups
+        order[big] = order[big][np.lexsort((uv_key[order[big]], ks[big]))]
+    k2s = uv_key[order]
+    same_key &= k2s[1:] != k2s[:-1]
+    cut = np.nonzero(same_key)[0]
+    kc = ks[cut]
+    first = np.ones(len(cut), dtype=bool)
+    first[1:] = kc[1:] != kc[:-1]
+    return h[order[cut[first]]]
+
+
+def _components(nbr: np.ndarray, symmetric: bool) -> tuple[int, np.ndarray]:
+    """Connected components of the graph with three neighbour slots per node (``nbr``).
+
+    A symmetric graph is its own transpose: scipy's undirected search then runs on it alone
+    (half the time of connected_components, which validates and transposes first). That
+    routine is private, so the public call stays the fallback; the strong components of a
+    symmetric graph would be the same but scipy 1.17's search for them hangs on parallel arcs.
+    """
     # scipy.sparse costs ~0.13 s to import: only here, not in the uv stage's seam count
     from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
+    from scipy.sparse.csgraph import _traversal, connected_components
 
+    n = len(nbr) // 3
+    indptr = np.arange(0, len(nbr) + 1, 3, dtype=nbr.dtype)
+    if symmetric:
+        labels = np.empty(n, dtype=np.int32)
+        try:
+            count = _traversal._connected_components_undirected(nbr, indptr, nbr[:0], np.zeros_like(indptr), labels)
+            return int(count), labels
+        except (AttributeError, TypeError, ValueError):  # the private routine moved or changed
+            pass
+    graph = csr_matrix((np.ones(len(nbr)), nbr, indptr), shape=(n, n))
+    count, labels = connected_components(graph, directed=True, connection="weak")
+    return int(count), labels
+
+
+def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTopology:
+    """Charts (UV-edge-connected faces) and seam edges for a triangle list.
+
+    One sort of the half-edges by UV pair finds the links (a UV vertex implies its position, so
+    equal UV pairs are equal sides); seams are looked for only among the half-edges that end at
+    a position with two or more UV vertices, sorted by position pair as the definition says.
+    """
+    n_faces = len(indices)
+    n_half = 3 * n_faces
     ub = _bits(uv)
     uv_id, n_uv = group_ids(pos_id, ub[:, 0], ub[:, 1])
     del ub
@@ -112,70 +206,48 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     pos_id = pos_id.astype(small, copy=False)
     uv_id = uv_id.astype(small, copy=False)
     n_pos = int(pos_id.max()) + 1
-
-    def sides(ids: np.ndarray, n_ids: int) -> tuple[np.ndarray, np.ndarray]:
-        """Unordered end pairs min * n + max of the half-edges h = 3 f + e (corner e -> e + 1)."""
-        a = np.take(ids, indices).reshape(-1)
-        b = np.empty_like(a)  # b[h] = a[next corner of h]
-        b[:-1] = a[1:]
-        b[2::3] = a[::3]
-        same = a == b
-        key = np.minimum(a, b).astype(np.int64)
-        key *= n_ids
-        key += np.maximum(a, b, out=b)
-        return key, same
-
-    key, collapsed = sides(pos_id, n_pos)
-    collapsed = np.nonzero(collapsed)[0]
-    if len(collapsed):  # an edge collapsed in 3D joins nothing: give each a unique key
-        key[collapsed] = n_pos * n_pos + np.arange(len(collapsed))
-    # a UV vertex implies its position, so the unordered UV pair names the side exactly
-    key2 = sides(uv_id, n_uv)[0]
-    # equal keys in half-edge order (ties broken by h, as a stable sort would)
-    sorted_ = _sort_with_index(key, (n_pos * n_pos + len(collapsed)).bit_length())
-    if sorted_ is None:
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-    else:
-        order, ks = sorted_
-    del key
-    same_key = ks[1:] == ks[:-1]
-    triple = np.nonzero(same_key[1:] & same_key[:-1])[0]
-    if len(triple):  # non-manifold: sort the sides of those edges by UV pair
-        big = np.unique(np.concatenate([triple, triple + 1, triple + 2]))  # whole groups
-        order[big] = order[big][np.lexsort((key2[order[big]], ks[big]))]
-    k2s = key2[order]
-    del key2
-    same_uv = k2s[1:] == k2s[:-1]
-    del k2s
-    same_uv &= same_key
-    # CSR with three slots per face: the UV-continuous neighbour across each edge, else itself
-    link = np.nonzero(same_uv)[0]
-    nbr = np.repeat(np.arange(n_faces, dtype=small), 3)
-    nbr[order[link]] = order[link + 1] // 3
-    del link
-    same_key &= ~same_uv
-    cut = np.nonzero(same_key)[0]
-    del same_key, same_uv
-    kc = ks[cut]
-    first = np.ones(len(cut), dtype=bool)
-    first[1:] = kc[1:] != kc[:-1]
-    h = order[cut[first]].astype(np.int64)  # one entry per seam edge, in key order
-    del order, ks, kc, cut  # before the graph: its transpose is the peak of the measure's memory
-    graph = csr_matrix(
-        (np.ones(n_half), nbr, np.arange(0, n_half + 1, 3, dtype=small)),
-        shape=(n_faces, n_faces),
-    )
-    n_charts, chart_id = connected_components(graph, directed=True, connection="weak")
-    del graph, nbr
+    key, collapsed = _pair_keys(np.take(uv_id, indices).reshape(-1), n_uv)
+    # positions with two or more UV vertices: only half-edges touching one can be a seam's side
+    # or collapse in 3D with two UVs; the set holds every side of its edges (same end points)
+    pos_of_uv = np.empty(n_uv, dtype=small)
+    pos_of_uv[uv_id] = pos_id
+    split = np.take((np.bincount(pos_of_uv, minlength=n_pos) > 1)[pos_id], indices).reshape(-1)
+    split |= _ends(split)
+    near = np.flatnonzero(split)
+    del split, pos_of_uv
     corners = indices.reshape(-1)
-    nxt = h - h % 3 + (h % 3 + 1) % 3
-    return UVTopology(chart_id.astype(np.int64), int(n_charts), corners[h], corners[nxt])
+    a, b = pos_id[corners[near]], pos_id[corners[_next_corner(near)]]
+    seam_h = _seam_sides(near, a, b, n_pos, key[near]).astype(np.int64)
+    collapsed[near[a == b]] = True
+    del a, b, near
+    collapsed = np.flatnonzero(collapsed)
+    if len(collapsed):  # an edge collapsed in 3D joins nothing: give each a unique key
+        key[collapsed] = n_uv * n_uv + np.arange(len(collapsed))
+    # equal UV sides in half-edge order: consecutive ones are the same edge of two faces
+    order, ks = _stable_order(key, (n_uv * n_uv + len(collapsed)).bit_length())
+    del key
+    same = ks[1:] == ks[:-1]
+    del ks
+    # symmetric when no UV side has three or more faces (the usual case): see _components
+    symmetric = not (same[1:] & same[:-1]).any()
+    link = np.nonzero(same)[0]
+    del same
+    one, other = order[link], order[link + 1]
+    del order, link
+    # three slots per face: the UV-continuous neighbour across each edge, else itself
+    nbr = np.repeat(np.arange(n_faces, dtype=small), 3)
+    nbr[one] = other // 3
+    if symmetric:
+        nbr[other] = one // 3
+    del one, other  # before the search: the graph and its labels are the measure's peak
+    n_charts, chart_id = _components(nbr, symmetric)
+    del nbr
+    return UVTopology(chart_id.astype(np.int64), int(n_charts), corners[seam_h], corners[_next_corner(seam_h)])
 
 
 def flipped_faces(area_uv: np.ndarray, chart_id: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Valid faces whose UV orientation opposes their chart's majority (by signed UV area)."""
-    signed = np.bincount(chart_id, weights=np.where(valid, area_uv, 0.0))
+    signed = np.bincount(chart_id, weights=area_uv if valid.all() else np.where(valid, area_uv, 0.0))
     positive = signed[chart_id] >= 0
     return valid & ((area_uv < 0) == positive)
 

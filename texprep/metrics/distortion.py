@@ -141,35 +141,63 @@ class _Singulars:
     in_unit: bool
 
 
+def _narrow(rows: np.ndarray) -> list[np.ndarray]:
+    """Each row of float64 ``rows`` as float32 where that holds its values exactly (positions
+    and u as a .glb stores them): half the gather traffic, and the float64 differences taken
+    of the widened values are the same numbers."""
+    out = []
+    with np.errstate(over="ignore"):  # a value beyond float32 becomes inf: not exact, kept
+        for row in rows:
+            narrow = row.astype(np.float32)
+            out.append(narrow if np.array_equal(narrow, row) else np.ascontiguousarray(row))
+    return out
+
+
+def _corner_differences(rows: list[np.ndarray], corner: np.ndarray, d1: np.ndarray, d2: np.ndarray,
+                        value_range: bool = False) -> tuple[float, float]:
+    """d1[c] = row_c[corner 1] - row_c[corner 0] and d2[c] = row_c[corner 2] - row_c[corner 0]
+    in float64; with ``value_range`` also (min, max) of the gathered values.
+
+    One gather buffer per dtype serves every row (fewer fresh pages); the indices are checked,
+    so mode "clip" gathers the same values without the buffering "raise" does with ``out``.
+    """
+    buffers: dict = {}
+    lo, hi = math.inf, -math.inf
+    for c, row in enumerate(rows):
+        buf = buffers.get(row.dtype)
+        if buf is None:
+            buf = buffers[row.dtype] = np.empty(corner.shape, dtype=row.dtype)
+        np.take(row, corner, out=buf, mode="clip")  # buf[i] = the row's value at corner i
+        np.subtract(buf[1], buf[0], out=d1[c], dtype=np.float64)
+        np.subtract(buf[2], buf[0], out=d2[c], dtype=np.float64)
+        if value_range:
+            lo, hi = min(lo, float(buf.min())), max(hi, float(buf.max()))
+    return lo, hi
+
+
 def _singulars(pos: np.ndarray, idx: np.ndarray, tex: np.ndarray, texel_aspect: float, per_face: bool) -> _Singulars:
     """The face Jacobians' singular values of checked arrays (see _analyse)."""
     n = len(idx)
     corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
-    pos_t = np.ascontiguousarray(pos.T)
     e = np.empty((3, n))  # edge vectors p1 - p0 and p2 - p0, component-major
     f = np.empty((3, n))
-    for c in range(3):
-        pc = np.take(pos_t[c], corner)  # pc[i] = coordinate c of corner i
-        np.subtract(pc[1], pc[0], out=e[c])
-        np.subtract(pc[2], pc[0], out=f[c])
-    del pc, pos_t
+    _corner_differences(_narrow(pos.T), corner, e, f)
     frames = face_frames(e, f)
     del e, f
     area3d = frames.area
     total3d = float(area3d.sum())
     if not total3d > 0:
         raise InputError("metrics: the model has zero total surface area")
-    tex_t = np.ascontiguousarray(tex.T)
-    tu, tv = np.take(tex_t[0], corner), np.take(tex_t[1], corner)
-    del tex_t, corner
     d1 = np.empty((2, n))
     d2 = np.empty((2, n))
-    for c, t in enumerate((tu, tv)):
-        np.subtract(t[1], t[0], out=d1[c])
-        np.subtract(t[2], t[0], out=d2[c])
-    area_raw = 0.5 * (d1[0] * d2[1] - d1[1] * d2[0])
-    in_unit = bool(min(tu.min(), tv.min()) >= 0.0 and max(tu.max(), tv.max()) <= 1.0)
-    del tu, tv
+    # every used UV lies in the unit square when every UV does (the usual case); else look
+    in_unit = bool(tex.min() >= 0.0 and tex.max() <= 1.0)
+    lo, hi = _corner_differences(_narrow(tex.T), corner, d1, d2, value_range=not in_unit)
+    in_unit = in_unit or (lo >= 0.0 and hi <= 1.0)
+    del corner
+    area_raw = np.multiply(d1[0], d2[1])
+    area_raw -= np.multiply(d1[1], d2[0])
+    area_raw *= 0.5  # in place, the operations of (d1u d2v - d1v d2u) / 2
     if texel_aspect != 1.0:
         d1[0] *= texel_aspect  # texel-aspect-corrected u
         d2[0] *= texel_aspect
@@ -238,10 +266,16 @@ def weighted_percentile(values: np.ndarray, weights: np.ndarray, q: Any) -> np.n
     between are interpolated linearly and the ends are clamped.
     """
     order = np.argsort(values)
-    v, w = values[order], weights[order]
-    c = np.cumsum(w)
-    mid = (c - 0.5 * w) / c[-1]
-    return np.interp(np.asarray(q, dtype=np.float64) / 100.0, mid, v)
+    w = weights[order]
+    mid = np.cumsum(w)
+    total = mid[-1]
+    mid -= np.multiply(w, 0.5, out=w)  # in place, the operations of (c - w / 2) / c[-1]
+    mid /= total
+    x = np.asarray(q, dtype=np.float64) / 100.0
+    # interp reads only the two values around each x: gather those, not every sorted value
+    j = np.clip(np.searchsorted(mid, np.atleast_1d(x), side="right") - 1, 0, len(mid) - 1)
+    near = np.unique(np.concatenate([j, np.minimum(j + 1, len(mid) - 1)]))
+    return np.interp(x, mid[near], values[order[near]])
 
 
 def _valid(values: np.ndarray, bad: np.ndarray) -> np.ndarray:
@@ -250,17 +284,27 @@ def _valid(values: np.ndarray, bad: np.ndarray) -> np.ndarray:
 
 def _weights(area3d: np.ndarray, sigma1: np.ndarray, sigma2: np.ndarray, bad: np.ndarray):
     """Area weights (degenerate faces 0, summing to 1) and the squared sigmas (degenerate 1)."""
-    w = area3d.copy()
-    w[bad] = 0.0  # degenerate faces weigh nothing; neutral values keep every sum finite
-    w /= w.sum()
+    if len(bad):
+        w = area3d.copy()
+        w[bad] = 0.0  # degenerate faces weigh nothing; neutral values keep every sum finite
+        w /= w.sum()
+    else:
+        w = area3d / area3d.sum()
     s1sq, s2sq = sigma1 * sigma1, sigma2 * sigma2
     s1sq[bad] = s2sq[bad] = 1.0
     return w, s1sq, s2sq
 
 
-def _l2(k2: float, w: np.ndarray, s1sq: np.ndarray, s2sq: np.ndarray) -> float:
+def _inverse_sums(w: np.ndarray, s1sq: np.ndarray, s2sq: np.ndarray) -> tuple[float, float]:
+    """(sum w / s1^2, sum w / s2^2), one temporary for both."""
+    t = np.divide(1.0, s1sq)
+    b1 = float(w @ t)
+    return b1, float(w @ np.divide(1.0, s2sq, out=t))
+
+
+def _l2(k2: float, b1: float, b2: float) -> float:
     """Sander's L2 of the normalised map: sqrt(k^2 (sum w / s1^2 + sum w / s2^2) / 2)."""
-    return math.sqrt(0.5 * k2 * (float(w @ (1.0 / s1sq)) + float(w @ (1.0 / s2sq))))
+    return math.sqrt(0.5 * k2 * (b1 + b2))
 
 
 def l2_stretch(mesh: Mesh, *, texel_aspect: float = 1.0) -> float:
@@ -268,7 +312,22 @@ def l2_stretch(mesh: Mesh, *, texel_aspect: float = 1.0) -> float:
     pos, idx, tex = _check(mesh.positions, mesh.indices, mesh.uvs, texel_aspect)
     sv = _singulars(pos, idx, tex, texel_aspect, per_face=False)
     w, s1sq, s2sq = _weights(sv.area3d, sv.sigma1, sv.sigma2, sv.bad)
-    return _l2(sv.k * sv.k, w, s1sq, s2sq)
+    return _l2(sv.k * sv.k, *_inverse_sums(w, s1sq, s2sq))
+
+
+def l2_and_flips(positions: Any, indices: Any, uv: Any, *, texel_aspect: float = 1.0) -> dict[str, Any]:
+    """``measure``'s l2_stretch, flipped_faces and faces, the same numbers; the chart topology
+    only where the valid faces' UV areas have both signs (else no face opposes its chart)."""
+    pos, idx, tex = _check(positions, indices, uv, texel_aspect)
+    sv = _singulars(pos, idx, tex, texel_aspect, per_face=False)
+    w, s1sq, s2sq = _weights(sv.area3d, sv.sigma1, sv.sigma2, sv.bad)
+    valid = ~sv.degenerate
+    flipped = 0
+    if ((sv.area_uv < 0) & valid).any() and ((sv.area_uv > 0) & valid).any():
+        topo = uv_topology(idx, weld_positions(pos), tex)
+        flipped = int(flipped_faces(sv.area_uv, topo.chart_id, valid).sum())
+    l2 = _l2(sv.k * sv.k, *_inverse_sums(w, s1sq, s2sq))
+    return {"l2_stretch": l2, "flipped_faces": flipped, "faces": int(len(idx))}
 
 
 def _summary(an: _Analysis) -> dict[str, Any]:
@@ -279,33 +338,41 @@ def _summary(an: _Analysis) -> dict[str, Any]:
     k2 = k * k
     # every sigma-hat statistic follows from four weighted sums of the raw sigmas
     a1, a2 = float(w @ s1sq), float(w @ s2sq)
-    b1, b2 = float(w @ (1.0 / s1sq)), float(w @ (1.0 / s2sq))
+    b1, b2 = _inverse_sums(w, s1sq, s2sq)
+    del s1sq, s2sq
     big_k, ell = f.K, f.log_area
+    mean_k = float(w @ big_k)
     kv, ellv, wv = _valid(big_k, bad), _valid(ell, bad), _valid(w, bad)
     s1_max = float(_valid(f.sigma1, bad).max())
     s2_min = float(_valid(f.sigma2, bad).min())
     p50, p95, p99 = weighted_percentile(kv, wv, [50, 95, 99])
     p5a, p95a = np.exp(weighted_percentile(ellv, wv, [5, 95]))  # exp is monotone
-    density = np.exp(0.5 * ell)  # sqrt(|alpha| / A) = k * exp(l / 2)
+    t = np.multiply(ell, 0.5)  # one temporary for the sums below, same operations as written
+    density = np.exp(t, out=t)  # sqrt(|alpha| / A) = k * exp(l / 2)
     d_mean = float(w @ density)
-    d_cv = math.sqrt(float(w @ np.square(density - d_mean))) / d_mean
+    density -= d_mean
+    d_cv = math.sqrt(float(w @ np.square(density, out=density))) / d_mean
+    mips = mean_k + float(w @ np.divide(1.0, big_k, out=t))
+    mean_abs_log = float(w @ np.abs(ell, out=t))
+    rms_log = math.sqrt(float(w @ np.multiply(ell, ell, out=t)))
+    del t
     area_3d = float(f.area3d.sum())
     seam_length = float(an.seam_lengths.sum())
     packing = float(np.abs(an.area_uv_raw).sum()) if an.uv_in_unit_square else None
     return {
-        "l2_stretch": _l2(k2, w, s1sq, s2sq),
+        "l2_stretch": _l2(k2, b1, b2),
         "linf_stretch": k / s2_min,
         "angle": {
-            "mean": float(w @ big_k),
+            "mean": mean_k,
             "max": float(kv.max()),
             "p50": float(p50),
             "p95": float(p95),
             "p99": float(p99),
-            "mips": float(w @ big_k) + float(w @ (1.0 / big_k)),
+            "mips": mips,
         },
         "area": {
-            "mean_abs_log": float(w @ np.abs(ell)),
-            "rms_log": math.sqrt(float(w @ (ell * ell))),
+            "mean_abs_log": mean_abs_log,
+            "rms_log": rms_log,
             "p5": float(p5a),
             "p95": float(p95a),
         },
