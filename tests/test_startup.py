@@ -129,3 +129,36 @@ def test_the_console_script_and_python_m_use_the_quick_entry():
     assert script.value == "texprep.cli:entry"
     src = Path(__file__).resolve().parents[1] / "texprep" / "__main__.py"
     assert "entry()" in src.read_text()
+
+
+FAULTS = """
+import sys, resource
+import numpy as np
+from texprep.cli import keep_freed_memory
+if sys.argv[1] == "1":
+    keep_freed_memory()
+def work():  # temporaries of 16-32 MB, freed in another order than made, as a stage's are
+    a = np.ones(3_000_000); b = np.ones(2_000_000); c = a[:2_000_000] * b; del a
+    d = np.ones(4_000_000); del b, c, d
+work()
+f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(5):
+    work()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
+"""
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="glibc's mallopt")
+def test_freed_memory_is_reused_without_new_page_faults():
+    """keep_freed_memory: repeated big temporaries come from memory already faulted in (the
+    default maps fresh pages each time); a user's MALLOC_MMAP_THRESHOLD_ is left alone."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+
+    def faults(on: str, **extra: str) -> int:
+        out = subprocess.run([sys.executable, "-c", FAULTS, on], env={**env, **extra}, capture_output=True,
+                             text=True, timeout=60, check=True)
+        return int(out.stdout)
+
+    default, kept = faults("0"), faults("1")
+    assert default > 5000 and kept < default / 20
+    assert faults("1", MALLOC_MMAP_THRESHOLD_="131072", MALLOC_TRIM_THRESHOLD_="131072") > 5000

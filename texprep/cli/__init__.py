@@ -24,9 +24,33 @@ def small_pages() -> None:
         setter(False)
 
 
+def keep_freed_memory() -> None:
+    """glibc only: serve arrays up to 32 MB from memory this process freed, not fresh mappings.
+
+    By default every big temporary is a new mmap whose pages the kernel must fault in and zero
+    (72k faults, 0.1-0.15 s of system time per summary measure of 1.1M triangles); freed heap is
+    kept up to 1 GB. Peak memory is unchanged (measured, docs/loading.md). Skipped when the user
+    set glibc's own MALLOC_MMAP_THRESHOLD_ or MALLOC_TRIM_THRESHOLD_.
+    """
+    import os
+
+    if sys.platform != "linux" or {"MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_"} & set(os.environ):
+        return
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3  # malloc.h
+    mallopt(m_mmap_threshold, 32 << 20)  # glibc's largest allowed value
+    mallopt(m_trim_threshold, 1 << 30)
+
+
 def main() -> None:
     """The command line as a function: runs ``sys.argv`` and raises SystemExit like any click app."""
     small_pages()
+    keep_freed_memory()
     app(prog_name="texprep")
 
 
@@ -67,4 +91,4 @@ def quick_exit(code: object) -> None:
 if __name__ == "__main__":  # pragma: no cover
     entry()
 
-__all__ = ["app", "entry", "main", "quick_exit", "small_pages"]
+__all__ = ["app", "entry", "keep_freed_memory", "main", "quick_exit", "small_pages"]
