@@ -3,11 +3,18 @@
 Every feature, malformed and real file is read in chunks of many sizes (one line a chunk up to
 the default), so chunk edges fall inside every block, at kind changes, inside names lines and
 next to relative indices; the chunked path must give the general path's arrays bit for bit (or
-give up on the file, and then read_obj's answer is the general path's). Its fixed-decimal number
-reading is checked against np.fromstring bit for bit, -0.0 included.
+give up on the file, and then read_obj's answer is the general path's), with chunks parsed in
+this thread and in two worker threads, and leave no worker running however it ends. Its
+fixed-decimal number reading is checked against np.fromstring bit for bit, -0.0 included.
 """
 
 from __future__ import annotations
+
+import itertools
+import os
+import re
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -20,6 +27,7 @@ from texprep.geometry.obj import read_obj
 from texprep.geometry.obj_stream import read_regular
 
 CHUNKS = (1, 7, 40, 333, obj_stream.CHUNK)  # 1: every line its own chunk
+THREADS = (1, 2)  # chunks parsed in this thread, and in two workers
 
 # what exporters write: fixed decimals (%.6f), -0.000000, one corner form
 FIXED = (
@@ -61,6 +69,13 @@ EXTRA = {
     # objects of other corner forms (Blender: one without UVs): vt dropped, as the general path
     "corner forms by object": "o a\n" + GRID + UVS + NORMALS + _faces(lambda i: f"{i}/{i}/1")
     + "o b\n" + GRID + _faces(lambda i: f"{i + 9}//2") + "o c\n" + _faces(lambda i: f"{i}/9/1"),
+    # vt / vn indices equal to the v ones are not kept apart until a run where they differ
+    "vt the v index, then not": GRID + UVS + NORMALS + _faces(lambda i: f"{i}/{i}/{i % 2 + 1}")
+    + "g b\n" + _faces(lambda i: f"{i}/{10 - i}/{i % 2 + 1}") + _faces(lambda i: f"{i}/{i}/1"),
+    "vt the v index, then relative": GRID + UVS + _faces(lambda i: f"{i}/{i}", tris=True)
+    + _faces(lambda i: f"{i - 10}/{i - 10}") + _faces(lambda i: f"{i}/{i}", tris=True),
+    "vt the v index, then none": GRID + UVS + _faces(lambda i: f"{i}/{i}") + "o b\n"
+    + _faces(str) + "o c\n" + _faces(lambda i: f"{i}/{i}"),
     "crlf": (GRID + "g a\nusemtl b\n" + _faces(str, tris=True)).replace("\n", "\r\n"),
     "crlf, trailing spaces": FIXED.replace("\n", " \r\n"),
     "tabs, form feeds": (GRID + "usemtl\ta b\n" + _faces(str, tris=True)).replace("v ", "v\t")
@@ -94,6 +109,13 @@ ERRORS = {
     # a vt index that is dropped (not every corner has one) is still checked
     "dropped vt past the end": ("o a\n" + GRID + UVS + "f 1/99 2/2 5/5\no b\nf 1 2 5\n",
                                 "line 20: vt index 99 is past the last one"),
+    # past int32: it would wrap to -1 (read as the last v, before this was checked)
+    # vt dropped (an object has none), a later relative vt still checked
+    "dropped relative vt before the first": ("o a\n" + GRID + UVS + _faces(lambda i: f"{i}/{i}")
+                                              + "o b\n" + _faces(str) + "f 1/-10 2/2 5/5\n",
+                                              "line 29: relative vt index -10 reaches before"),
+    "relative index past int32": (GRID + "f -4294967297 -2 -1\n",
+                                  "line 10: relative v index -4294967297 reaches before the first"),
 }
 
 
@@ -119,15 +141,16 @@ def test_chunked_same_as_general_at_every_chunk_size(tmp_path, name):
     data = path.read_bytes()
     want = _general(path, data)
     for chunk in CHUNKS:
-        got = read_regular(path, data, chunk=chunk)
-        if name in REGULAR or name in EXTRA:
-            assert got is not None, (name, chunk)
-        if got is not None:
-            _bitwise_same(got, want)
-        from_file = read_regular(path, None, len(data), chunk=chunk)  # the file read in pieces
-        assert (from_file is None) == (got is None)
-        if from_file is not None:
-            _bitwise_same(from_file, want)
+        for threads in THREADS:
+            got = read_regular(path, data, chunk=chunk, threads=threads)
+            if name in REGULAR or name in EXTRA:
+                assert got is not None, (name, chunk, threads)
+            if got is not None:
+                _bitwise_same(got, want)
+            from_file = read_regular(path, None, len(data), chunk=chunk, threads=threads)
+            assert (from_file is None) == (got is None)  # the file read in pieces
+            if from_file is not None:
+                _bitwise_same(from_file, want)
 
 
 @pytest.mark.parametrize("name", sorted(GIVE_UP))
@@ -136,7 +159,8 @@ def test_irregular_files_left_to_the_general_path(tmp_path, name):
     path.write_bytes(GIVE_UP[name].encode())
     data = path.read_bytes()
     for chunk in CHUNKS:
-        assert read_regular(path, data, chunk=chunk) is None, chunk
+        for threads in THREADS:
+            assert read_regular(path, data, chunk=chunk, threads=threads) is None, chunk
     _bitwise_same(read_obj(path), _general(path, data))
 
 
@@ -147,7 +171,8 @@ def test_malformed_never_read_by_the_chunked_path(tmp_path, name):
     path.write_text(text)
     data = path.read_bytes()
     for chunk in CHUNKS:
-        assert read_regular(path, data, chunk=chunk) is None, chunk
+        for threads in THREADS:
+            assert read_regular(path, data, chunk=chunk, threads=threads) is None, chunk
     with pytest.raises(InputError) as err:  # the general path words the error
         read_obj(path, size=len(data))
     assert fragment in str(err.value)
@@ -159,7 +184,8 @@ def test_errors_past_the_shape_checks_left_to_the_general_path(tmp_path, name):
     path = tmp_path / "m.obj"
     path.write_text(text)
     for chunk in CHUNKS:
-        assert read_regular(path, path.read_bytes(), chunk=chunk) is None, chunk
+        for threads in THREADS:
+            assert read_regular(path, path.read_bytes(), chunk=chunk, threads=threads) is None
     with pytest.raises(InputError, match=fragment):
         read_obj(path)
 
@@ -169,8 +195,8 @@ def test_relative_indices_across_chunks(tmp_path):
     text = EXTRA["interleaved, relative"]
     path = tmp_path / "m.obj"
     path.write_text(text)
-    for chunk in CHUNKS:
-        m = read_regular(path, path.read_bytes(), chunk=chunk)
+    for chunk, threads in itertools.product(CHUNKS, THREADS):
+        m = read_regular(path, path.read_bytes(), chunk=chunk, threads=threads)
         # triangle i is (i, 0, 0), (i, 1, 0), (i + 1, 0, 0): its own three v lines
         tri = m.positions[m.faces]
         np.testing.assert_array_equal(tri[:, :, 0], np.arange(12)[:, None] + [0, 0, 1])
@@ -184,7 +210,8 @@ def test_relative_index_reaching_before_the_first_is_an_error(tmp_path):
     path = tmp_path / "m.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n")
     for chunk in CHUNKS:
-        assert read_regular(path, path.read_bytes(), chunk=chunk) is None
+        for threads in THREADS:
+            assert read_regular(path, path.read_bytes(), chunk=chunk, threads=threads) is None
     with pytest.raises(InputError, match="line 3: relative v index -3 reaches before the first"):
         read_obj(path)
 
@@ -232,10 +259,42 @@ def test_fixed_decimals_read_bit_for_bit_as_strtod(d):
         ["1.000", "2", "3.000"],  # no point
         ["1-2.000", "1.000", "1.000"],  # a sign inside
         ["1.00-", "1.000", "1.000"],  # a sign among the decimals
+        ["1.000", "2.0-0", "3.000"],  # a sign inside the decimals
+        ["1.000", "2.+00", "3.000"],  # a sign right after the point
+        ["1.000", "-.---", "3.000"],  # signs for decimals
+        ["1.000000", "0.5", "-1.0"],  # fewer decimals, the next gap 6 bytes after the point
+        ["1.000", "2.00", "3.0000"],  # one short, one long: the same digit count in all
     ],
 )
 def test_other_numbers_are_not_read_as_fixed_decimals(tokens):
     assert obj_stream._fixed_point(_block(tokens, 3), b"v", 1, 3) is None
+
+
+def test_fixed_decimals_accepted_exactly_when_every_number_has_d_of_them():
+    """Random blocks of valid and broken numbers: read as fixed decimals if and only if every
+    number is [+-]digits.d digits (the first number's d), and then bit for bit as strtod."""
+    rng = np.random.default_rng(11)
+    pick = lambda options: options[rng.integers(len(options))]  # noqa: E731
+    read = 0
+    for _ in range(3000):
+        d, n = int(rng.integers(1, 8)), int(rng.integers(1, 5))
+        end = pick([" \n", "\n", "\n"])
+        tokens = []
+        for _ in range(3 * n):
+            digits = d if rng.random() < 0.93 else int(rng.integers(0, d + 3))
+            fraction = "".join(pick("0123456789" if rng.random() < 0.98 else "+-") for _ in range(digits))
+            whole = "".join(pick("0123456789") for _ in range(int(rng.integers(0, 3))))
+            tokens.append(pick(["", "", "-", "+", "--"]) + whole + "." + fraction)
+        text = "".join("v " + " ".join(tokens[3 * i : 3 * i + 3]) + end for i in range(n)).encode()
+        got = obj_stream._fixed_point(text, b"v", n, 3, end.encode())
+        first = len(tokens[0]) - tokens[0].index(".") - 1
+        valid = first > 0 and all(re.fullmatch(rf"[+-]?\d*\.\d{{{first}}}", t) for t in tokens)
+        assert (got is not None) == valid, text
+        if got is not None:
+            read += 1
+            want = np.fromstring(text.replace(b"v", b" "), sep=" ")
+            assert got.view(np.int64).tolist() == want.view(np.int64).tolist(), text
+    assert 200 < read < 2800  # both answers are well covered
 
 
 def test_fixed_decimal_blocks_through_the_reader_match_the_general_path(tmp_path):
@@ -253,7 +312,8 @@ def test_fixed_decimal_blocks_through_the_reader_match_the_general_path(tmp_path
     want = _general(path, data)
     assert (np.signbit(want.positions) & (want.positions == 0)).any()
     for chunk in (64, 4096, obj_stream.CHUNK):
-        _bitwise_same(read_regular(path, data, chunk=chunk), want)
+        for threads in THREADS:
+            _bitwise_same(read_regular(path, data, chunk=chunk, threads=threads), want)
 
 
 def test_real_files_chunked_same_as_general(data_dir):
@@ -264,10 +324,11 @@ def test_real_files_chunked_same_as_general(data_dir):
         data = path.read_bytes()
         want = _general(path, data)
         for chunk in (4096, obj_stream.CHUNK):
-            got = read_regular(path, None, len(data), chunk=chunk)
-            if got is not None:
-                taken += chunk == obj_stream.CHUNK
-                _bitwise_same(got, want)
+            for threads in THREADS:
+                got = read_regular(path, None, len(data), chunk=chunk, threads=threads)
+                if got is not None:
+                    taken += chunk == obj_stream.CHUNK and threads == 1
+                    _bitwise_same(got, want)
     assert taken >= 5  # most real files are regular
 
 
@@ -301,3 +362,48 @@ def test_many_small_objects_left_to_the_general_path(tmp_path):
     _bitwise_same(m, _general(path, data))
     assert m.groups == [f"part{i}" for i in range(5)]  # in order of first use
     assert m.face_group.tolist() == [i % 5 for i in range(objects)]
+
+
+def _workers() -> list[str]:
+    return [t.name for t in threading.enumerate() if t.name.startswith("texprep-obj")]
+
+
+def test_default_thread_count_is_at_most_two():
+    assert obj_stream.THREADS == min(2, os.cpu_count() or 1)
+
+
+def test_chunks_parsed_in_two_threads_and_no_worker_left_running(tmp_path, monkeypatch):
+    """With two threads, chunks are parsed by this thread and one worker (so the arrays above
+    were made by both); however a read ends (read, given up in a worker, a size error in
+    this thread with chunks queued), the worker has been joined when it returns."""
+    names = set()
+    parse = obj_stream._parse
+
+    def recorded(text, first):
+        names.add(threading.current_thread().name)
+        time.sleep(0.001)  # each chunk takes a while: the next one is queued meanwhile
+        return parse(text, first)
+
+    monkeypatch.setattr(obj_stream, "_parse", recorded)
+    assert not _workers()
+    path = tmp_path / "m.obj"
+    path.write_text(FIXED)
+    size = path.stat().st_size
+    want = _general(path, path.read_bytes())
+    _bitwise_same(read_regular(path, None, size, chunk=7, threads=2), want)
+    here = threading.current_thread().name
+    assert here in names and len(names - {here}) == 1, names  # this thread and one worker
+    assert all(n.startswith("texprep-obj") for n in names - {here})
+    assert not _workers()
+    names.clear()
+    assert read_regular(path, None, size, chunk=7, threads=1).faces.shape == (8, 3)
+    assert names == {threading.current_thread().name}  # one thread: this one, no pool
+    # a chunk that is not regular, with later chunks queued: given up in a worker
+    path.write_text(GRID + "f 1 2 5 # x\n" + _faces(str, tris=True) * 3)
+    assert read_regular(path, None, path.stat().st_size, chunk=1, threads=2) is None
+    assert not _workers()
+    path.write_text(FIXED)
+    for wrong in (size - 1, size + 1):  # shrank / grew: refused in this thread
+        with pytest.raises(InputError, match="file changed size while it was read"):
+            read_regular(path, None, wrong, chunk=7, threads=2)
+        assert not _workers()

@@ -14,13 +14,22 @@ arrays (tests/test_readers_obj*.py).
 Numbers of one fixed decimal count (``%.6f``: what exporters write) are read as ints with the
 point deleted and divided by 10**d: an int below 2**53 and 10**d are exact doubles, so the one
 correctly rounded division is the double nearest the decimal, as strtod gives it; ``-0.000000``
-keeps its sign. Other numbers go through np.fromstring. Indices are kept as int32 columns.
+keeps its sign. Other numbers go through np.fromstring. Indices are kept as 0-based int32
+columns; a vt / vn column equal to the v one (``f a/a/a``) is the v column itself.
+
+A chunk is parsed on its own (_parse needs nothing from the rest of the file), so with THREADS
+= 2 this thread and a worker parse chunks at once (np.fromstring and numpy's passes release the
+GIL; bytes.translate holds it), and _Reader adds them in file order: relative indices, line
+numbers and array sizes depend on what came before. The arrays are the same for 1 or 2 threads.
 """
 
 from __future__ import annotations
 
-import re
+import os
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,12 +41,13 @@ _NUMBER = b"0123456789.eE+-"  # the characters of a number as np.fromstring read
 _DIGITS = b"0123456789-"  # the characters of an index
 _KEYWORDS_TO_SPACE = bytes.maketrans(b"vtn", b"   ")  # safe once the shape check passed
 _F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
-_FRACTION_CHECK = bytes.maketrans(b"123456789\n", b"000000000 ")  # digits 0, newline a gap
 _WORDS = (b"v ", b"vt ", b"vn ", b"f ")
 _LEAST_KEEP = ((3, 3), (1, 2), (3, 3))  # numbers a v / vt / vn line needs, and keeps
 _WS = bytes.maketrans(b"\t\r\v\f", b"    ")
-_UNSAFE = re.compile(rb"[\\\x00]")  # a continuation (joins the next line) or a NUL (an error)
 _EXACT = 2**53  # ints below this are exact doubles
+THREADS = min(2, os.cpu_count() or 1)  # chunks parsed at once (numpy parses without the GIL)
+_AHEAD = 2  # chunks queued per worker: keeps it busy while this thread parses one
+_HELD = 8  # parsed chunks held at most before the oldest is waited for
 _MANY_RUNS = 256  # kind changes in one chunk past which a run's fixed cost (~14 us) dominates
 
 
@@ -46,21 +56,61 @@ class _GiveUp(Exception):
 
 
 def read_regular(
-    path: str | Path, data: bytes | None = None, size: int | None = None, chunk: int = CHUNK
+    path: str | Path,
+    data: bytes | None = None,
+    size: int | None = None,
+    chunk: int = CHUNK,
+    threads: int | None = None,
 ) -> ObjMesh | None:
     """The mesh of a regular OBJ file (or its bytes ``data``), read ``chunk`` bytes at a
     time; None when it is not regular. ``size``: the size the caller's check saw (a file that
-    grows or shrinks while it is read is an InputError)."""
+    grows or shrinks while it is read is an InputError). ``threads`` parse chunks at once
+    (default THREADS); the arrays are the same for any count."""
     path = Path(path)
     if size is None:
         size = len(data) if data is not None else path.stat().st_size
     reader = _Reader(size)
+    pieces = _pieces(path, data, size, chunk)
+    threads = THREADS if threads is None else threads
     try:
-        for text in _pieces(path, data, size, chunk):
-            reader.chunk(text)
+        if threads > 1 and size > chunk:  # one chunk: nothing to share
+            _parse_in_threads(reader, pieces, threads)
+        else:
+            for i, text in enumerate(pieces):
+                reader.add(len(text), _parse(text, i == 0))
         return reader.finish()
     except _GiveUp:
         return None
+
+
+def _parse_in_threads(reader: _Reader, pieces, threads: int) -> None:
+    """Chunks parsed by this thread and ``threads - 1`` workers: a chunk goes to a worker while
+    one has room in its queue, else this thread parses it (so a machine whose other cores are
+    busy gets about one thread's speed); parsed chunks are added in file order. Every worker
+    is joined before this returns or raises."""
+    workers = threads - 1
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="texprep-obj")
+    queued: deque = deque()  # (size, Future or _Parsed), in file order
+    try:
+        for i, text in enumerate(pieces):
+            if sum(isinstance(p, Future) and not p.done() for _, p in queued) < _AHEAD * workers:
+                queued.append((len(text), pool.submit(_parse, text, i == 0)))
+            else:  # the workers are busy: this thread's share
+                queued.append((len(text), _parse(text, i == 0)))
+            while queued and (len(queued) > _HELD or _ready(queued[0][1])):
+                _add(reader, *queued.popleft())
+        while queued:
+            _add(reader, *queued.popleft())
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ready(parsed) -> bool:
+    return not isinstance(parsed, Future) or parsed.done()
+
+
+def _add(reader: _Reader, size: int, parsed) -> None:
+    reader.add(size, parsed.result() if isinstance(parsed, Future) else parsed)
 
 
 def _pieces(path: Path, data: bytes | None, size: int | None, chunk: int):
@@ -86,6 +136,12 @@ def _pieces(path: Path, data: bytes | None, size: int | None, chunk: int):
         raise InputError("file changed size while it was read", path)
 
 
+def _unsafe(text: bytes) -> bool:
+    """A continuation (a backslash joins the next line) or a NUL (an error): the general path's.
+    Two memchr scans: a regular expression's character class took 7 ms a 1 MB chunk."""
+    return b"\\" in text or b"\x00" in text
+
+
 def _first_kind(text: bytes) -> int:
     """Kind (0 v, 1 vt, 2 vn, 3 f) of the first line, -1 for any other line."""
     for k, word in enumerate(_WORDS):
@@ -94,171 +150,242 @@ def _first_kind(text: bytes) -> int:
     return -1
 
 
+class _Floats(NamedTuple):
+    """A parsed run of v / vt / vn lines: ``rows`` (n, kept numbers)."""
+
+    kind: int
+    line: int  # its first line, counted from the chunk's first (0)
+    start: int  # its first byte in the chunk's text, and its length: size the arrays
+    length: int
+    rows: np.ndarray
+
+
+class _Faces(NamedTuple):
+    """A parsed run of f lines: ``k`` corners each, the 1-based v / vt / vn index of each
+    corner (None: the run's corners have none) and the largest of each (0 for None),
+    ``same``: whether the vt / vn ones are the v ones (``f a/a/a``), ``relative``: some index
+    is negative (then ``same`` is all False: they count back from different lines)."""
+
+    line: int
+    start: int
+    length: int
+    k: np.ndarray
+    columns: list
+    highs: list
+    same: list
+    relative: bool
+
+
+class _Parsed(NamedTuple):
+    """A chunk parsed on its own (so in any thread, in any order): its runs and names."""
+
+    length: int  # of its text as read (CRLF as LF)
+    lines: int
+    runs: list
+    entries: list  # (line counted from the chunk's first, keyword, name)
+
+
+def _parse(text: bytes, first: bool) -> _Parsed:
+    """The chunk ``text`` (``first``: the file's first); raises _GiveUp if it is not regular."""
+    if first and text.startswith(b"\xef\xbb\xbf"):
+        raise _GiveUp
+    if any(c in text for c in (b"\t", b"\r", b"\v", b"\f")):
+        # as the general path: every such character a space; a CRLF's CR would only trail
+        text = text.replace(b"\r\n", b"\n").translate(_WS)
+    k = _first_kind(text)
+    run = _run(k, text, 0, 0, strict=False) if k >= 0 else None
+    if run is not None:
+        lines = len(run.rows) if isinstance(run, _Floats) else len(run.k)
+        return _Parsed(len(text), lines, [run], [])
+    return _classified(text)
+
+
+def _run(k: int, text: bytes, line: int, start: int, strict: bool = True):
+    """``text`` (lines of kind ``k``, the chunk's ``line``-th on, at byte ``start``) parsed, or
+    None if it is not one regular run (``strict``: give up instead)."""
+    run = _floats(k, text, line, start) if k < 3 else _faces(text, line, start)
+    if run is None and strict:
+        raise _GiveUp
+    return run
+
+
+def _classified(text: bytes) -> _Parsed:
+    """A chunk of several kinds: its lines classified, each run parsed on its own."""
+    buf = np.frombuffer(text, np.uint8)
+    ends = np.flatnonzero(buf == 10)
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    last = len(buf) - 1
+    c0 = buf[starts]
+    c1 = buf[np.minimum(starts + 1, last)]
+    c2 = buf[np.minimum(starts + 2, last)]
+    sep1, sep2 = c1 == 32, c2 == 32  # a statement without numbers is left to the general path
+    kind = np.full(len(starts), -1, np.int8)
+    kind[(c0 == 118) & sep1] = 0
+    kind[(c0 == 118) & (c1 == 116) & sep2] = 1
+    kind[(c0 == 118) & (c1 == 110) & sep2] = 2
+    kind[(c0 == 102) & sep1] = 3
+    brk = np.flatnonzero(np.diff(kind) != 0) + 1
+    if len(brk) > _MANY_RUNS:
+        raise _GiveUp  # many small objects: the general path reads each kind in one block
+    # other lines that can matter: names, indented or number-less statements; all of them
+    # when the chunk holds a character only the general path reads (then one gives up)
+    look = kind < 0
+    if not _unsafe(text):
+        look &= np.isin(c0, list(b"ugomvf "))
+    runs, entries = [], []
+    for a, b in zip(np.concatenate([[0], brk]), np.concatenate([brk, [len(kind)]]), strict=True):
+        if kind[a] >= 0:
+            runs.append(_run(int(kind[a]), text[starts[a] : ends[b - 1] + 1], int(a), int(starts[a])))
+            continue
+        for i in np.flatnonzero(look[a:b]) + a:
+            entry = _other(text[starts[i] : ends[i]])
+            if entry is not None:
+                entries.append((int(i), *entry))
+    return _Parsed(len(text), len(starts), runs, entries)
+
+
+def _other(line: bytes):
+    """(keyword, name) of a line of no data kind that names something, None for a blank,
+    comment or unknown one."""
+    if _unsafe(line):
+        raise _GiveUp
+    cut = line.find(b"#")
+    if cut >= 0:
+        line = line[:cut]
+    if line[:1] == b" " and line.strip():  # indented statement: the general path unindents
+        raise _GiveUp
+    if line[:1] in (b"v", b"f") and line.split()[0] in (b"v", b"vt", b"vn", b"f"):
+        raise _GiveUp  # a statement of no numbers ('v' alone): the general path words it
+    return name_entry(line)
+
+
+def _floats(k: int, text: bytes, line: int, start: int) -> _Floats | None:
+    word = _WORDS[k][:-1]
+    least, keep = _LEAST_KEEP[k]
+    nl = text.find(b"\n")
+    c = len(text[:nl].split()) - 1
+    if c < least:
+        return None
+    n = _lines(text)
+    end = _line_end(text, nl, n)
+    if end is None:
+        return None
+    flat = _fixed_point(text, word, n, c, end)
+    if flat is None:
+        if text.translate(None, _NUMBER) != (word + b" " * c + end) * n:
+            return None
+        try:
+            flat = np.fromstring(text.translate(_KEYWORDS_TO_SPACE), sep=" ")
+        except ValueError:
+            raise _GiveUp from None
+        if len(flat) != n * c:
+            raise _GiveUp
+    if c >= keep:
+        rows = flat.reshape(n, c)[:, :keep]  # the first ``keep``
+    else:
+        rows = np.zeros((n, keep))  # missing ones are 0
+        rows[:, :c] = flat.reshape(n, c)
+    return _Floats(k, line, start, len(text), rows)
+
+
+def _faces(text: bytes, line: int, start: int) -> _Faces | None:
+    nl = text.find(b"\n")
+    head = text[2:nl].split()
+    if len(head) < 3:
+        return None
+    n_slash, dbl = head[0].count(b"/"), b"//" in head[0]
+    if n_slash > 2:
+        return None
+    shape = b" " + b"/" * n_slash  # what is left of a corner: its space and slashes
+    n = _lines(text)
+    end = _line_end(text, nl, n)
+    if end is None:
+        return None
+    k = polygon_sizes(text.translate(None, _DIGITS), shape, len(head), n, end)
+    if k is None:
+        return None
+    total = int(k.sum())
+    if dbl and text.count(b"//") != total:
+        raise _GiveUp
+    per = 1 + n_slash - dbl
+    try:
+        ints = np.fromstring(text.translate(_F_SLASH_TO_SPACE), sep=" ", dtype=np.int64)
+    except ValueError:
+        raise _GiveUp from None
+    if len(ints) != total * per:
+        raise _GiveUp
+    lo, hi = int(ints.min()), int(ints.max())
+    if lo == 0 or hi >= 2**31 or lo <= -(2**31):
+        raise _GiveUp  # index 0, or past any file the size limit allows (int32 would wrap it)
+    table = ints.reshape(-1, per)
+    fields = [0, 1 if n_slash >= 1 and not dbl else None, per - 1 if n_slash == 2 else None]
+    columns = [None if col is None else table[:, col] for col in fields]
+    highs = [0 if col is None else int(col.max()) for col in columns]  # here, not in the end
+    same = [lo > 0 and col is not None and np.array_equal(col, columns[0]) for col in columns]
+    return _Faces(line, start, len(text), k, columns, highs, same, lo < 0)
+
+
 class _Reader:
+    """The parsed chunks, added in file order, into one array per kind and one column per
+    index."""
+
     def __init__(self, size: int) -> None:
         self.line = 1  # 1-based number of the current chunk's first line
         self.offset = 0  # bytes before the current chunk
-        self.left = size  # bytes from the current run to the end: sizes the arrays up front
         self.size = size
         self.counts = [0, 0, 0]  # v, vt, vn lines so far (relative indices count back from them)
         self.numbers = [_Growing(np.float64) for _ in range(3)]  # v, vt, vn numbers (flat)
-        self.columns = [_Growing(np.int32) for _ in range(3)]  # 1-based v, vt, vn of each corner
+        self.columns = [_Growing(np.int32) for _ in range(3)]  # 0-based v, vt, vn of each corner
+        self.highs = [0, 0, 0]  # the largest 1-based index in each column (a relative one is
+        # never past the lines above it)
         self.k: list[np.ndarray] = []  # corners of each f line, per run
         self.f_lines: list[tuple[int, int]] = []  # (first line, lines) of each f run
         self.missing = [False, False, False]  # a run whose corners lack vt / vn: dropped
+        self.alias = [False, True, True]  # vt / vn the v column in every run so far: not kept
         self.entries: list = []  # (line, keyword, name) of usemtl / g / o / mtllib lines
-        self.first = True
 
-    def chunk(self, text: bytes) -> None:
-        if self.first:
-            self.first = False
-            if text.startswith(b"\xef\xbb\xbf"):
-                raise _GiveUp
-        size = len(text)
-        if any(c in text for c in (b"\t", b"\r", b"\v", b"\f")):
-            # as the general path: every such character a space; a CRLF's CR would only trail
-            text = text.replace(b"\r\n", b"\n").translate(_WS)
-        k = _first_kind(text)
-        self.left = max(self.size - self.offset, len(text))
-        n = self.run(k, text, strict=False) if k >= 0 else None
-        if n is None:
-            n = self.classified(text)
-        self.line += n
+    def add(self, size: int, parsed: _Parsed) -> None:
+        """The next chunk (``size`` bytes in the file), parsed."""
+        for run in parsed.runs:
+            # the rest of the file over this run: the arrays are sized as if it were all this
+            scale = max(self.size - self.offset - run.start, parsed.length - run.start) / run.length
+            if isinstance(run, _Floats):
+                rows = run.rows
+                self.numbers[run.kind].extend(rows.size, scale).reshape(rows.shape)[:] = rows
+                self.counts[run.kind] += len(rows)
+            else:
+                self.faces(run, scale)
+        self.entries.extend((self.line + i, word, name) for i, word, name in parsed.entries)
+        self.line += parsed.lines
         self.offset += size
 
-    def run(self, k: int, text: bytes, strict: bool = True) -> int | None:
-        """Read ``text`` (lines of kind ``k``, from line ``self.line``); its line count, or None
-        if it is not one regular run (``strict``: give up instead)."""
-        n = self.floats(k, text) if k < 3 else self.faces(text)
-        if n is None and strict:
-            raise _GiveUp
-        return n
-
-    def classified(self, text: bytes) -> int:
-        """A chunk of several kinds: its lines classified, each run read on its own."""
-        buf = np.frombuffer(text, np.uint8)
-        ends = np.flatnonzero(buf == 10)
-        starts = np.concatenate([[0], ends[:-1] + 1])
-        last = len(buf) - 1
-        c0 = buf[starts]
-        c1 = buf[np.minimum(starts + 1, last)]
-        c2 = buf[np.minimum(starts + 2, last)]
-        sep1, sep2 = c1 == 32, c2 == 32  # a statement without numbers is left to the general path
-        kind = np.full(len(starts), -1, np.int8)
-        kind[(c0 == 118) & sep1] = 0
-        kind[(c0 == 118) & (c1 == 116) & sep2] = 1
-        kind[(c0 == 118) & (c1 == 110) & sep2] = 2
-        kind[(c0 == 102) & sep1] = 3
-        brk = np.flatnonzero(np.diff(kind) != 0) + 1
-        if len(brk) > _MANY_RUNS:
-            raise _GiveUp  # many small objects: the general path reads each kind in one block
-        # other lines that can matter: names, indented or number-less statements; all of them
-        # when the chunk holds a character only the general path reads (then one gives up)
-        look = kind < 0
-        if _UNSAFE.search(text) is None:
-            look &= np.isin(c0, list(b"ugomvf "))
-        base = self.line
-        for a, b in zip(np.concatenate([[0], brk]), np.concatenate([brk, [len(kind)]]), strict=True):
-            self.line = base + int(a)
-            self.left = max(self.size - self.offset - int(starts[a]), len(text) - int(starts[a]))
-            if kind[a] >= 0:
-                self.run(int(kind[a]), text[starts[a] : ends[b - 1] + 1])
+    def faces(self, run: _Faces, scale: float) -> None:
+        for j, col in enumerate(run.columns):
+            self.highs[j] = max(self.highs[j], run.highs[j])
+            if col is None:  # runs of other corner forms: vt / vn kept only if all have them
+                self.missing[j], self.alias[j] = True, False
+                self.columns[j] = _Growing(np.int32)  # dropped; later indices still checked
                 continue
-            for i in np.flatnonzero(look[a:b]) + a:
-                self.other(text[starts[i] : ends[i]], base + int(i))
-        self.line = base
-        return len(starts)
-
-    def other(self, line: bytes, number: int) -> None:
-        """A line of no data kind: names kept, blank / comment / unknown ones skipped."""
-        if _UNSAFE.search(line):
-            raise _GiveUp
-        cut = line.find(b"#")
-        if cut >= 0:
-            line = line[:cut]
-        if line[:1] == b" " and line.strip():  # indented statement: the general path unindents
-            raise _GiveUp
-        if line[:1] in (b"v", b"f") and line.split()[0] in (b"v", b"vt", b"vn", b"f"):
-            raise _GiveUp  # a statement of no numbers ('v' alone): the general path words it
-        entry = name_entry(line)
-        if entry is not None:
-            self.entries.append((number, *entry))
-
-    def floats(self, k: int, text: bytes) -> int | None:
-        word = _WORDS[k][:-1]
-        least, keep = _LEAST_KEEP[k]
-        nl = text.find(b"\n")
-        c = len(text[:nl].split()) - 1
-        if c < least:
-            return None
-        n = text.count(b"\n")
-        end = _line_end(text, nl, n)
-        if end is None:
-            return None
-        flat = _fixed_point(text, word, n, c, end)
-        if flat is None:
-            if text.translate(None, _NUMBER) != (word + b" " * c + end) * n:
-                return None
-            try:
-                flat = np.fromstring(text.translate(_KEYWORDS_TO_SPACE), sep=" ")
-            except ValueError:
-                raise _GiveUp from None
-            if len(flat) != n * c:
-                raise _GiveUp
-        rows = self.numbers[k].extend(n * keep, self.left / len(text)).reshape(n, keep)
-        if c == keep:
-            rows[:] = flat.reshape(n, keep)
-        else:
-            rows[:] = 0  # the first ``keep``; missing ones are 0
-            rows[:, : min(c, keep)] = flat.reshape(-1, c)[:, :keep]
-        self.counts[k] += n
-        return n
-
-    def faces(self, text: bytes) -> int | None:
-        nl = text.find(b"\n")
-        head = text[2:nl].split()
-        if len(head) < 3:
-            return None
-        n_slash, dbl = head[0].count(b"/"), b"//" in head[0]
-        if n_slash > 2:
-            return None
-        shape = b" " + b"/" * n_slash  # what is left of a corner: its space and slashes
-        n = text.count(b"\n")
-        end = _line_end(text, nl, n)
-        if end is None:
-            return None
-        k = polygon_sizes(text.translate(None, _DIGITS), shape, len(head), n, end)
-        if k is None:
-            return None
-        total = int(k.sum())
-        if dbl and text.count(b"//") != total:
-            raise _GiveUp
-        per = 1 + n_slash - dbl
-        try:
-            ints = np.fromstring(text.translate(_F_SLASH_TO_SPACE), sep=" ", dtype=np.int64)
-        except ValueError:
-            raise _GiveUp from None
-        if len(ints) != total * per:
-            raise _GiveUp
-        lo, hi = int(ints.min()), int(ints.max())
-        if lo == 0 or hi >= 2**31:
-            raise _GiveUp  # index 0, or past any file the size limit allows: the general path
-        table = ints.reshape(-1, per)
-        fields = [0, 1 if n_slash >= 1 and not dbl else None, per - 1 if n_slash == 2 else None]
-        for j, col in enumerate(fields):
-            if col is None:
-                self.missing[j] = True  # runs of other corner forms: vt / vn kept only if all
+            if self.missing[j] or (self.alias[j] and run.same[j]):
+                if run.relative and int(col.min()) < -self.counts[j]:
+                    raise _GiveUp  # reaches before the first: the general path words it
                 continue
-            a = self.columns[j].extend(len(table), self.left / len(text))
-            a[:] = table[:, col]  # in range of int32: checked above
-            if lo < 0 and a.min() < 0:  # relative: -1 is the last one defined above the run
+            if self.alias[j]:  # no longer the v column: it starts as the v column so far
+                self.alias[j] = False
+                before = self.columns[0].n - len(col)
+                m = before + len(col)
+                a = self.columns[j].extend(m, (before + len(col) * scale) / m)  # sized as above
+                a[:before] = self.columns[0].a[:before]
+                a = a[before:]
+            else:
+                a = self.columns[j].extend(len(col), scale)
+            np.subtract(col, 1, out=a, casting="unsafe")  # 0-based; int32 range checked by _faces
+            if run.relative and a.min() < 0:  # relative: -1 is the last one defined above the run
                 a[a < 0] += np.int32(self.counts[j] + 1)
-                if a.min() < 1:
+                if a.min() < 0:
                     raise _GiveUp
-        del ints, table
-        self.k.append(k)
-        self.f_lines.append((self.line, n))
-        return n
+        self.k.append(run.k)
+        self.f_lines.append((self.line + run.line, len(run.k)))
 
     def finish(self) -> ObjMesh | None:
         pos, vt, vn = (g.done(keep) for g, keep in zip(self.numbers, (3, 2, 3), strict=True))
@@ -266,17 +393,15 @@ class _Reader:
         if not len(pos) or not self.k:
             return None  # the general path words it
         idx = []
-        for column, values in zip(self.columns, (pos, vt, vn), strict=True):
-            col = column.done() if column.n else None
-            if col is not None:
-                if col.max() > len(values):
-                    return None  # past the last one: the general path words it
-                col -= 1  # in place: a second column would be one more block (and a heap hole)
-                # every index is checked, but vt / vn are used only if every corner has one
-                col = None if self.missing[len(idx)] else col
-            idx.append(col)
-        col = None  # idx is the columns' only holder: assemble frees each once used
-        self.columns.clear()
+        for j, (column, values) in enumerate(zip(self.columns, (pos, vt, vn), strict=True)):
+            if self.highs[j] > len(values):
+                return None  # past the last one: the general path words it
+            # every index is checked, but vt / vn are used only if every corner has one
+            if self.missing[j]:
+                idx.append(None)
+            else:  # the v column itself when equal: assemble sees 'is' (no compare, no copy)
+                idx.append(idx[0] if self.alias[j] else column.done())
+        self.columns.clear()  # idx is the columns' only holder: assemble frees each once used
         if all(a.strides == (0,) for a in self.k) and len({int(a[0]) for a in self.k}) == 1:
             k = np.broadcast_to(self.k[0][0], (sum(len(a) for a in self.k),))
         else:
@@ -323,6 +448,11 @@ class _Growing:
         return a  # owns its data (no view): the loader can seal it instead of copying
 
 
+def _lines(text: bytes) -> int:
+    """The newlines in ``text``: numpy counts 6x faster than bytes.count here, without the GIL."""
+    return int(np.count_nonzero(np.frombuffer(text, np.uint8) == 10))
+
+
 def _line_end(text: bytes, nl: int, n: int) -> bytes | None:
     """How the ``n`` lines end: b"\\n", or b" \\n" when the first has a trailing space (some
     exporters write one); then every line must (None if not). With the space proved to end
@@ -345,19 +475,26 @@ def _fixed_point(text: bytes, word: bytes, n: int, c: int, end: bytes = b"\n") -
         d += 1
     if not 0 < d <= 15:
         return None
-    # each point is followed by d digits and a gap ('+' / '-' there would not parse as one int)
-    if text.translate(_FRACTION_CHECK).count(b"." + b"0" * d + b" ") != n * c:
+    # after each point: d digits (their least byte is '0' or more: no gap, no sign) and a gap
+    # (a space or newline: a byte of 32 or less); numpy finds them without holding the GIL
+    a = np.frombuffer(text, np.uint8)
+    dots = np.flatnonzero(a == 46)  # one a number: the shape check
+    if dots[-1] + d + 1 >= len(a):
+        return None
+    least = a[1:]  # least[i]: the least of the j bytes after byte i, for j = 1 ... d
+    for j in range(1, d):
+        least = np.minimum(least[:-1], a[j + 1 :])
+    if not ((least[dots] >= 48).all() and (a[dots + d + 1] <= 32).all()):
         return None
     try:
         ints = np.fromstring(text.translate(_KEYWORDS_TO_SPACE, b"."), sep=" ", dtype=np.int64)
-    except ValueError:
+    except ValueError:  # a sign inside the digits before the point
         return None
     if len(ints) != n * c or ints.max() >= _EXACT or ints.min() <= -_EXACT:
         return None
     out = ints / float(10**d)
     zero = np.flatnonzero(ints == 0)
     if len(zero):  # '-0.000000' is -0.0, as strtod reads it
-        a = np.frombuffer(text, np.uint8)
         gaps = np.flatnonzero(a == 32)  # shape-checked: each number follows exactly one space
         if end != b"\n":
             gaps = gaps.reshape(n, c + 1)[:, :c].ravel()  # not the trailing ones
