@@ -188,8 +188,11 @@ def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: 
 
     split = 1 + max(i for i, s in enumerate(stages) if s.name.startswith("uv."))
     with ThreadPoolExecutor(1, thread_name_prefix="texprep-measure") as pool:
-        pool.submit(importlib.import_module, "scipy.sparse.csgraph")  # ~0.13 s, beside the load
-        projected = registry.run(stages[:split], None, ctx)
+        loaded = registry.run(stages[:1], None, ctx)
+        # scipy's import (~0.15 s, GIL-bound) beside the uv stage: beside the load it slowed the
+        # OBJ reader's two threads (1.1M OBJ load 0.80-0.97 -> 0.56-0.75 s, docs/loading.md)
+        pool.submit(importlib.import_module, "scipy.sparse.csgraph")
+        projected = registry.run(stages[1:split], loaded, ctx)
         job = pool.submit(_measure_written, projected, options, float(projected.meta.get("texel_aspect", 1.0)))
         asset = registry.run(stages[split:], projected, ctx)
         return asset, job.result()
