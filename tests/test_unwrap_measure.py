@@ -145,6 +145,20 @@ def test_the_box_hint_is_the_reference_paths(stepped):
     assert hinted >= 4
 
 
+@pytest.mark.parametrize("model, method", [("gazebo.obj", "spherical"), ("stanford-bunny.obj", "spherical"),
+                                           ("max-planck.obj", "cylindrical"), ("suzanne.obj", "box")])
+def test_the_line_measure_prints_the_full_measures_line(data_dir, tmp_path, model, method):
+    """measure="line" (the plain command) computes only the line's figures: the same line and
+    warnings as the full measure, the same glb, no metrics."""
+    full = unwrap_file(data_dir / "models" / model, tmp_path / "a.glb", UnwrapOptions(method=method))
+    line = unwrap_file(data_dir / "models" / model, tmp_path / "b.glb", UnwrapOptions(method=method), measure="line")
+    assert line["line"] == full["line"].replace("a.glb", "b.glb") and line["warnings"] == full["warnings"]
+    assert line["metrics"] is None and full["metrics"]["l2_stretch"] > 0
+    assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+    with pytest.raises(InputError, match="measure must be one of"):
+        unwrap_file(data_dir / "models" / model, tmp_path / "c.glb", UnwrapOptions(method=method), measure="some")
+
+
 def test_unwrap_file_reports_the_metrics_of_the_glb_it_wrote(data_dir, tmp_path):
     out = tmp_path / "gazebo.glb"
     s = unwrap_file(data_dir / "models" / "gazebo.obj", out, UnwrapOptions(method="spherical"))

@@ -117,8 +117,12 @@ def unwrap_file(
     progress: Callable[[str], None] | None = None,
     overwrite: bool = False,
     ctx: RunContext | None = None,
+    measure: str = "full",
 ) -> dict[str, Any]:
     """Run ``unwrap_stages`` (load, unwrap with ``options``, write ``out``); return a summary.
+
+    ``measure``: "full" puts every metric in ``summary["metrics"]``; "line" measures only what
+    the summary line prints (L2 stretch and flipped faces for its warning; metrics None).
 
     ``ctx`` holds the run settings (isolation, timeout); its output folder and template are set
     from ``out``. An existing ``out`` is replaced only if it is texprep's unedited output or
@@ -126,6 +130,8 @@ def unwrap_file(
     """
     from texprep.ownership import check_output_file
 
+    if measure not in MEASURES:
+        raise InputError(f"measure must be one of {', '.join(map(repr, MEASURES))}, got {measure!r}")
     model, out = Path(model), Path(out)
     if out.suffix.lower() != ".glb":
         raise InputError("output must be a .glb file", out)
@@ -137,7 +143,7 @@ def unwrap_file(
         run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
                           overwrite=overwrite, label=base.label or model.name,
                           progress=progress or base.progress)
-        asset, (metrics, warning) = _run_and_measure(stages, options, run_ctx)
+        asset, (metrics, warning) = _run_and_measure(stages, options, run_ctx, measure)
     material = asset.material
     notes = list(asset.meta.get("notes", ()))
     aspect = float(asset.meta.get("texel_aspect", 1.0))
@@ -177,7 +183,7 @@ def unwrap_file(
     return summary
 
 
-def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: RunContext):
+def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: RunContext, what: str = "full"):
     """Run ``stages``; the summary's measure runs on a thread beside the stages after the uv one.
 
     Tangents and export.glb move no corner's position or UV, and every metric and the box hint
@@ -193,7 +199,7 @@ def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: 
         # OBJ reader's two threads (1.1M OBJ load 0.80-0.97 -> 0.56-0.75 s, docs/loading.md)
         pool.submit(importlib.import_module, "scipy.sparse.csgraph")
         projected = registry.run(stages[1:split], loaded, ctx)
-        job = pool.submit(_measure_written, projected, options, float(projected.meta.get("texel_aspect", 1.0)))
+        job = pool.submit(_measure_written, projected, options, float(projected.meta.get("texel_aspect", 1.0)), what)
         asset = registry.run(stages[split:], projected, ctx)
         return asset, job.result()
 
@@ -203,20 +209,27 @@ WARN_L2 = 3.0  # L2 stretch: texels on average about 3x off the ideal scale some
 WARN_FLIPPED = 0.01  # fraction of faces whose UVs are mirrored against their chart
 
 
-def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float) -> tuple[dict | None, str | None]:
-    """Metrics and a quality warning of the mesh exactly as the .glb stores it."""
+MEASURES = ("full", "line")  # unwrap_file's measure: every metric, or what the summary line prints
+
+
+def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float,
+                     what: str = "full") -> tuple[dict | None, str | None]:
+    """Metrics and a quality warning of the mesh exactly as the .glb stores it; ``what="line"``
+    computes only the line's figures (L2 stretch, flipped faces: l2_and_flips, the same numbers)
+    and returns None for the metrics."""
     from texprep.geometry.layout import as_written
-    from texprep.metrics.distortion import measure
+    from texprep.metrics.distortion import l2_and_flips, measure
 
     out = asset.mesh
     pos, uv = as_written(out.positions, out.uvs)
     try:
-        metrics = measure(pos, out.indices, uv, texel_aspect=aspect)
+        metrics = (measure if what == "full" else l2_and_flips)(pos, out.indices, uv, texel_aspect=aspect)
     except InputError as exc:  # e.g. every face lost its UV area: say so, the glb is written
         return None, f"warning: the UVs could not be measured ({exc.message})"
     # as-is UVs are the ones the file's textures were painted on: no projection to advise
     bare = Mesh(out.positions, out.indices, name=out.name)  # box maps faces on their own: seams do not matter
-    return metrics, None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
+    warning = None if options.method == AS_IS else _quality_warning(bare, metrics, options, aspect)
+    return (metrics if what == "full" else None), warning
 
 
 HINT_FACES = 100_000  # box's hint is measured on at most this many faces (every k-th one)
