@@ -40,6 +40,8 @@ TEXPREP = str(Path(PY).with_name("texprep"))
 CHILD = r"""
 import json, resource, sys, time
 import numpy as np
+from texprep.cli import keep_freed_memory, small_pages
+small_pages(); keep_freed_memory()  # as the command's process does, for both readers
 reader, path, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
 if reader == "texprep":
     from texprep.geometry.io import load_mesh
@@ -122,8 +124,8 @@ import json, sys, time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
-from texprep.cli import small_pages
-small_pages()  # as the command does (no huge pages): the steps are the command's
+from texprep.cli import keep_freed_memory, small_pages
+small_pages(); keep_freed_memory()  # as the command does: the steps are the command's
 from texprep import registry
 from texprep.context import RunContext
 from texprep.geometry.unwrap import UnwrapOptions
@@ -138,9 +140,10 @@ for _ in range(repeat):
         t = time.perf_counter()
         asset = registry.run([stage], asset, ctx)
         best[stage.name] = min(best.get(stage.name, 1e9), time.perf_counter() - t)
-    t = time.perf_counter()
-    _measure_written(asset, opts, 1.0)
-    best["measure (summary)"] = min(best.get("measure (summary)", 1e9), time.perf_counter() - t)
+    for what, label in (("line", "measure (line)"), ("full", "measure (--json)")):
+        t = time.perf_counter()
+        _measure_written(asset, opts, 1.0, what)
+        best[label] = min(best.get(label, 1e9), time.perf_counter() - t)
 # after the load: in order (every stage, then the measure) against unwrap_file's order (the
 # measure in a thread beside tangents and export.glb, _run_and_measure), alternating
 loaded = registry.run(unwrap_stages(model, out, opts)[:1], None, ctx)
@@ -149,12 +152,12 @@ split = 1 + next(i for i, s in enumerate(rest) if s.name.startswith("uv."))
 for _ in range(repeat):
     t = time.perf_counter()
     done = registry.run(rest, loaded, ctx)
-    _measure_written(done, opts, 1.0)
+    _measure_written(done, opts, 1.0, "line")
     best["after load, serial"] = min(best.get("after load, serial", 1e9), time.perf_counter() - t)
     t = time.perf_counter()
     uv = registry.run(rest[:split], loaded, ctx)
     with ThreadPoolExecutor(1) as pool:
-        job = pool.submit(_measure_written, uv, opts, 1.0)
+        job = pool.submit(_measure_written, uv, opts, 1.0, "line")
         registry.run(rest[split:], uv, ctx)
         job.result()
     best["after load, threaded"] = min(best.get("after load, threaded", 1e9), time.perf_counter() - t)
@@ -231,8 +234,11 @@ def main() -> None:
         unwrap_s, unwrap_mb = timed_command(
             [TEXPREP, "unwrap", str(big["obj"]), "--method", "spherical", "-o", str(glb),
              "--overwrite"], args.repeat)
+        json_s, json_mb = timed_command(
+            [TEXPREP, "unwrap", str(big["obj"]), "--method", "spherical", "-o", str(glb),
+             "--overwrite", "--json"], args.repeat)
         print(f"texprep unwrap --method spherical of the 1.1M OBJ: {unwrap_s:.2f} s, "
-              f"peak {unwrap_mb:.0f} MB")
+              f"peak {unwrap_mb:.0f} MB (with --json, every metric: {json_s:.2f} s, {json_mb:.0f} MB)")
         # its steps, best of --repeat each; the ratio is each step's share of the whole command
         steps = steps_in_child(big["obj"], glb, args.repeat)
         serial, threaded = steps.pop("after load, serial"), steps.pop("after load, threaded")

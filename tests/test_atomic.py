@@ -30,3 +30,30 @@ def test_successful_dir_write_replaces_old_output(tmp_path):
         (tmp / "new.txt").write_text("new")
     assert [p.name for p in target.iterdir()] == ["new.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_a_folder_a_racing_writer_puts_in_place_first_is_swapped_not_an_error(tmp_path, monkeypatch):
+    """Two runs write the same folder: the other's lands between our "is it there?" and our
+    rename (the race of two parallel cells filling one pack cache entry): ours goes in whole,
+    theirs is removed, no error and no leftovers."""
+    import os
+
+    import texprep.atomic as atomic
+
+    target = tmp_path / "entry"
+    real = os.rename
+    raced = []
+
+    def rename(src, dst):  # the other run's folder lands right before our rename onto target
+        if os.fspath(dst) == os.fspath(target) and not raced:
+            raced.append(True)
+            target.mkdir()
+            (target / "theirs.txt").write_text("theirs")
+        return real(src, dst)
+
+    monkeypatch.setattr(atomic.os, "rename", rename)
+    with atomic_dir(target) as tmp:
+        (tmp / "ours.txt").write_text("ours")
+    monkeypatch.undo()
+    assert raced and [p.name for p in target.iterdir()] == ["ours.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["entry"]
