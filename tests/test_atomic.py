@@ -32,28 +32,28 @@ def test_successful_dir_write_replaces_old_output(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
-def test_a_folder_a_racing_writer_puts_in_place_first_is_swapped_not_an_error(tmp_path, monkeypatch):
-    """Two runs write the same folder: the other's lands between our "is it there?" and our
-    rename (the race of two parallel cells filling one pack cache entry): ours goes in whole,
-    theirs is removed, no error and no leftovers."""
+def test_a_folder_that_appears_before_the_swap_is_kept_and_the_write_fails_whole(tmp_path, monkeypatch):
+    """Another writer's folder lands between our "is it there?" and our rename: atomic_dir never
+    replaces a folder its caller did not check, so it fails naming the target, keeps the other
+    folder as it is and leaves no staging behind (the pack cache then takes the racer's entry:
+    tests/test_pack_cache.py)."""
     import os
 
     import texprep.atomic as atomic
+    from texprep.errors import InputError
 
     target = tmp_path / "entry"
     real = os.rename
-    raced = []
 
     def rename(src, dst):  # the other run's folder lands right before our rename onto target
-        if os.fspath(dst) == os.fspath(target) and not raced:
-            raced.append(True)
+        if os.fspath(dst) == os.fspath(target) and not target.exists():
             target.mkdir()
             (target / "theirs.txt").write_text("theirs")
         return real(src, dst)
 
     monkeypatch.setattr(atomic.os, "rename", rename)
-    with atomic_dir(target) as tmp:
+    with pytest.raises(InputError, match="entry"), atomic_dir(target) as tmp:
         (tmp / "ours.txt").write_text("ours")
     monkeypatch.undo()
-    assert raced and [p.name for p in target.iterdir()] == ["ours.txt"]
+    assert [p.name for p in target.iterdir()] == ["theirs.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["entry"]

@@ -69,3 +69,30 @@ def test_a_bad_limit_is_a_one_line_error(monkeypatch, raw):
     monkeypatch.setenv(LIMIT_ENV, raw)
     with pytest.raises(InputError, match=f"^{LIMIT_ENV}="):
         limit_bytes()
+
+
+def test_a_racing_writers_entry_that_lands_first_is_taken_whole(tmp_path, monkeypatch):
+    """Two runs ingest one pack: the other's complete entry lands between our look-up and our
+    swap. The first one wins: we return its pack, and nothing of ours is left in the cache."""
+    import shutil
+
+    import texprep.atomic as atomic
+    from texprep.ingest import MANIFEST_NAME
+
+    raw = write_sample_pack(tmp_path / "raw", size=32, normal="dx")
+    theirs = cached_ingest(raw, "race", IngestOptions(pack=raw), tmp_path / "other").root
+    cache = tmp_path / "cache"
+    dest = cache / "packs" / theirs.name
+    real = os.rename
+
+    def rename(src, dst):
+        if os.fspath(dst) == os.fspath(dest) and not dest.exists():
+            shutil.copytree(theirs, dest)  # the racer's whole entry
+            (dest / "racer.txt").write_text("first")
+        return real(src, dst)
+
+    monkeypatch.setattr(atomic.os, "rename", rename)
+    pack = cached_ingest(raw, "race", IngestOptions(pack=raw), cache)
+    monkeypatch.undo()
+    assert pack.root == dest and (dest / "racer.txt").read_text() == "first"
+    assert (dest / MANIFEST_NAME).is_file() and sorted(p.name for p in (cache / "packs").iterdir()) == [dest.name]

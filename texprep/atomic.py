@@ -323,14 +323,7 @@ def _swap_in(staging: Path, target: Path, ident: str) -> None:
     name = target.name
     old: Path | None = None
     if not os.path.lexists(target):
-        try:
-            os.rename(staging, target)
-        except OSError as exc:
-            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not os.path.lexists(target):
-                raise
-            # a racing writer put its folder there between the check and the rename: swap with it
-            _swap_in(staging, target, ident)
-            return
+        os.rename(staging, target)  # a folder that appears meanwhile fails it (ENOTEMPTY): never replaced unchecked
     elif _exchange(staging, target):
         old = staging  # staging now holds the previous output
     else:

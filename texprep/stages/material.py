@@ -96,8 +96,15 @@ def cached_ingest(src: Path, name: str, options: IngestOptions, cache: Path) -> 
         raise InputError(f"cannot create the pack cache: {exc.strerror}", dest.parent) from None
     # a marked staging folder swapped in whole (texprep/atomic.py): a killed ingest's leftovers
     # are removed by the next; a racing writer's identical copy may replace ours, never half
-    ingest_pack(src, dest, res=options.res, normal_convention=options.normal_convention,
-                tile_size_m=options.tile_size_m)
+    try:
+        ingest_pack(src, dest, res=options.res, normal_convention=options.normal_convention,
+                    tile_size_m=options.tile_size_m)
+    except InputError:
+        if not (dest / MANIFEST_NAME).is_file():
+            raise
+        # a racing writer's entry landed between our check and our swap: the first one wins
+        touch(dest)
+        return load_pack(dest)
     trim(dest.parent, keep=dest, limit=limit)
     return load_pack(dest)
 
