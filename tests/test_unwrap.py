@@ -112,7 +112,7 @@ def test_auto_method_picks_the_lowest_l2_and_report_prints_headlines(data_dir, t
     from texprep.metrics.distortion import measure_layout
 
     model = data_dir / "models" / "suzanne.obj"
-    s = unwrap_file(model, tmp_path / "auto.glb", UnwrapOptions(method="auto"), report=True)
+    s = unwrap_file(model, tmp_path / "auto.glb", UnwrapOptions(method="auto"))
     auto = s["uv_stats"]["auto"]
     assert s["method"] == auto["chosen"] == min(auto["values"], key=auto["values"].get)
     assert set(auto["values"]) == set(METHODS) and "auto -> " in s["line"]
@@ -139,7 +139,7 @@ def test_non_square_pack_keeps_texels_square(data_dir, tmp_path):
     from texprep.metrics.distortion import measure_layout
 
     model = data_dir / "models" / "max-planck.obj"
-    s = unwrap_file(model, tmp_path / "wood.glb", UnwrapOptions(method="box"), report=True,
+    s = unwrap_file(model, tmp_path / "wood.glb", UnwrapOptions(method="box"),
                     pack=data_dir / "textures" / "wood_cabinet_worn_long")
     assert s["texel_aspect"] == 2.0  # the pack is 1024 x 512
     mesh = load_mesh(model)

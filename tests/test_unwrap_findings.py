@@ -54,7 +54,7 @@ def test_report_measures_the_float32_glb_not_the_float64_layout(data_dir, tmp_pa
     model = tmp_path / "far_sphere.ply"
     sphere.export(model)
     out = tmp_path / "far.glb"
-    s = unwrap_file(model, out, UnwrapOptions(method="spherical"), report=True)
+    s = unwrap_file(model, out, UnwrapOptions(method="spherical"))
     back = read_glb(out)
     assert s["metrics"] == measure(back)  # exactly the numbers of the file a user gets
     mesh = load_mesh(model)

@@ -113,7 +113,6 @@ def unwrap_file(
     pack: str | Path | None = None,
     tile_size_given: bool = True,
     tangents: bool = True,
-    report: bool = False,
     progress: Callable[[str], None] | None = None,
     overwrite: bool = False,
     ctx: RunContext | None = None,

@@ -29,8 +29,9 @@ def keep_freed_memory() -> None:
 
     By default every big temporary is a new mmap whose pages the kernel must fault in and zero
     (72k faults, 0.1-0.15 s of system time per summary measure of 1.1M triangles); freed heap is
-    kept up to 1 GB. Peak memory is unchanged (measured, docs/loading.md). Skipped when the user
-    set glibc's own MALLOC_MMAP_THRESHOLD_ or MALLOC_TRIM_THRESHOLD_.
+    kept up to 1 GB. Peak memory: about the same in the unwrap, 20-40 MB more in the bake
+    (measured, docs/loading.md; a higher threshold gained nothing). Skipped when the user set
+    glibc's own MALLOC_MMAP_THRESHOLD_ or MALLOC_TRIM_THRESHOLD_.
     """
     import os
 
@@ -43,7 +44,7 @@ def keep_freed_memory() -> None:
     except (OSError, AttributeError):  # not glibc
         return
     m_trim_threshold, m_mmap_threshold = -1, -3  # malloc.h
-    mallopt(m_mmap_threshold, 32 << 20)  # glibc's largest allowed value
+    mallopt(m_mmap_threshold, 32 << 20)  # glibc's dynamic threshold stops here by default too
     mallopt(m_trim_threshold, 1 << 30)
 
 
@@ -66,7 +67,7 @@ def entry() -> None:
 def quick_exit(code: object) -> None:
     """Exit with ``code`` without tearing the interpreter's objects down one by one.
 
-    With numpy and scipy loaded that teardown takes 0.05-0.1 s (more on a loaded machine) and
+    With numpy and scipy loaded that teardown takes 0.07-0.10 s (more on a loaded machine) and
     frees nothing the kernel would not. atexit handlers (weakref finalizers, multiprocessing's
     joins, logging) still run and the streams are flushed; with another thread alive, or a
     stream that cannot flush, this is a normal exit (docs/loading.md).

@@ -100,7 +100,7 @@ def unwrap(
     with console.status("unwrapping", spinner="dots") as status, flag_errors(FLAGS):
         summary = unwrap_file(
             model, out, opts, pack=pack, tile_size_given=tile_size is not None, tangents=not no_tangents,
-            report=report, progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
+            progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
             measure="full" if as_json or report else "line",  # the plain line prints L2 and flips only
         )
     if as_json:

@@ -174,16 +174,18 @@ def _components(nbr: np.ndarray, symmetric: bool) -> tuple[int, np.ndarray]:
     """
     # scipy.sparse costs ~0.13 s to import: only here, not in the uv stage's seam count
     from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import _traversal, connected_components
+    from scipy.sparse.csgraph import connected_components
 
     n = len(nbr) // 3
     indptr = np.arange(0, len(nbr) + 1, 3, dtype=nbr.dtype)
     if symmetric:
         labels = np.empty(n, dtype=np.int32)
         try:
+            from scipy.sparse.csgraph import _traversal
+
             count = _traversal._connected_components_undirected(nbr, indptr, nbr[:0], np.zeros_like(indptr), labels)
             return int(count), labels
-        except (AttributeError, TypeError, ValueError):  # the private routine moved or changed
+        except (ImportError, AttributeError, TypeError, ValueError):  # the private routine moved or changed
             pass
     graph = csr_matrix((np.ones(len(nbr)), nbr, indptr), shape=(n, n))
     count, labels = connected_components(graph, directed=True, connection="weak")
