@@ -445,6 +445,18 @@ _F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
 _DIGITS = b"0123456789-"
 
 
+def corner_form(head: list[bytes]) -> tuple[int, bool, bytes] | None:
+    """(slashes, whether '//', what is left of a corner without its digits: its space and
+    slashes) of an f line's first corner ``head[0]``; None for fewer than 3 corners or more
+    than 2 slashes (the general path's cases). Shared by both fast paths."""
+    if len(head) < 3:
+        return None
+    n_slash, dbl = head[0].count(b"/"), b"//" in head[0]
+    if n_slash > 2:
+        return None
+    return n_slash, dbl, b" " + b"/" * n_slash
+
+
 def polygon_sizes(left: bytes, shape: bytes, corners: int, n: int, end: bytes = b"\n") -> np.ndarray | None:
     """Corners on each of ``n`` f lines given as ``left`` (their text without digits and signs):
     every line must be ``f``, whole corner ``shape``s (at least 3) and ``end``; else None.
@@ -470,12 +482,10 @@ def _uniform_faces(text: bytes, nl: np.ndarray):
     """
     n = len(nl)
     head = text[2 : nl[0]].split()  # text is the f lines as written, from 'f '
-    if len(head) < 3:
+    form = corner_form(head)
+    if form is None:
         return None
-    n_slash, dbl = head[0].count(b"/"), b"//" in head[0]
-    if n_slash > 2:
-        return None
-    shape = b" " + b"/" * n_slash  # what is left of a corner: its space and slashes
+    n_slash, dbl, shape = form
     k = polygon_sizes(text.translate(None, _DIGITS), shape, len(head), n)
     if k is None:
         return None

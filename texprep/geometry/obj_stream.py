@@ -34,7 +34,14 @@ from typing import NamedTuple
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry.obj import ObjMesh, assemble, name_entry, names_per_triangle, polygon_sizes
+from texprep.geometry.obj import (
+    ObjMesh,
+    assemble,
+    corner_form,
+    name_entry,
+    names_per_triangle,
+    polygon_sizes,
+)
 
 CHUNK = 1 << 20  # bytes read at a time: bounds the text held; 1-2 MB measured fastest (cache)
 _NUMBER = b"0123456789.eE+-"  # the characters of a number as np.fromstring reads it
@@ -291,12 +298,10 @@ def _floats(k: int, text: bytes, line: int, start: int) -> _Floats | None:
 def _faces(text: bytes, line: int, start: int) -> _Faces | None:
     nl = text.find(b"\n")
     head = text[2:nl].split()
-    if len(head) < 3:
+    form = corner_form(head)
+    if form is None:
         return None
-    n_slash, dbl = head[0].count(b"/"), b"//" in head[0]
-    if n_slash > 2:
-        return None
-    shape = b" " + b"/" * n_slash  # what is left of a corner: its space and slashes
+    n_slash, dbl, shape = form
     n = _lines(text)
     end = _line_end(text, nl, n)
     if end is None:
