@@ -821,3 +821,27 @@ def test_l2_stretch_alone_is_the_measures_figure(data_dir, model, method, aspect
     out = Mesh(mesh.positions[lay.vmapping], lay.indices, uvs=uv, name=model)
     want = measure(out, texel_aspect=aspect)["l2_stretch"]
     assert l2_stretch(out, texel_aspect=aspect) == want and want > 1.0
+
+
+BLAS_PROBE = """
+import json, sys
+from texprep.geometry.io import load_mesh
+from texprep.metrics.distortion import measure
+from texprep.unwrap_job import unwrap
+mesh = unwrap(load_mesh(sys.argv[1]), "spherical", tangents=False).mesh
+print(json.dumps(measure(mesh)))
+"""
+
+
+def test_the_summary_is_the_same_for_any_blas_thread_count(data_dir):
+    """Its weighted sums use no BLAS (whose split over threads moves the last digits), so the
+    command line (one BLAS thread, texprep.process) and a library caller agree to the bit."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
+    got = [subprocess.run([sys.executable, "-c", BLAS_PROBE, str(data_dir / "models" / "igea.ply")], check=True,
+                          capture_output=True, text=True, timeout=300, env={**env, "OPENBLAS_NUM_THREADS": n}).stdout
+           for n in ("1", "2")]
+    assert got[0] == got[1] and '"l2_stretch"' in got[0]

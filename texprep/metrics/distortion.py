@@ -153,19 +153,21 @@ def _narrow(rows: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+BLOCK = 1 << 14  # faces per block of the Jacobian pass: its temporaries stay in cache
+
+
 def _corner_differences(rows: list[np.ndarray], corner: np.ndarray, d1: np.ndarray, d2: np.ndarray,
-                        value_range: bool = False) -> tuple[float, float]:
+                        buffers: dict, value_range: bool = False) -> tuple[float, float]:
     """d1[c] = row_c[corner 1] - row_c[corner 0] and d2[c] = row_c[corner 2] - row_c[corner 0]
     in float64; with ``value_range`` also (min, max) of the gathered values.
 
     One gather buffer per dtype serves every row (fewer fresh pages); the indices are checked,
     so mode "clip" gathers the same values without the buffering "raise" does with ``out``.
     """
-    buffers: dict = {}
     lo, hi = math.inf, -math.inf
     for c, row in enumerate(rows):
         buf = buffers.get(row.dtype)
-        if buf is None:
+        if buf is None or buf.shape != corner.shape:
             buf = buffers[row.dtype] = np.empty(corner.shape, dtype=row.dtype)
         np.take(row, corner, out=buf, mode="clip")  # buf[i] = the row's value at corner i
         np.subtract(buf[1], buf[0], out=d1[c], dtype=np.float64)
@@ -175,32 +177,50 @@ def _corner_differences(rows: list[np.ndarray], corner: np.ndarray, d1: np.ndarr
     return lo, hi
 
 
+class _Block:
+    """The Jacobian pass over any set of faces: buffers sized for one block, reused."""
+
+    def __init__(self, pos: np.ndarray, tex: np.ndarray, texel_aspect: float, value_range: bool):
+        self.pos_rows, self.tex_rows = _narrow(pos.T), _narrow(tex.T)
+        self.aspect, self.value_range = texel_aspect, value_range
+        self.lo, self.hi = math.inf, -math.inf
+        self.buffers: dict = {}
+
+    def __call__(self, corner: np.ndarray) -> tuple[np.ndarray, np.ndarray, Jacobians]:
+        """(3D area, raw signed UV area, Jacobian) of the faces whose corners are ``corner`` (3, B);
+        every step is elementwise, so a face gets the same bits in any block."""
+        n = corner.shape[1]
+        e, f = np.empty((3, n)), np.empty((3, n))  # edge vectors p1 - p0 and p2 - p0
+        _corner_differences(self.pos_rows, corner, e, f, self.buffers)
+        frames = face_frames(e, f)
+        d1, d2 = np.empty((2, n)), np.empty((2, n))
+        lo, hi = _corner_differences(self.tex_rows, corner, d1, d2, self.buffers, self.value_range)
+        self.lo, self.hi = min(self.lo, lo), max(self.hi, hi)
+        area_raw = np.multiply(d1[0], d2[1])
+        area_raw -= np.multiply(d1[1], d2[0])
+        area_raw *= 0.5  # in place, the operations of (d1u d2v - d1v d2u) / 2
+        if self.aspect != 1.0:
+            d1[0] *= self.aspect  # texel-aspect-corrected u
+            d2[0] *= self.aspect
+        return frames.area, area_raw, jacobians(frames, d1, d2)
+
+
 def _singulars(pos: np.ndarray, idx: np.ndarray, tex: np.ndarray, texel_aspect: float, per_face: bool) -> _Singulars:
     """The face Jacobians' singular values of checked arrays (see _analyse)."""
     n = len(idx)
     corner = np.ascontiguousarray(idx.T)  # (3, F): every gathered row is contiguous
-    e = np.empty((3, n))  # edge vectors p1 - p0 and p2 - p0, component-major
-    f = np.empty((3, n))
-    _corner_differences(_narrow(pos.T), corner, e, f)
-    frames = face_frames(e, f)
-    del e, f
-    area3d = frames.area
+    # every used UV lies in the unit square when every UV does (the usual case); else look
+    in_unit = bool(tex.min() >= 0.0 and tex.max() <= 1.0)
+    block = _Block(pos, tex, texel_aspect, value_range=not in_unit)
+    area3d, area_raw, s1 = np.empty(n), np.empty(n), np.empty(n)
+    for lo in range(0, n, BLOCK):  # in blocks: 2x faster than whole arrays, and few fresh pages
+        part = slice(lo, lo + BLOCK)
+        area3d[part], area_raw[part], jac = block(corner[:, part])
+        s1[part] = sigma1(jac)
+    in_unit = in_unit or (block.lo >= 0.0 and block.hi <= 1.0)
     total3d = float(area3d.sum())
     if not total3d > 0:
         raise InputError("metrics: the model has zero total surface area")
-    d1 = np.empty((2, n))
-    d2 = np.empty((2, n))
-    # every used UV lies in the unit square when every UV does (the usual case); else look
-    in_unit = bool(tex.min() >= 0.0 and tex.max() <= 1.0)
-    lo, hi = _corner_differences(_narrow(tex.T), corner, d1, d2, value_range=not in_unit)
-    in_unit = in_unit or (lo >= 0.0 and hi <= 1.0)
-    del corner
-    area_raw = np.multiply(d1[0], d2[1])
-    area_raw -= np.multiply(d1[1], d2[0])
-    area_raw *= 0.5  # in place, the operations of (d1u d2v - d1v d2u) / 2
-    if texel_aspect != 1.0:
-        d1[0] *= texel_aspect  # texel-aspect-corrected u
-        d2[0] *= texel_aspect
     area_uv = area_raw * texel_aspect
     abs_uv = np.abs(area_uv)
     total_uv = float(abs_uv.sum())
@@ -211,12 +231,9 @@ def _singulars(pos: np.ndarray, idx: np.ndarray, tex: np.ndarray, texel_aspect: 
     bad = np.nonzero(degenerate)[0]
     if len(bad) == n:
         raise InputError("metrics: every face has zero 3D or UV area")
-    jac = jacobians(frames, d1, d2)
-    del d1, d2, frames
-    s1 = sigma1(jac)
     # sigma2 = |alpha| / (A sigma1) below; the SVD's own sigma2 is only needed where that fails
-    s2_bad = singular_values(Jacobians(*(x[bad] for x in jac)))[1]
-    del jac
+    s2_bad = singular_values(block(np.ascontiguousarray(corner[:, bad]))[2])[1] if len(bad) else s1[:0]
+    del corner
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if len(bad):
             k2 = float(np.delete(abs_uv, bad).sum() / np.delete(area3d, bad).sum())
@@ -295,11 +312,16 @@ def _weights(area3d: np.ndarray, sigma1: np.ndarray, sigma2: np.ndarray, bad: np
     return w, s1sq, s2sq
 
 
+def _wsum(w: np.ndarray, x: np.ndarray) -> float:
+    """sum w x without BLAS (einsum's own loop): the same bits for any BLAS thread count."""
+    return float(np.einsum("i,i->", w, x))
+
+
 def _inverse_sums(w: np.ndarray, s1sq: np.ndarray, s2sq: np.ndarray) -> tuple[float, float]:
     """(sum w / s1^2, sum w / s2^2), one temporary for both."""
     t = np.divide(1.0, s1sq)
-    b1 = float(w @ t)
-    return b1, float(w @ np.divide(1.0, s2sq, out=t))
+    b1 = _wsum(w, t)
+    return b1, _wsum(w, np.divide(1.0, s2sq, out=t))
 
 
 def _l2(k2: float, b1: float, b2: float) -> float:
@@ -337,11 +359,11 @@ def _summary(an: _Analysis) -> dict[str, Any]:
     k = an.scale_k
     k2 = k * k
     # every sigma-hat statistic follows from four weighted sums of the raw sigmas
-    a1, a2 = float(w @ s1sq), float(w @ s2sq)
+    a1, a2 = _wsum(w, s1sq), _wsum(w, s2sq)
     b1, b2 = _inverse_sums(w, s1sq, s2sq)
     del s1sq, s2sq
     big_k, ell = f.K, f.log_area
-    mean_k = float(w @ big_k)
+    mean_k = _wsum(w, big_k)
     kv, ellv, wv = _valid(big_k, bad), _valid(ell, bad), _valid(w, bad)
     s1_max = float(_valid(f.sigma1, bad).max())
     s2_min = float(_valid(f.sigma2, bad).min())
@@ -349,12 +371,12 @@ def _summary(an: _Analysis) -> dict[str, Any]:
     p5a, p95a = np.exp(weighted_percentile(ellv, wv, [5, 95]))  # exp is monotone
     t = np.multiply(ell, 0.5)  # one temporary for the sums below, same operations as written
     density = np.exp(t, out=t)  # sqrt(|alpha| / A) = k * exp(l / 2)
-    d_mean = float(w @ density)
+    d_mean = _wsum(w, density)
     density -= d_mean
-    d_cv = math.sqrt(float(w @ np.square(density, out=density))) / d_mean
-    mips = mean_k + float(w @ np.divide(1.0, big_k, out=t))
-    mean_abs_log = float(w @ np.abs(ell, out=t))
-    rms_log = math.sqrt(float(w @ np.multiply(ell, ell, out=t)))
+    d_cv = math.sqrt(_wsum(w, np.square(density, out=density))) / d_mean
+    mips = mean_k + _wsum(w, np.divide(1.0, big_k, out=t))
+    mean_abs_log = _wsum(w, np.abs(ell, out=t))
+    rms_log = math.sqrt(_wsum(w, np.multiply(ell, ell, out=t)))
     del t
     area_3d = float(f.area3d.sum())
     seam_length = float(an.seam_lengths.sum())
