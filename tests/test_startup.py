@@ -126,9 +126,40 @@ def test_the_console_script_and_python_m_use_the_quick_entry():
     from importlib.metadata import entry_points
 
     (script,) = [e for e in entry_points(group="console_scripts") if e.name == "texprep"]
-    assert script.value == "texprep.cli:entry"
+    assert script.value == "texprep.process:entry"
     src = Path(__file__).resolve().parents[1] / "texprep" / "__main__.py"
-    assert "entry()" in src.read_text()
+    assert "from texprep.process import entry" in src.read_text() and "entry()" in src.read_text()
+
+
+BLAS = """
+import atexit, os, sys
+def report():  # runs in the quick exit: the command's numpy is loaded by then
+    tasks = len(os.listdir("/proc/self/task"))
+    print("|", os.environ.get("OPENBLAS_NUM_THREADS"), "numpy" in sys.modules, tasks, end="")
+atexit.register(report)
+import texprep
+assert "numpy" not in sys.modules  # import texprep loads no numpy: texprep.process runs first
+sys.argv = ["texprep", "--help"]
+from texprep.process import entry
+entry()
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+def test_the_process_runs_openblas_on_one_thread_unless_the_user_chose():
+    """texprep.process sets OPENBLAS_NUM_THREADS=1 before numpy loads (its pool only spins:
+    docs/loading.md); a user's OPENBLAS_NUM_THREADS or OMP_NUM_THREADS is kept."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
+
+    def run(**extra: str) -> list[str]:
+        out = subprocess.run([sys.executable, "-c", BLAS], capture_output=True, text=True, timeout=60, check=True,
+                             env={**env, **extra})
+        return out.stdout.rsplit("|", 1)[1].split()
+
+    assert run() == ["1", "True", "1"]  # one thread: numpy's OpenBLAS started no pool
+    assert run(OMP_NUM_THREADS="2")[0] == "None"
+    user = run(OPENBLAS_NUM_THREADS="2")
+    assert user[0] == "2" and (int(user[2]) == 2 or (os.cpu_count() or 1) < 2)
 
 
 FAULTS = """
@@ -162,3 +193,44 @@ def test_freed_memory_is_reused_without_new_page_faults():
     default, kept = faults("0"), faults("1")
     assert default > 5000 and kept < default / 20
     assert faults("1", MALLOC_MMAP_THRESHOLD_="131072", MALLOC_TRIM_THRESHOLD_="131072") > 5000
+
+
+DEFERRED = """
+import importlib, json, sys
+for name in sys.argv[2:]:
+    importlib.import_module(name)
+sys.argv = ["texprep", "unwrap", sys.argv[1], "--method", "spherical", "-o", sys.argv[1] + ".glb"]
+from texprep.cli import UNUSED_NUMPY, main
+try:
+    main()  # imports scipy: the measure's chart search
+except SystemExit as exc:
+    assert exc.code == 0, exc.code
+state = {n: type(sys.modules[n]).__name__ for n in UNUSED_NUMPY}
+import numpy as np
+from numpy.testing import assert_array_equal
+assert_array_equal(np.ma.masked_invalid(np.array([1.0, np.nan])).mask, [False, True])
+import numpy.f2py
+state_after = {n: type(sys.modules[n]).__name__ for n in UNUSED_NUMPY}
+print(json.dumps({"scipy": "scipy.sparse.csgraph" in sys.modules, "during": state, "after": state_after,
+                  "f2py": hasattr(numpy.f2py, "run_main")}))
+"""
+
+
+def test_numpy_modules_no_command_uses_load_on_first_use(tmp_path, data_dir):
+    """defer_unused_numpy: a command that imports scipy leaves numpy.testing and f2py unrun;
+    they work in full when used; one imported before the command is left as it is."""
+    model = tmp_path / "gazebo.obj"
+    model.write_bytes((data_dir / "models" / "gazebo.obj").read_bytes())
+
+    def run(*preload: str) -> dict:
+        out = subprocess.run([sys.executable, "-c", DEFERRED, str(model), *preload], capture_output=True, text=True,
+                             timeout=120, check=True)
+        (tmp_path / "gazebo.obj.glb").unlink()
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    got = run()
+    assert got["scipy"] and got["f2py"]
+    assert set(got["during"].values()) == {"_LazyModule"}
+    assert set(got["after"].values()) == {"module"}
+    kept = run("numpy.f2py")  # already imported: a real module all along
+    assert kept["during"] == {"numpy.testing": "_LazyModule", "numpy.f2py": "module"}

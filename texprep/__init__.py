@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from texprep.types import Asset, MaterialPack, Mesh, TextureMap, UVLayout
-
 __version__ = "0.1.0"
 
-# heavy submodules load on first use so `import texprep` stays fast
+# submodules load on first use: `import texprep` stays fast and imports no numpy (texprep.process)
 _LAZY = {
+    "Asset": "texprep.types",
+    "MaterialPack": "texprep.types",
+    "Mesh": "texprep.types",
+    "TextureMap": "texprep.types",
+    "UVLayout": "texprep.types",
     "load_pack": "texprep.ingest",
     "ingest_pack": "texprep.ingest",
     "load_mesh": "texprep.geometry.io",
@@ -31,4 +34,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'texprep' has no attribute {name!r}")
 
 
-__all__ = ["Asset", "MaterialPack", "Mesh", "TextureMap", "UVLayout", "__version__", *_LAZY]
+__all__ = ["__version__", *_LAZY]

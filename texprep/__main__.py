@@ -1,3 +1,3 @@
-from texprep.cli import entry
+from texprep.process import entry
 
 entry()

@@ -48,10 +48,40 @@ def keep_freed_memory() -> None:
     mallopt(m_trim_threshold, 1 << 30)
 
 
+UNUSED_NUMPY = ("numpy.testing", "numpy.f2py")  # loaded on first use (np.unique loads ma, scipy random)
+
+
+def defer_unused_numpy() -> None:
+    """Make numpy's lazy submodules that no command needs at start-up load on first use instead.
+
+    scipy's import (array_api_compat's clone of numpy) asks numpy for every public name, and
+    numpy then imports testing and f2py: about 0.045 s of every command that imports
+    scipy (docs/loading.md). Each becomes a stdlib LazyLoader module that runs in full on its
+    first attribute access; modules already imported are left as they are.
+    """
+    import importlib.util
+
+    import numpy as np
+
+    for name in UNUSED_NUMPY:
+        if name in sys.modules:
+            continue
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            continue
+        spec.loader = importlib.util.LazyLoader(spec.loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        # as an import would: else numpy's __getattr__ runs `import numpy.ma as ma` for ever
+        setattr(np, name.rpartition(".")[2], module)
+
+
 def main() -> None:
     """The command line as a function: runs ``sys.argv`` and raises SystemExit like any click app."""
     small_pages()
     keep_freed_memory()
+    defer_unused_numpy()
     app(prog_name="texprep")
 
 
@@ -92,4 +122,4 @@ def quick_exit(code: object) -> None:
 if __name__ == "__main__":  # pragma: no cover
     entry()
 
-__all__ = ["app", "entry", "keep_freed_memory", "main", "quick_exit", "small_pages"]
+__all__ = ["app", "defer_unused_numpy", "entry", "keep_freed_memory", "main", "quick_exit", "small_pages"]
