@@ -201,6 +201,21 @@ def test_height_sampling_wraps_like_scipy_on_any_size_and_far_tiles(shape):
     assert np.abs(sample(HeightMap(pixels, 16), uv) - want).max() < 1e-9
 
 
+def test_height_sampling_in_blocks_gives_the_whole_arrays_bits(monkeypatch):
+    """sample runs in blocks of SAMPLE_BLOCK points; every step is elementwise, so any block size
+    gives the bits of one pass over the whole array (float64 and float32 maps)."""
+    from texprep.geometry import displace
+
+    rng = np.random.default_rng(3)
+    uv = rng.random((10_007, 2)) * 6 - 3
+    for pixels in (rng.random((37, 53)), rng.random((64, 64)).astype(np.float32)):
+        h = displace.HeightMap(pixels, 16)
+        whole = displace._sample(h, uv)
+        monkeypatch.setattr(displace, "SAMPLE_BLOCK", 1000)
+        blocked = displace.sample(h, uv)
+        assert blocked.dtype == whole.dtype and blocked.tobytes() == whole.tobytes()
+
+
 def test_rows_grouped_by_hash_are_the_bit_identical_groups_of_np_unique():
     from texprep.geometry.subdivide import same_rows
 
@@ -244,3 +259,40 @@ def test_the_jobs_bake_error_is_the_displace_stages(baked):
     for pack, (before, after, _) in baked.items():
         assert after.meta["bake_error"]["rms"] > 0, pack
         assert bake_error_of(before, after) == after.meta["bake_error"], pack
+
+
+def test_the_displaced_surface_measures_as_the_baked_one(baked, data_dir, tmp_path):
+    """The job measures the displaced surface's L2 on displace's output, beside the stages after
+    it: tangents and weld move no corner's position or UV, so the written mesh gives the same."""
+    from texprep.bake_job import _l2_stretch
+
+    cases = {pack: after for pack, (_, after, _) in baked.items()}
+    cases["box"] = _run([registry.make("load", path=data_dir / "models/max-planck.obj"),
+                         registry.make("material.ingest", pack=data_dir / "textures" / PACKS[0]),
+                         registry.make("uv.box"), registry.make("subdivide", level=1),
+                         registry.make("displace", scale=0.03)], tmp_path)
+    changed = 0
+    for name, after in cases.items():
+        written = registry.run([registry.make("tangents"), registry.make("weld")], after, RunContext())
+        changed += written.mesh.n_vertices != after.mesh.n_vertices
+        assert written.mesh.tangents is not None and after.mesh.tangents is None, name
+        assert _l2_stretch(after) == _l2_stretch(written) > 1.0, name
+    assert changed  # in one case at least the stages split or merged vertices
+
+
+@pytest.mark.parametrize("block", [7, 1 << 14])
+def test_face_normals_in_blocks_are_the_cross_products(data_dir, monkeypatch, block):
+    """face_normals runs in blocks of faces: every block size gives np.cross's bits, float64 and
+    float32, on a mesh of more faces than one block holds."""
+    from texprep.geometry import subdivide as sub
+    from texprep.geometry.io import load_mesh
+
+    monkeypatch.setattr(sub, "NORMAL_BLOCK", block)
+    m = load_mesh(data_dir / "models/max-planck.obj")
+    assert m.n_faces > 1 << 14
+    for dt in (np.float64, np.float32):
+        p = m.positions.astype(dt)
+        t = p[m.indices]
+        want = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        got = sub.face_normals(p, m.indices)
+        assert got.dtype == dt and got.tobytes() == np.ascontiguousarray(want.T).tobytes()

@@ -19,7 +19,7 @@ from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.unwrap import UnwrapOptions
 from texprep.select import uv_stage
-from texprep.stages.bake import bake_error_of
+from texprep.stages.bake import bake_error_against, bake_reference
 from texprep.types import Asset, Mesh
 from texprep.unwrap_job import literal, model_stages
 
@@ -142,14 +142,16 @@ def bake_file(
         l2_unwrap = _l2_stretch(unwrapped)  # the chart method's own figure, before any relief
         at = next(i for i, s in enumerate(stages) if s.name == "displace")
         subdivided = registry.run(stages[split:at], unwrapped, run_ctx)
-        displaced = registry.run([_unmeasured(stages[at])], subdivided, run_ctx)
-        # the bake error (a report figure) is measured beside tangents, weld and textures, and the
-        # baked mesh's L2 beside the glb's writing: they read assets no later stage changes
+        # the bake error and the displaced surface's L2 (report figures) are measured beside the
+        # stages: the error's reference (undisplaced) beside displace, the rest beside tangents,
+        # weld, textures and the glb's writing; tangents and weld move no corner's position or
+        # UV, so the displaced mesh measures as the baked one (tests/test_bake.py)
         with ThreadPoolExecutor(2) as pool:
-            err_later = pool.submit(bake_error_of, subdivided, displaced)
-            baked = registry.run(stages[at + 1:-1], displaced, run_ctx)
-            l2_later = pool.submit(_l2_stretch, baked)
-            asset = registry.run(stages[-1:], baked, run_ctx)
+            ref_later = pool.submit(bake_reference, subdivided, stages[at].options.weld)
+            displaced = registry.run([_unmeasured(stages[at])], subdivided, run_ctx)
+            err_later = pool.submit(lambda: bake_error_against(ref_later.result(), displaced))
+            l2_later = pool.submit(_l2_stretch, displaced)
+            asset = registry.run(stages[at + 1:], displaced, run_ctx)
             l2_displaced, err = l2_later.result(), err_later.result()
     sub, dinfo = asset.meta["subdivide"], asset.meta.get("displacement")
     notes = list(asset.meta.get("notes", ()))

@@ -54,8 +54,20 @@ def load_height(path: Path, bit_depth: int | None = None) -> HeightMap:
     return HeightMap(np.ascontiguousarray(h), bit_depth or info.bit_depth, path)
 
 
+SAMPLE_BLOCK = 1 << 14  # samples per block: the temporaries stay in cache (elementwise: same bits)
+
+
 def sample(height: HeightMap, uv: np.ndarray) -> np.ndarray:
     """Bilinear, wrapping samples at ``uv`` (tiles, OpenGL origin: v up; texel centres at +0.5)."""
+    if len(uv) <= SAMPLE_BLOCK:
+        return _sample(height, uv)
+    out = np.empty(len(uv), np.result_type(height.pixels.dtype, uv.dtype))
+    for lo in range(0, len(uv), SAMPLE_BLOCK):
+        out[lo : lo + SAMPLE_BLOCK] = _sample(height, uv[lo : lo + SAMPLE_BLOCK])
+    return out
+
+
+def _sample(height: HeightMap, uv: np.ndarray) -> np.ndarray:
     hgt, wid = height.pixels.shape
     x = uv[:, 0] * wid - 0.5
     y = (1.0 - uv[:, 1]) * hgt - 0.5  # image rows run down, v runs up
@@ -141,7 +153,24 @@ def bake_error(s: Subdivided, base_normals: np.ndarray, baked: np.ndarray, heigh
     The reference is one more (midpoint) level: at each edge midpoint m of the undisplaced mesh,
     r = m + n_m (h(uv_m) - midlevel) scale, n_m the normalised mean of the end normals, uv_m the
     face's corner UV midpoint; the baked surface there is the midpoint of the displaced edge.
+    In two parts: ``error_reference`` needs only the undisplaced mesh (a job computes it while
+    displace runs), ``error_against`` the baked positions.
     """
+    return error_against(error_reference(s, base_normals, height), s, baked, height, scale, midlevel)
+
+
+@dataclass(frozen=True)
+class ErrorReference:
+    """What the bake error needs of the undisplaced mesh: each edge's ends, mean normal, height."""
+
+    a: np.ndarray
+    b: np.ndarray
+    normal: np.ndarray  # (E, 3) float32, unit
+    height: np.ndarray  # (E,) the mean of the edge's slot samples
+
+
+def error_reference(s: Subdivided, base_normals: np.ndarray, height: HeightMap) -> ErrorReference:
+    """``bake_error``'s first part: edge midpoints' normals and sampled heights (no displacement)."""
     edges, slot_edge = _edges(s.faces, len(s.positions))
     a, b = edges[:, 0], edges[:, 1]
     f4 = np.float32  # a reported figure, not geometry: float32 halves the memory traffic
@@ -158,9 +187,16 @@ def bake_error(s: Subdivided, base_normals: np.ndarray, baked: np.ndarray, heigh
     h_slot = sample(HeightMap(height.pixels.astype(f4), height.bit_depth), mid.reshape(-1, 2))
     cnt = np.bincount(slots, minlength=len(edges))
     h = np.bincount(slots, h_slot, minlength=len(edges)) / np.maximum(cnt, 1)
+    return ErrorReference(a, b, nm, h)
+
+
+def error_against(ref: ErrorReference, s: Subdivided, baked: np.ndarray, height: HeightMap, scale: float,
+                  midlevel: float) -> dict:
+    """``bake_error``'s second part: the distances of the baked edge midpoints to the reference."""
+    f4, a, b, nm = np.float32, ref.a, ref.b, ref.normal
     # r - b = n_m (h - midlevel) scale - (moved_a + moved_b) / 2: the edge midpoint m cancels
     moved = (baked - s.positions).astype(f4)
-    diff = nm * ((h - midlevel) * scale).astype(f4)[:, None] - 0.5 * (moved[a] + moved[b])
+    diff = nm * ((ref.height - midlevel) * scale).astype(f4)[:, None] - 0.5 * (moved[a] + moved[b])
     d = np.sqrt(np.einsum("ij,ij->i", diff, diff)).astype(np.float64)
     amplitude = abs(scale) * height.peak_to_peak
     rms, mx = float(np.sqrt(np.mean(d * d))) if len(d) else 0.0, float(d.max()) if len(d) else 0.0

@@ -153,6 +153,9 @@ def subdivide(s: Subdivided, levels: int, scheme: str = "midpoint") -> Subdivide
     return s
 
 
+NORMAL_BLOCK = 1 << 14  # faces per block of face_normals (elementwise: the same bits in any block)
+
+
 def face_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted (unnormalised: length = 2 x area) face normals, (3, F) component-major.
 
@@ -161,10 +164,17 @@ def face_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """
     pt = np.ascontiguousarray(pos.T)
     ft = np.ascontiguousarray(faces.T)
-    p0 = [pt[c].take(ft[0]) for c in range(3)]
-    e1 = [pt[c].take(ft[1]) - p0[c] for c in range(3)]
-    e2 = [pt[c].take(ft[2]) - p0[c] for c in range(3)]
-    return np.stack([e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]])
+    out = np.empty((3, len(ft[0])), dtype=np.result_type(pt.dtype, np.float32))
+    for lo in range(0, len(ft[0]), NORMAL_BLOCK):  # blocks: the temporaries stay in cache (1.5-2x)
+        f = ft[:, lo : lo + NORMAL_BLOCK]
+        p0 = [pt[c].take(f[0]) for c in range(3)]
+        e1 = [pt[c].take(f[1]) - p0[c] for c in range(3)]
+        e2 = [pt[c].take(f[2]) - p0[c] for c in range(3)]
+        o = out[:, lo : lo + NORMAL_BLOCK]
+        np.subtract(e1[1] * e2[2], e1[2] * e2[1], out=o[0])
+        np.subtract(e1[2] * e2[0], e1[0] * e2[2], out=o[1])
+        np.subtract(e1[0] * e2[1], e1[1] * e2[0], out=o[2])
+    return out
 
 
 def smooth_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:

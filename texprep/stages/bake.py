@@ -188,17 +188,37 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
 def bake_error_of(before: Asset, after: Asset) -> dict | None:
     """The bake error ``displace`` (measure=True) puts in meta, from its input and output assets:
     the same numbers (tests/test_bake.py), for a job that measures beside the next stages."""
+    return bake_error_against(bake_reference(before), after)
+
+
+def bake_reference(before: Asset, weld: str = "source"):
+    """The bake error's part that needs only displace's input (``geometry.displace.error_reference``),
+    so a job can compute it while displace runs; None without a displacement map."""
+    from texprep.geometry import displace as disp
+    from texprep.geometry import subdivide as sub
+
+    dmap = before.material.get("displacement") if before.material is not None else None
+    if dmap is None or dmap.path is None:
+        return None
+    welded = sub.weld(before.mesh, weld)
+    height = disp.load_height(dmap.path)
+    normals = sub.smooth_normals(welded.positions, welded.faces)
+    return welded, height, weld, disp.error_reference(welded, normals, height)
+
+
+def bake_error_against(reference, after: Asset) -> dict | None:
+    """``bake_error_of`` from ``bake_reference(before)`` and displace's output asset."""
     from texprep.geometry import displace as disp
     from texprep.geometry import subdivide as sub
 
     info = after.meta.get("displacement")
-    if not info:
+    if not info or reference is None:
         return None
-    welded = sub.weld(before.mesh, info["weld"])
+    welded, height, weld, ref = reference
+    if weld != info["weld"]:
+        raise ValueError(f"the reference welds by {weld}, displace by {info['weld']}")
     baked = sub.weld(after.mesh, "source").positions  # its source_vertex is the welded vertex
-    height = disp.load_height(after.material.get("displacement").path)
-    normals = sub.smooth_normals(welded.positions, welded.faces)
-    return disp.bake_error(welded, normals, baked, height, info["scale"], info["midlevel"])
+    return disp.error_against(ref, welded, baked, height, info["scale"], info["midlevel"])
 
 
 @dataclass(frozen=True)
