@@ -296,3 +296,37 @@ def test_face_normals_in_blocks_are_the_cross_products(data_dir, monkeypatch, bl
         want = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
         got = sub.face_normals(p, m.indices)
         assert got.dtype == dt and got.tobytes() == np.ascontiguousarray(want.T).tobytes()
+
+
+def test_dense_source_ids_group_as_np_unique_does():
+    """weld by source_vertex skips np.unique's sort when the ids are 0..m-1, all present (as
+    a subdivided mesh's are): the same unique values, first indices and inverse."""
+    from texprep.geometry.subdivide import dense_groups
+
+    rng = np.random.default_rng(5)
+    dense = np.r_[np.arange(500), rng.integers(0, 500, 300)]
+    rng.shuffle(dense)
+    for key in (dense, np.arange(7), np.array([3, 3, 0, 1, 2, 0])):
+        got, want = dense_groups(key), np.unique(key, return_index=True, return_inverse=True)
+        assert got is not None
+        for g, w in zip(got, want, strict=True):
+            assert g.dtype == w.dtype and np.array_equal(g, w.ravel())
+    for key in (np.array([0, 2, 2]), np.array([1, 1]), np.array([-1, 0]), np.zeros(0, np.int64)):
+        assert dense_groups(key) is None  # a missing id, a negative one, nothing: np.unique runs
+
+
+def test_subdivide_without_normals_bakes_the_same_glb(data_dir, tmp_path):
+    """The bake's list runs subdivide with normals=false (displace makes its own from the welded
+    positions): the same glb as with them, and the stage's result then has no normals."""
+    head = [registry.make("load", path=data_dir / "models/max-planck.obj"),
+            registry.make("material.ingest", pack=data_dir / "textures" / PACKS[0]), registry.make("uv.box")]
+    outs = []
+    for normals in (True, False):
+        sub = registry.make("subdivide", level=1, normals=normals)
+        assert (_run([*head, sub], tmp_path).mesh.normals is None) is not normals
+        asset = _run([*head, sub, registry.make("displace"), registry.make("tangents"), registry.make("weld"),
+                      registry.make("export.glb", name=f"n{normals}.glb")], tmp_path)
+        outs.append(asset.meta["glb"])
+    from pathlib import Path
+
+    assert Path(outs[0]).read_bytes() == Path(outs[1]).read_bytes()

@@ -26,9 +26,10 @@ from texprep.unwrap_job import literal, model_stages
 
 def geometry_stages(subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
                     ) -> list[registry.Stage]:
-    """``subdivide -> displace -> tangents -> weld`` with the given stage options."""
-    return [registry.make("subdivide", **(subdivide or {})), registry.make("displace", **(displace or {})),
-            registry.make("tangents"), registry.make("weld")]
+    """``subdivide -> displace -> tangents -> weld`` with the given stage options (subdivide's
+    normals off unless asked: displace computes its own from the welded positions)."""
+    return [registry.make("subdivide", **{"normals": False, **(subdivide or {})}),
+            registry.make("displace", **(displace or {})), registry.make("tangents"), registry.make("weld")]
 
 
 def bake(

@@ -44,12 +44,26 @@ def weld(mesh: Mesh, by: str = "position") -> Subdivided:
         raise InputError("subdivide needs UVs: put a uv stage before it", mesh.name)
     if by == "source" and mesh.source_vertex is not None:
         key = mesh.source_vertex
-        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        dense = dense_groups(key)
+        _, first, inverse = dense if dense is not None else np.unique(key, return_index=True, return_inverse=True)
     else:
         view = np.ascontiguousarray(mesh.positions).view(np.dtype((np.void, 24))).ravel()
         _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
     inverse = inverse.ravel()
     return Subdivided(mesh.positions[first], inverse[mesh.indices], mesh.uvs, mesh.indices, inverse)
+
+
+def dense_groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """np.unique(key, return_index=True, return_inverse=True) when ``key`` holds every id
+    0..m-1 (a subdivided mesh's source_vertex: its welded vertex); None otherwise. O(n), no sort."""
+    if not len(key) or key.min() < 0:
+        return None
+    m = int(key.max()) + 1
+    if m > len(key) or not np.bincount(key, minlength=m).all():
+        return None
+    first = np.empty(m, np.intp)
+    first[key[::-1]] = np.arange(len(key) - 1, -1, -1)  # the last assignment wins: the first index
+    return np.arange(m, dtype=key.dtype), first, np.asarray(key, np.intp)
 
 
 def _edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

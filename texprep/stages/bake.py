@@ -35,6 +35,7 @@ class SubdivideOptions:
     texels_per_vertex: float = 4.0
     max_faces: int | None = None  # auto's cap (default 1M); with a number level, an error past it
     weld: str = "position"
+    normals: bool = True  # smooth normals on the result; the bake's list skips them (displace makes its own)
 
     def __post_init__(self) -> None:
         from texprep.geometry.subdivide import SCHEMES
@@ -89,7 +90,7 @@ def subdivide(asset: Asset | None, options: SubdivideOptions, ctx: RunContext) -
     except InputError as exc:
         raise InputError(exc.message, _label(asset)) from None
     info.update(level=level, faces=len(out.faces), welded_vertices=len(out.positions))
-    mesh = out.mesh(asset.mesh.name, normals=sub.smooth_normals(out.positions, out.faces))
+    mesh = out.mesh(asset.mesh.name, normals=sub.smooth_normals(out.positions, out.faces) if options.normals else None)
     return asset.replace(mesh=mesh, uv_layout=None, meta={"subdivide": info, "source_vertex": mesh.source_vertex})
 
 
