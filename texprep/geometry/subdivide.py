@@ -216,15 +216,28 @@ def same_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(first index of each group, group of each row) of bit-identical rows of a contiguous
     4-byte (n, k) array: np.unique's index and inverse up to the groups' order. Rows are grouped
     by a 64-bit hash of their words (a sort of integers, not of byte strings), then checked
-    bit for bit; any collision takes np.unique on the bytes."""
+    bit for bit; any collision (of the hash's top bits) takes np.unique on the bytes."""
     words = rows.view(np.uint32)
     h = np.full(len(rows), 0xCBF29CE484222325, np.uint64)  # FNV-1a over the row's words
     prime = np.uint64(0x100000001B3)
     for j in range(words.shape[1]):
         h ^= words[:, j]
         h *= prime
-    _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
-    inverse = inverse.ravel()
+    # sort (top hash bits, index) packed in one word: a value sort, no argsort; each run of equal
+    # top bits is a group, its first (smallest) index leading
+    n = len(rows)
+    nb = max(1, (n - 1).bit_length())
+    packed = (h >> np.uint64(nb)) << np.uint64(nb)
+    packed |= np.arange(n, dtype=np.uint64)
+    packed.sort()
+    order = (packed & np.uint64((1 << nb) - 1)).astype(np.intp)
+    packed >>= np.uint64(nb)
+    new = np.empty(n, bool)
+    new[:1] = True
+    np.not_equal(packed[1:], packed[:-1], out=new[1:])
+    first = order[new]
+    inverse = np.empty(n, np.intp)
+    inverse[order] = np.cumsum(new) - 1
     if not np.array_equal(words[first[inverse]], words):  # a collision: group by the bytes
         view = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
         _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
