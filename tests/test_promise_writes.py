@@ -14,6 +14,7 @@ import os
 import resource
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -76,22 +77,30 @@ def test_write_glb_failing_mid_stream_keeps_the_old_file(tmp_path, monkeypatch):
     out = tmp_path / "ico2.glb"
     gltf_mod.write_glb(_asset(), out)
     before = out.read_bytes()
-    real = gltf_mod.stamped_pieces
+    real = gltf_mod._zero_stamped
     sent: list[int] = []
 
-    def breaking(model, *args, **kwargs):
-        pieces = list(real(model, *args, **kwargs))
-        assert len(pieces) > 3  # so the failure really falls in the middle of the file
+    class Breaking:  # the pieces, failing after two: for the writer (and the stamp's hash thread)
+        def __init__(self, pieces):
+            self.pieces = pieces
 
-        def stream():
-            for piece in pieces[:2]:
-                sent.append(len(piece))
+        def __getitem__(self, i):
+            return self.pieces[i]
+
+        def __iter__(self):
+            writer = threading.current_thread() is threading.main_thread()
+            for piece in self.pieces[:2]:
+                if writer:
+                    sent.append(len(piece))
                 yield piece
             raise OSError(errno.ENOSPC, "No space left on device")
 
-        return stream()
+    def breaking(model, *args, **kwargs):
+        pieces, at = real(model, *args, **kwargs)
+        assert len(pieces) > 3  # so the failure really falls in the middle of the file
+        return Breaking(pieces), at
 
-    monkeypatch.setattr(gltf_mod, "stamped_pieces", breaking)
+    monkeypatch.setattr(gltf_mod, "_zero_stamped", breaking)
     with pytest.raises(InputError) as err:
         gltf_mod.write_glb(_asset(), out)
     assert len(sent) == 2
