@@ -198,6 +198,7 @@ def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: 
         # OBJ reader's two threads (1.1M OBJ load 0.80-0.97 -> 0.56-0.75 s, docs/loading.md)
         pool.submit(importlib.import_module, "scipy.sparse.csgraph")
         projected = registry.run(stages[1:split], loaded, ctx)
+        del loaded  # the loaded mesh's arrays go before tangents' and the measure's are made
         job = pool.submit(_measure_written, projected, options, float(projected.meta.get("texel_aspect", 1.0)), what)
         asset = registry.run(stages[split:], projected, ctx)
         return asset, job.result()
