@@ -54,6 +54,9 @@ def check_geometry(positions: np.ndarray, faces: np.ndarray, path: str | Path) -
     if len(faces) == 0 or len(positions) == 0:
         raise InputError("mesh is empty (no faces)", path)
     check_indices(faces, len(positions), path)
+    lo, hi = float(np.min(positions)), float(np.max(positions))  # NaN propagates: no pass per row
+    if np.isfinite(lo) and np.isfinite(hi) and max(-lo, hi) <= MAX_COORDINATE:
+        return  # the usual case; else the per-row checks below find what and how many
     bad = ~np.isfinite(positions).all(axis=1)
     if bad.any():
         raise InputError(f"{int(bad.sum())} vertices have NaN or infinite coordinates", path)
@@ -117,6 +120,8 @@ def check_indices(faces: np.ndarray, n_vertices: int, path: str | Path) -> None:
     """Raise InputError if a face refers to a vertex index outside [0, n_vertices)."""
     if not len(faces):
         return
+    if faces.min() >= 0 and faces.max() < n_vertices:
+        return  # the usual case, in two reductions; else the per-row check counts the faces
     bad = ((faces < 0) | (faces >= n_vertices)).any(axis=1)
     if bad.any():
         raise InputError(
