@@ -259,6 +259,9 @@ def test_the_jobs_bake_error_is_the_displace_stages(baked):
     for pack, (before, after, _) in baked.items():
         assert after.meta["bake_error"]["rms"] > 0, pack
         assert bake_error_of(before, after) == after.meta["bake_error"], pack
+    before = baked[PACKS[0]][0]  # displace welding by position: the reference welds the same way
+    after = registry.run([registry.make("displace", scale=0.03, midlevel=0.4, weld="position")], before, RunContext())
+    assert bake_error_of(before, after) == after.meta["bake_error"]
 
 
 def test_the_displaced_surface_measures_as_the_baked_one(baked, data_dir, tmp_path):

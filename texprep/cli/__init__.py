@@ -55,7 +55,7 @@ def defer_unused_numpy() -> None:
     """Make numpy's lazy submodules that no command needs at start-up load on first use instead.
 
     scipy's import (array_api_compat's clone of numpy) asks numpy for every public name, and
-    numpy then imports testing and f2py: about 0.045 s of every command that imports
+    numpy then imports testing and f2py: about 0.055 s of every command that imports
     scipy (docs/loading.md). Each becomes a stdlib LazyLoader module that runs in full on its
     first attribute access; modules already imported are left as they are.
     """

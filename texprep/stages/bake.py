@@ -189,7 +189,10 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
 def bake_error_of(before: Asset, after: Asset) -> dict | None:
     """The bake error ``displace`` (measure=True) puts in meta, from its input and output assets:
     the same numbers (tests/test_bake.py), for a job that measures beside the next stages."""
-    return bake_error_against(bake_reference(before), after)
+    info = after.meta.get("displacement")
+    if not info:
+        return None
+    return bake_error_against(bake_reference(before, info["weld"]), after)
 
 
 def bake_reference(before: Asset, weld: str = "source"):
