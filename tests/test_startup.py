@@ -196,41 +196,52 @@ def test_freed_memory_is_reused_without_new_page_faults():
 
 
 DEFERRED = """
-import importlib, json, sys
-for name in sys.argv[2:]:
+import atexit, importlib, json, sys
+mode, model, preload = sys.argv[1], sys.argv[2], sys.argv[3:]
+for name in preload:
     importlib.import_module(name)
-sys.argv = ["texprep", "unwrap", sys.argv[1], "--method", "spherical", "-o", sys.argv[1] + ".glb"]
-from texprep.cli import UNUSED_NUMPY, main
-try:
-    main()  # imports scipy: the measure's chart search
+from texprep.cli import UNUSED_NUMPY, entry, main
+
+def report():  # after the command (in entry's quick exit, or after main returns)
+    state = {n: type(sys.modules[n]).__name__ for n in UNUSED_NUMPY}
+    import numpy as np
+    from numpy.testing import assert_array_equal
+    assert_array_equal(np.ma.masked_invalid(np.array([1.0, np.nan])).mask, [False, True])
+    import numpy.f2py
+    state_after = {n: type(sys.modules[n]).__name__ for n in UNUSED_NUMPY}
+    print(json.dumps({"scipy": "scipy.sparse.csgraph" in sys.modules, "during": state, "after": state_after,
+                      "f2py": hasattr(numpy.f2py, "run_main")}))
+
+sys.argv = ["texprep", "unwrap", model, "--method", "spherical", "-o", model + ".glb"]
+if mode == "entry":  # the texprep process
+    atexit.register(report)
+    entry()
+try:  # the command line as a function, as an in-process caller runs it
+    main()
 except SystemExit as exc:
     assert exc.code == 0, exc.code
-state = {n: type(sys.modules[n]).__name__ for n in UNUSED_NUMPY}
-import numpy as np
-from numpy.testing import assert_array_equal
-assert_array_equal(np.ma.masked_invalid(np.array([1.0, np.nan])).mask, [False, True])
-import numpy.f2py
-state_after = {n: type(sys.modules[n]).__name__ for n in UNUSED_NUMPY}
-print(json.dumps({"scipy": "scipy.sparse.csgraph" in sys.modules, "during": state, "after": state_after,
-                  "f2py": hasattr(numpy.f2py, "run_main")}))
+report()
 """
 
 
 def test_numpy_modules_no_command_uses_load_on_first_use(tmp_path, data_dir):
-    """defer_unused_numpy: a command that imports scipy leaves numpy.testing and f2py unrun;
-    they work in full when used; one imported before the command is left as it is."""
+    """defer_unused_numpy: the texprep process (entry), which imports scipy, leaves numpy.testing
+    and f2py unrun; they work in full when used; one imported before is left as it is; main(),
+    the command line run in a caller's process, defers nothing."""
     model = tmp_path / "gazebo.obj"
     model.write_bytes((data_dir / "models" / "gazebo.obj").read_bytes())
 
-    def run(*preload: str) -> dict:
-        out = subprocess.run([sys.executable, "-c", DEFERRED, str(model), *preload], capture_output=True, text=True,
-                             timeout=120, check=True)
+    def run(mode: str, *preload: str) -> dict:
+        out = subprocess.run([sys.executable, "-c", DEFERRED, mode, str(model), *preload], capture_output=True,
+                             text=True, timeout=120, check=True)
         (tmp_path / "gazebo.obj.glb").unlink()
         return json.loads(out.stdout.strip().splitlines()[-1])
 
-    got = run()
+    got = run("entry")
     assert got["scipy"] and got["f2py"]
     assert set(got["during"].values()) == {"_LazyModule"}
     assert set(got["after"].values()) == {"module"}
-    kept = run("numpy.f2py")  # already imported: a real module all along
+    kept = run("entry", "numpy.f2py")  # already imported: a real module all along
     assert kept["during"] == {"numpy.testing": "_LazyModule", "numpy.f2py": "module"}
+    in_process = run("main")
+    assert in_process["scipy"] and set(in_process["during"].values()) == {"module"}

@@ -81,12 +81,13 @@ def main() -> None:
     """The command line as a function: runs ``sys.argv`` and raises SystemExit like any click app."""
     small_pages()
     keep_freed_memory()
-    defer_unused_numpy()
     app(prog_name="texprep")
 
 
 def entry() -> None:
-    """The ``texprep`` process: ``main``, then a quick exit (``quick_exit``)."""
+    """The ``texprep`` process: ``main``, then a quick exit (``quick_exit``); numpy's unused
+    modules deferred first, which only a process of our own should do to its module table."""
+    defer_unused_numpy()
     try:
         main()
     except SystemExit as exc:
