@@ -266,7 +266,8 @@ def test_the_jobs_bake_error_is_the_displace_stages(baked):
 
 def test_the_displaced_surface_measures_as_the_baked_one(baked, data_dir, tmp_path):
     """The job measures the displaced surface's L2 on displace's output, beside the stages after
-    it: tangents and weld move no corner's position or UV, so the written mesh gives the same."""
+    it: tangents copy vertices and weld merges only float32-equal ones, so the written mesh gives
+    the same figure here."""
     from texprep.bake_job import _l2_stretch
 
     cases = {pack: after for pack, (_, after, _) in baked.items()}

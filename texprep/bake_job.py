@@ -145,8 +145,9 @@ def bake_file(
         subdivided = registry.run(stages[split:at], unwrapped, run_ctx)
         # the bake error and the displaced surface's L2 (report figures) are measured beside the
         # stages: the error's reference (undisplaced) beside displace, the rest beside tangents,
-        # weld, textures and the glb's writing; tangents and weld move no corner's position or
-        # UV, so the displaced mesh measures as the baked one (tests/test_bake.py)
+        # weld, textures and the glb's writing; tangents copy vertices and weld merges only those
+        # equal as written (float32), so the displaced mesh measures as the baked one up to that
+        # rounding (equal on the test data: tests/test_bake.py)
         with ThreadPoolExecutor(2) as pool:
             ref_later = pool.submit(bake_reference, subdivided, stages[at].options.weld)
             displaced = registry.run([_unmeasured(stages[at])], subdivided, run_ctx)
