@@ -373,13 +373,15 @@ from texprep.ingest import ingest_pack
 def status(key):  # VmHWM, unlike ru_maxrss, is not inherited from the forking pytest process
     return next(int(l.split()[1]) * 1024 for l in open("/proc/self/status") if l.startswith(key))
 base = status("VmRSS")
-pack = ingest_pack(sys.argv[1], sys.argv[2])
+pack = ingest_pack(sys.argv[1], sys.argv[2], workers=json.loads(sys.argv[3]))
 print(json.dumps({"measured": status("VmHWM") - base}))
 """
 
 
 def test_budget_estimate_bounds_the_real_peak(tmp_path):
-    # the formula is an upper bound on what an ingest really holds (measured in a fresh process)
+    # the formula is an upper bound on what an ingest really holds (measured in a fresh process);
+    # two writers overlap by the scheduler's whim (95-177 MB on one pack), so the bound's tightness
+    # is judged on one writer, whose peak repeats to the page
     rng = np.random.default_rng(0)
     n = 2048
     cases = {
@@ -394,14 +396,17 @@ def test_budget_estimate_bounds_the_real_peak(tmp_path):
         pack.mkdir()
         for fn, arr in files.items():
             imageio.write(pack / fn, arr, compression=1)
-        with open_pack(pack, 1 << 40) as (kind, fl):
-            estimate = plan_pack(pack, kind, fl).peak_memory
-        res = subprocess.run([sys.executable, "-c", MEASURE, str(pack), str(tmp_path / f"out_{name}")],
-                             capture_output=True, text=True, timeout=TIMEOUT)
-        assert res.returncode == 0, res.stderr
-        measured = json.loads(res.stdout)["measured"]
-        assert measured <= estimate, (name, measured, estimate)
-        assert estimate < 4 * measured, (name, measured, estimate)  # a bound, not a refusal of everything
+        for workers in (None, 1):
+            with open_pack(pack, 1 << 40) as (kind, fl):
+                estimate = plan_pack(pack, kind, fl, workers=workers).peak_memory
+            out = tmp_path / f"out_{name}_{workers}"
+            res = subprocess.run([sys.executable, "-c", MEASURE, str(pack), str(out), json.dumps(workers)],
+                                 capture_output=True, text=True, timeout=TIMEOUT)
+            assert res.returncode == 0, res.stderr
+            measured = json.loads(res.stdout)["measured"]
+            assert measured <= estimate, (name, workers, measured, estimate)
+            if workers == 1:  # a bound, not a refusal of everything
+                assert estimate < 3 * measured, (name, measured, estimate)
 
 
 def test_max_memory_option_is_parsed_and_checked(tmp_path):
