@@ -379,9 +379,10 @@ print(json.dumps({"measured": status("VmHWM") - base}))
 
 
 def test_budget_estimate_bounds_the_real_peak(tmp_path):
-    # the formula is an upper bound on what an ingest really holds (measured in a fresh process);
-    # two writers overlap by the scheduler's whim (95-177 MB on one pack), so the bound's tightness
-    # is judged on one writer, whose peak repeats to the page
+    # the formula is an upper bound on what an ingest really holds (measured in a fresh process).
+    # The real peak moves with thread timing and malloc's reuse (arm: 95-177 MB with two writers,
+    # 70-123 MB with one), so tightness is judged on one writer, whose floor is the largest decode
+    # (the 2048^2 RGBA16 roughness alone holds 65 MiB, OIIO's buffer and ours): at most 3.4x
     rng = np.random.default_rng(0)
     n = 2048
     cases = {
@@ -406,7 +407,7 @@ def test_budget_estimate_bounds_the_real_peak(tmp_path):
             measured = json.loads(res.stdout)["measured"]
             assert measured <= estimate, (name, workers, measured, estimate)
             if workers == 1:  # a bound, not a refusal of everything
-                assert estimate < 3 * measured, (name, measured, estimate)
+                assert estimate < 4 * measured, (name, measured, estimate)
 
 
 def test_max_memory_option_is_parsed_and_checked(tmp_path):
