@@ -316,18 +316,18 @@ def _source_file(pack: MaterialPack, tmap: TextureMap, folder: Path) -> TextureM
 
 def _reencode(tmap: TextureMap, options: TexturesOptions, folder: Path) -> TextureMap:
     """One map resized and encoded into ``folder`` (named by its content and the options)."""
-    import hashlib
-    import io
-
-    from PIL import Image
-
-    from texprep.atomic import write_bytes
-    from texprep.ingest import imageio
-
     big = options.max_size is not None and max(tmap.width, tmap.height) > options.max_size
     fmt = options.format or ("png" if big else None)
     if fmt is None:
         return tmap
+    import hashlib
+    import io
+
+    from PIL import Image  # only here: Pillow's import is 0.02 s of a bake that embeds maps as they are
+
+    from texprep.atomic import write_bytes
+    from texprep.ingest import imageio
+
     pixels, _ = imageio.read(tmap.path)
     if pixels.dtype != np.uint8:  # glb textures are 8-bit for jpeg/webp; png keeps 8 too (web viewers)
         pixels = (np.clip(pixels.astype(np.float64) / (65535.0 if pixels.dtype == np.uint16 else 1.0), 0, 1)
