@@ -29,15 +29,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import best_of, installed_like_env, machine_reference
+from timing import best_of, installed_like_env, machine_reference, reset_peak, status_mb
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 BLENDER_S, BLENDER_TRIS, BLENDER_MB = 3.42, 480_000, 51.8  # issue 9, Blender 5.0 on the lead's machine
 
 
-def _rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _ours(model: str, pack: str, scheme: str, geometry_only: bool, repeat: int, q) -> None:
@@ -50,14 +48,14 @@ def _ours(model: str, pack: str, scheme: str, geometry_only: bool, repeat: int, 
     rest = [registry.make("subdivide", level=3, scheme=scheme)]
     if not geometry_only:
         rest += [registry.make("displace"), registry.make("tangents")]
-    base = _rss_mb()
+    base = reset_peak()
     out = {}
 
     def go():
         out["a"] = registry.run(rest, head, ctx)
 
     t = best_of(go, repeat)
-    q.put({"s": t, "mb": _rss_mb() - base, "faces": out["a"].mesh.n_faces})
+    q.put({"s": t, "mb": status_mb("VmHWM") - base, "faces": out["a"].mesh.n_faces})
 
 
 def _meshlab(model: str, scheme: str, repeat: int, q) -> None:
@@ -66,7 +64,7 @@ def _meshlab(model: str, scheme: str, repeat: int, q) -> None:
     from texprep.geometry.io import load_mesh
 
     mesh = load_mesh(model)
-    base = _rss_mb()
+    base = reset_peak()
     out = {}
 
     def go():
@@ -77,7 +75,7 @@ def _meshlab(model: str, scheme: str, repeat: int, q) -> None:
         out["f"] = ms.current_mesh().face_number()
 
     t = best_of(go, repeat)
-    q.put({"s": t, "mb": _rss_mb() - base, "faces": out["f"]})
+    q.put({"s": t, "mb": status_mb("VmHWM") - base, "faces": out["f"]})
 
 
 JOB_ARGS = ["--method", "atlas", "--subdivide", "auto", "--max-faces", "480000"]

@@ -6,7 +6,9 @@
    per converted map, one after the other (plus a copy of each passed-through file).
 
 Run: python benchmarks/bench_ingest.py [--size 4096] [--repeat 3]
-Each side runs as its own child process; wall time and the child's peak RSS come from wait4().
+Each side runs as its own child process; wall time and the child's own peak RSS come from
+wait4() in a small forking wrapper (timing.run_with_peak: a direct child's ru_maxrss would start at
+this script's peak, which holds the generated 4k maps).
 Sides are interleaved so machine load hits them alike: note the load average printed.
 """
 
@@ -22,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import run_with_peak
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -100,13 +103,10 @@ def run_all(cmds: list[list[str]]) -> tuple[float, float]:
 
 def run(cmd: list[str]) -> tuple[float, float]:
     """(wall seconds, peak RSS MiB) of one child process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    if status != 0:
-        sys.exit(f"failed: {' '.join(cmd)}\n{proc.stderr.read().decode()}")
-    return wall, usage.ru_maxrss / 1024.0
+    wall, mb, proc = run_with_peak(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    if proc.returncode != 0:
+        sys.exit(f"failed: {' '.join(cmd)}\n{proc.stderr.decode()}")
+    return wall, mb
 
 
 def main() -> None:

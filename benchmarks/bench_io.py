@@ -26,10 +26,10 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import run_with_peak
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("TEXPREP_DATA", ROOT.parent / "shared" / "data")) / "models"
@@ -38,7 +38,7 @@ TEXPREP = str(Path(PY).with_name("texprep"))
 
 # one read in a child: prints {"best": s, "extra_mb": peak RSS above the post-import RSS, ...}
 CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 import numpy as np
 from texprep.cli import keep_freed_memory, small_pages
 small_pages(); keep_freed_memory()  # as the command's process does, for both readers
@@ -54,19 +54,20 @@ else:
         m = trimesh.load(path, process=False, force="mesh")
         uv = getattr(m.visual, "uv", None)
         return [m.vertices, m.faces, m.vertex_normals, uv]
-def rss_mb():
+def status_mb(key):
     with open("/proc/self/status") as fh:
         for line in fh:
-            if line.startswith("VmRSS"):
+            if line.startswith(key):
                 return int(line.split()[1]) / 1024
-base = rss_mb()
+open("/proc/self/clear_refs", "w").write("5")  # VmHWM from here: the imports' own peak is not the read's
+base = status_mb("VmRSS")
 best = float("inf")
 for i in range(repeat):
     t0 = time.perf_counter()
     arrays = read()
     best = min(best, time.perf_counter() - t0)
-    if i == 0:
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    if i == 0:  # VmHWM: ru_maxrss would start at the benchmark's own RSS (it survives exec)
+        peak = status_mb("VmHWM")
         size = sum(a.nbytes for a in arrays if a is not None) / 2**20
         n_tri = len(arrays[1])
     del arrays
@@ -181,13 +182,11 @@ def timed_command(args: list[str], repeat: int) -> tuple[float, float]:
     """(best wall time in s, peak RSS in MB) of a command run ``repeat`` times."""
     best, peak = float("inf"), 0.0
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        pid = subprocess.Popen(args, stdout=subprocess.DEVNULL)
-        _, status, usage = os.wait4(pid.pid, 0)
-        best = min(best, time.perf_counter() - t0)
-        if os.waitstatus_to_exitcode(status) != 0:
+        wall, mb, proc = run_with_peak(args, stdout=subprocess.DEVNULL)
+        best = min(best, wall)
+        if proc.returncode != 0:
             raise SystemExit(f"{' '.join(args)} failed")
-        peak = max(peak, usage.ru_maxrss / 1024)
+        peak = max(peak, mb)
     return best, peak
 
 
@@ -195,13 +194,18 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--keep", help="write the 1.1M files here and keep them (reused if present)")
+    ap.add_argument("--build-only", help=argparse.SUPPRESS)  # the child that writes the 1.1M files
     args = ap.parse_args()
+    if args.build_only:
+        build_big(args.build_only)
+        return
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (2 cores, shared)")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(args.keep or tmp)
         big = {k: folder / f"bunny-1m.{k}" for k in ("obj", "ply", "glb")}
-        if not all(p.exists() for p in big.values()):
-            big = build_big(folder)
+        if not all(p.exists() for p in big.values()):  # in a child: this process stays small, as
+            # its children's ru_maxrss (the commands' peaks below) starts at its RSS
+            subprocess.run([PY, __file__, "--build-only", str(folder)], check=True)
         files = [DATA / "max-planck.obj", DATA / "stanford-bunny.obj", DATA / "igea.ply",
                  big["obj"], big["ply"], big["glb"]]
         print(f"{'file':<22}{'MB':>6}{'tris':>11} | {'texprep s':>9} {'x arrays':>8} | "

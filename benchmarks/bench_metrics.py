@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
-import resource
 import sys
 import time
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
-from timing import best_of
+from timing import best_of, reset_peak, status_mb
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -43,8 +42,6 @@ def uv_sphere(n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pos, idx, uv
 
 
-def _rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 
@@ -72,7 +69,7 @@ def _ours(n_faces: int, repeat: int, queue) -> None:
 
     pos, idx, uv = uv_sphere(n_faces)
     measure(*uv_sphere(2000))  # import and warm up outside the timing
-    base = _rss_mb()
+    base = reset_peak()
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -82,7 +79,7 @@ def _ours(n_faces: int, repeat: int, queue) -> None:
     out = measure(pos, idx, uv)
     peak = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
-    queue.put((len(idx), min(times), peak, _rss_mb() - base, out["angle"]["mean"]))
+    queue.put((len(idx), min(times), peak, status_mb("VmHWM") - base, out["angle"]["mean"]))
 
 
 def _pymeshlab(n_faces: int, repeat: int, queue) -> None:
@@ -91,7 +88,7 @@ def _pymeshlab(n_faces: int, repeat: int, queue) -> None:
     pos, idx, uv = uv_sphere(n_faces)
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(pos, idx.astype(np.int32), v_tex_coords_matrix=uv))
-    base = _rss_mb()
+    base = reset_peak()
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -99,7 +96,7 @@ def _pymeshlab(n_faces: int, repeat: int, queue) -> None:
         ms.compute_scalar_by_aspect_ratio_per_face(metric="Texture Area Distortion")
         q = ms.current_mesh().face_scalar_array()
         times.append(time.perf_counter() - t0)
-    queue.put((len(idx), min(times), float("nan"), _rss_mb() - base, float(np.mean(q))))
+    queue.put((len(idx), min(times), float("nan"), status_mb("VmHWM") - base, float(np.mean(q))))
 
 
 def _run(target, n_faces: int, repeat: int):

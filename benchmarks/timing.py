@@ -1,8 +1,9 @@
-"""Shared by the benchmark scripts: best-of-N wall time."""
+"""Shared by the benchmark scripts: best-of-N wall time, a machine yardstick, peak memory."""
 
 from __future__ import annotations
 
 import functools
+import subprocess
 import time
 from collections.abc import Callable
 
@@ -44,3 +45,58 @@ def machine_reference(repeat: int = 5) -> float:
         subprocess.run([sys.executable, "-c", "import numpy"], check=True)
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def status_mb(key: str) -> float:
+    """This process's /proc/self/status entry in MiB: VmRSS now, VmHWM its own peak. Not
+    ru_maxrss: Linux carries the spawning process's peak across exec into it."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) / 1024
+    raise KeyError(key)
+
+
+def reset_peak() -> float:
+    """Reset this process's peak-RSS counter (VmHWM) and return its RSS now, in MiB: the base a
+    step's VmHWM is read against, so what the setup held at its own peak does not count."""
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")
+    return status_mb("VmRSS")
+
+
+# forks (a fresh small process, so the exec'd command's ru_maxrss is its own, not the benchmark's
+# peak, which exec would carry over), runs argv[2:] and writes {"s", "mb", "rc"} to argv[1]
+_PEAK = r"""
+import json, os, sys, time
+t0 = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    try:
+        os.execvp(sys.argv[2], sys.argv[2:])
+    finally:
+        os._exit(127)
+_, status, usage = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as fh:
+    json.dump({"s": time.perf_counter() - t0, "mb": usage.ru_maxrss / 1024,
+               "rc": os.waitstatus_to_exitcode(status)}, fh)
+"""
+
+
+def run_with_peak(cmd: list[str], **kw) -> tuple[float, float, subprocess.CompletedProcess]:
+    """(wall s, peak RSS MiB, the finished process) of ``cmd``, its peak its own (_PEAK)."""
+    import json
+    import os
+    import sys
+    import tempfile
+
+    fd, path = tempfile.mkstemp(suffix=".json")
+    os.close(fd)
+    try:
+        proc = subprocess.run([sys.executable, "-c", _PEAK, path, *cmd], **kw)
+        with open(path) as fh:
+            got = json.load(fh)
+    finally:
+        os.unlink(path)
+    proc.returncode = got["rc"]
+    return got["s"], got["mb"], proc
