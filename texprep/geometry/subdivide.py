@@ -61,8 +61,8 @@ def dense_groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] |
     m = int(key.max()) + 1
     if m > len(key) or not np.bincount(key, minlength=m).all():
         return None
-    first = np.empty(m, np.intp)
-    first[key[::-1]] = np.arange(len(key) - 1, -1, -1)  # the last assignment wins: the first index
+    first = np.full(m, len(key), np.intp)
+    np.minimum.at(first, key, np.arange(len(key)))  # the first index of each id (numpy orders no repeated assignment)
     return np.arange(m, dtype=key.dtype), first, np.asarray(key, np.intp)
 
 
