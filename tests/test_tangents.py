@@ -302,3 +302,20 @@ def test_threaded_path_gives_the_same_corners(make, monkeypatch):
     np.testing.assert_array_equal(threaded_map, single_map)
     np.testing.assert_array_equal(threaded_out.tangents, single_out.tangents)
     np.testing.assert_array_equal(threaded_out.indices, single_out.indices)
+
+
+def test_a_split_carries_every_per_vertex_field(data_dir):
+    """compute_tangents on an unwrapped mesh (seam map, second UV set) that splits vertices:
+    uvs1 and source_vertex follow the vertex map like positions do (they raised before)."""
+    import texprep
+    from texprep.geometry.io import load_mesh
+    from texprep.unwrap_job import unwrap
+
+    mesh = unwrap(load_mesh(data_dir / "models" / "max-planck.obj"), "spherical", tangents=False).mesh
+    assert mesh.source_vertex is not None
+    mesh = mesh.replace(uvs1=mesh.uvs[:, ::-1].copy())
+    out, vmap = compute_tangents_with_map(mesh)
+    assert out.n_vertices > mesh.n_vertices  # the spherical seam splits some
+    assert np.array_equal(out.source_vertex, mesh.source_vertex[vmap])
+    assert np.array_equal(out.uvs1, mesh.uvs1[vmap]) and np.array_equal(out.uvs, mesh.uvs[vmap])
+    assert texprep.compute_tangents(mesh).n_vertices == out.n_vertices

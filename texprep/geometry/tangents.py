@@ -67,13 +67,14 @@ def compute_tangents_with_map(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
         tangents[unused, 3] = 1.0
     if len(vmap) == mesh.n_vertices:  # nothing split: vmap is the identity
         out = mesh.replace(tangents=_frozen(tangents))
-    else:
+    else:  # every per-vertex field follows the split (a second UV set, the seam map)
+        def take(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else _frozen(np.take(a, vmap, axis=0))
+
         out = mesh.replace(
-            positions=_frozen(np.take(mesh.positions, vmap, axis=0)),
-            normals=_frozen(np.take(mesh.normals, vmap, axis=0)),
-            uvs=_frozen(np.take(mesh.uvs, vmap, axis=0)),
-            indices=_frozen(new_index),
-            tangents=_frozen(tangents),
+            positions=take(mesh.positions), normals=take(mesh.normals), uvs=take(mesh.uvs),
+            uvs1=take(mesh.uvs1), source_vertex=take(mesh.source_vertex),
+            indices=_frozen(new_index), tangents=_frozen(tangents),
         )
     return out, vmap
 

@@ -22,13 +22,8 @@ def tangents(asset: Asset | None, options: TangentsOptions, ctx: RunContext) -> 
 
     need_mesh(asset, "tangents")
     mesh = asset.mesh
-    # the per-vertex fields compute_tangents_with_map does not know follow its vertex map
-    bare = mesh.replace(uvs1=None, source_vertex=None, tangents=None)
-    out, tmap = compute_tangents_with_map(bare)
-    before = mesh.source_vertex
-    out = out.replace(
-        uvs1=None if mesh.uvs1 is None else mesh.uvs1[tmap],
-        source_vertex=tmap if before is None else before[tmap],
-    )
+    out, tmap = compute_tangents_with_map(mesh)  # uvs1 and source_vertex follow its vertex map
+    if mesh.source_vertex is None:  # then the map itself says which vertex each copies
+        out = out.replace(source_vertex=tmap)
     meta = {"source_vertex": out.source_vertex, "tangent_split_vertices": out.n_vertices - mesh.n_vertices}
     return asset.replace(mesh=out, meta=meta)
