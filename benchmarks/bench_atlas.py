@@ -31,16 +31,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import status_mb
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-
-
-def _peak_mb() -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 def _child(path: str, method: str, queue) -> None:
@@ -74,7 +68,7 @@ def _child(path: str, method: str, queue) -> None:
     queue.put({
         "seconds": seconds, "l2": r["l2_stretch"], "linf": r["linf_stretch"], "charts": charts,
         "seam": r["seam_length"], "packing": r["packing_efficiency"], "flips": r["flipped_faces"],
-        "peak_mb": _peak_mb(), "faces": m.n_faces,
+        "peak_mb": status_mb("VmHWM"), "faces": m.n_faces,
     })  # fmt: skip
 
 

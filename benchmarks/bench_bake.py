@@ -36,8 +36,6 @@ sys.path.insert(0, str(REPO))
 BLENDER_S, BLENDER_TRIS, BLENDER_MB = 3.42, 480_000, 51.8  # issue 9, Blender 5.0 on the lead's machine
 
 
-
-
 def _ours(model: str, pack: str, scheme: str, geometry_only: bool, repeat: int, q) -> None:
     from texprep import registry
     from texprep.context import RunContext

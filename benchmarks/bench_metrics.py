@@ -42,9 +42,6 @@ def uv_sphere(n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pos, idx, uv
 
 
-
-
-
 def _stages(n_faces: int, repeat: int, queue) -> None:
     from texprep.metrics import charts
     from texprep.metrics.distortion import _analyse, _summary

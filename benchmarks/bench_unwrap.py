@@ -25,22 +25,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import reset_peak, status_mb
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-
-
-def _status_mb(field: str) -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith(field + ":"):
-            return int(line.split()[1]) / 1024.0
-    raise KeyError(field)
-
-
-def _reset_peak() -> float:
-    """Reset the kernel's peak-RSS counter (VmHWM) and return the current RSS in MB."""
-    Path("/proc/self/clear_refs").write_text("5")
-    return _status_mb("VmRSS")
 
 
 def _child(npz: str, task: str, queue) -> None:
@@ -56,7 +44,7 @@ def _child(npz: str, task: str, queue) -> None:
 
         prepared = unwrap(mesh, "spherical", tangents=(task == "glb"))
         split = prepared.mesh
-    base = _reset_peak()
+    base = reset_peak()
     t0 = time.perf_counter()
     if task == "raw-xatlas":
         import xatlas
@@ -76,7 +64,7 @@ def _child(npz: str, task: str, queue) -> None:
     else:
         uw.project(mesh, uw.UnwrapOptions(method=task), ctx=RunContext(isolate=False))
     dt = time.perf_counter() - t0
-    peak = _status_mb("VmHWM") - base  # what the step added on top of the loaded inputs
+    peak = status_mb("VmHWM") - base  # what the step added on top of the loaded inputs
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0  # isolated xatlas
     queue.put((dt, peak + child))
 

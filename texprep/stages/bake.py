@@ -320,10 +320,11 @@ def _reencode(tmap: TextureMap, options: TexturesOptions, folder: Path) -> Textu
     fmt = options.format or ("png" if big else None)
     if fmt is None:
         return tmap
+    # imported only here: Pillow's import is 0.02 s of a bake that embeds the maps as they are
     import hashlib
     import io
 
-    from PIL import Image  # only here: Pillow's import is 0.02 s of a bake that embeds maps as they are
+    from PIL import Image
 
     from texprep.atomic import write_bytes
     from texprep.ingest import imageio
