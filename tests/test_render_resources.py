@@ -82,3 +82,25 @@ def test_dark_albedo_keeps_its_level_in_the_8_bit_g_buffer(tmp_path):
         levels.append(to_linear(centre).mean())
     for want, got in zip((0.002, 0.004), levels, strict=True):
         assert abs(got - want) < 0.25 * want  # the furnace: radiance = albedo x 1
+
+
+def test_a_frame_never_loses_its_own_buffers_past_the_budget(env, tmp_path, monkeypatch):
+    # issue 22 B9: past the budget, the lookups of one frame released that frame's index buffer
+    mesh = sphere(3)
+    want = {m: render(mesh, env, RenderOptions(mode=m, size=64), cache_dir=tmp_path).image for m in ("pbr", "normals")}
+    resources.clear()
+    monkeypatch.setattr(resources, "BUDGET", 1)  # every entry is past it
+    for mode, image in want.items():
+        assert np.array_equal(render(mesh, env, RenderOptions(mode=mode, size=64), cache_dir=tmp_path).image, image)
+    assert not resources._entries and not resources._pinned  # the budget holds again after the frame
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [4096, 8192])
+def test_a_frame_larger_than_the_budget_renders(env, tmp_path, size):
+    mesh = sphere(3)
+    image = render(mesh, env, RenderOptions(size=size, samples=0), cache_dir=tmp_path).image
+    assert image.shape == (size, size, 3)
+    centre = image[size // 2 - 4:size // 2 + 4, size // 2 - 4:size // 2 + 4]
+    assert centre.std() < 40 and image.std() > 5  # the sphere is drawn, not a blank target
+    assert resources._total <= resources.BUDGET  # the frame's targets did not outlive it

@@ -230,9 +230,7 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
            timings: dict | None = None) -> Frame:
     """Draw ``target`` as ``options`` say; ``face_colors`` (F, 3) in [0, 1] for mode "faces";
     ``timings`` receives the seconds of each pbr pass (texprep.render.deferred.render_pbr)."""
-    import moderngl
-
-    from texprep.render import gl
+    from texprep.render import resources
 
     asset = target if isinstance(target, Asset) else Asset(target)
     mesh = asset.mesh
@@ -246,6 +244,16 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
         raise InputError("mode faces needs one colour per face", mesh.name)
     if options.mode == "pbr" and env is None:
         raise InputError("a pbr render needs an environment")
+    with resources.frame():  # nothing this frame holds is released before it is drawn
+        return _draw(asset, env, options, ibl, cache_dir, face_colors, timings)
+
+
+def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors, timings) -> Frame:
+    import moderngl
+
+    from texprep.render import gl
+
+    mesh = asset.mesh
     ctx = gl.context()
     light = (ibl or _lighting(env, cache_dir)) if options.mode == "pbr" else None  # its own passes first
     if options.mode in ("pbr", "normals"):
@@ -285,9 +293,6 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
         ctx.disable(moderngl.CULL_FACE)
         for o in frame_objects:
             o.release()
-        from texprep.render import resources
-
-        resources.trim()
     return _finish(data, options)
 
 
