@@ -82,11 +82,20 @@ def write_webp(path: str | Path, images: list[np.ndarray], fps: float = 12.0) ->
     return Path(path)
 
 
+MAX_TURNTABLE = 720  # frames: one every half degree
+
+
+def check_turntable(turntable: object) -> int:
+    """``turntable`` as a frame count, refused before anything is built (issue 22, B10)."""
+    if isinstance(turntable, bool) or not isinstance(turntable, int) or not 0 <= turntable <= MAX_TURNTABLE:
+        raise InputError(f"turntable must be a whole number of frames in [0, {MAX_TURNTABLE}], got {turntable}")
+    return turntable
+
+
 def frames(asset: Asset, env: Environment | None, options: RenderOptions, turntable: int = 0, *,
            cache_dir=None) -> list[Frame]:
     """One frame, or ``turntable`` frames at even azimuth steps from the camera's."""
-    if turntable < 0 or turntable > 720:
-        raise InputError(f"turntable must be a number of frames in [0, 720], got {turntable}")
+    check_turntable(turntable)
     if not turntable:
         return [render(asset, env, options, cache_dir=cache_dir)]
     from dataclasses import replace
@@ -113,7 +122,7 @@ def render_file(model: str | Path, output: str | Path, options: RenderOptions, *
     from texprep.ownership import check_output_file
     from texprep.render import gl
 
-    output = Path(output)
+    output, turntable = Path(output), check_turntable(turntable)
     if output.suffix.lower() != ".png":
         raise InputError("output must end in .png", output)
     inputs = [model] + ([env] if env is not None else [])
