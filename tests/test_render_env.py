@@ -78,3 +78,29 @@ def test_a_folder_without_six_faces_is_one_line(tmp_path):
     (tmp_path / "posx.png").write_bytes(b"")
     with pytest.raises(InputError, match="six faces"):
         envmod.load_environment(tmp_path)
+
+
+def _hdr(path, pixels):
+    import OpenImageIO as oiio
+
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.FLOAT))
+    out.write_image(np.ascontiguousarray(pixels, np.float32))
+    out.close()
+    return path
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 2), (2, 3)])
+def test_a_tiny_environment_is_a_valid_one_and_renders(tmp_path, shape):
+    # issue 22 B11: a 1x1 map (a uniform environment) failed as "internal: ValueError"
+    from render_scenes import sphere
+
+    from texprep.render.scene import RenderOptions, render
+
+    path = _hdr(tmp_path / "tiny.hdr", np.full((*shape, 3), 0.5, np.float32))
+    e = envmod.load_environment(path)
+    assert e.pixels.shape[0] >= 2 and e.pixels.shape[1] >= 4 and np.allclose(e.pixels, 0.5)
+    opts = RenderOptions(size=48)
+    got = render(sphere(3), e, opts, cache_dir=tmp_path).image.astype(int)
+    want = render(sphere(3), envmod.uniform_environment((0.5, 0.5, 0.5)), opts, cache_dir=tmp_path).image.astype(int)
+    assert np.abs(got - want).max() <= 3  # the same constant radiance, whatever the map's size

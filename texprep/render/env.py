@@ -100,7 +100,14 @@ def load_environment(path: str | Path) -> Environment:
         raise InputError(f"an equirectangular map is twice as wide as tall, this one is {w}x{h}", path)
     if not np.isfinite(px).all():
         raise InputError("the environment map holds NaN or infinite pixels", path)
-    return Environment(np.maximum(px, 0.0), path.name)
+    return Environment(_at_least_2x4(np.maximum(px, 0.0)), path.name)
+
+
+def _at_least_2x4(px: np.ndarray) -> np.ndarray:
+    """A map smaller than 2x4 (a 1x1 is a valid uniform environment) with its pixels repeated up to
+    that size, which the equirectangular lookups need (issue 22, B11)."""
+    h, w = px.shape[:2]
+    return np.repeat(np.repeat(px, -(-2 // h), axis=0), -(-4 // w), axis=1) if h < 2 or w < 4 else px
 
 
 def _linear(px: np.ndarray) -> np.ndarray:
