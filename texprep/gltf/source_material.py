@@ -221,15 +221,12 @@ def _suffix(data: bytes) -> str:
 
 
 def _texture_map(role: str, colorspace: str, data: bytes, path: Path, where: str, model: Path) -> TextureMap:
-    import io
+    from PIL import Image
 
-    from PIL import Image, UnidentifiedImageError
+    from texprep.images import open_encoded
 
-    try:
-        with Image.open(io.BytesIO(data)) as img:
-            width, height, mode = img.width, img.height, img.mode
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(f"material image {where} is not an image Pillow can read ({exc})", model) from None
+    with open_encoded(data, model, f"material image {where}") as img:  # the pixel budget, on the header
+        width, height, mode = img.width, img.height, img.mode
     try:
         path.write_bytes(data)
     except OSError as exc:  # full disk or unwritable temp folder: an environment fault, exit 2

@@ -16,8 +16,9 @@ import OpenImageIO as oiio
 
 from texprep.errors import InputError, TexprepError
 from texprep.gltf.gather import WEB_JPEG, jpeg_frame
+from texprep.images import MAX_PIXELS, check_pixels
 
-DEFAULT_MAX_PIXELS = 16384 * 16384  # larger headers are refused as likely decompression bombs
+DEFAULT_MAX_PIXELS = MAX_PIXELS  # texprep.images: one budget for every image texprep decodes
 DEFAULT_MAX_MEMORY = 8 << 30  # peak bytes one ingest may hold (budget.py): a third of 24 GB
 
 _BITS = {"uint8": 8, "uint16": 16, "half": 16, "float": 32, "double": 32}
@@ -142,12 +143,7 @@ def _open(path: Path, max_pixels: int) -> tuple[Any, ImageInfo]:
         )
         if info.width <= 0 or info.height <= 0 or info.channels <= 0:
             raise InputError(f"image header says {info.width}x{info.height}x{info.channels}", path)
-        if info.pixels > max_pixels:
-            raise InputError(
-                f"image is {info.width}x{info.height} = {info.pixels} pixels, over the limit of "
-                f"{max_pixels} (raise max_pixels if this is intended)",
-                path,
-            )
+        check_pixels(info.width, info.height, path, "image", max_pixels)
         check_complete(path, info.format)
     except BaseException:
         inp.close()
