@@ -106,7 +106,7 @@ def content_hash(path: str | Path) -> dict[str, Any]:
         digest = hashlib.sha256()
         files = folder_files(path)
         for rel, full in files:
-            digest.update(f"{rel}\0{file_sha256(full)}\n".encode())
+            digest.update(os.fsencode(f"{rel}\0{file_sha256(full)}\n"))  # a name need not be UTF-8
         return {"path": str(path), "kind": "folder", "sha256": digest.hexdigest(), "files": len(files)}
     return {"path": str(path), "kind": "file", "sha256": file_sha256(path)}
 

@@ -122,10 +122,28 @@ def _jpeg_frame(path: Path) -> tuple[int, int, int] | None:
         return jpeg_frame(fh.read(1 << 20))
 
 
+@contextlib.contextmanager
+def _utf8_name(path: Path) -> Iterator[str]:
+    """A name OpenImageIO can take for ``path``: its own, or a UTF-8 symlink to it when the file's
+    name is not valid UTF-8 (OIIO's Python binding refused it: TypeError, issue 22 B14)."""
+    name = str(path)
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        pass
+    else:
+        yield name
+        return
+    with tempfile.TemporaryDirectory(prefix="texprep-name-") as tmp:
+        link = os.path.join(tmp, "image" + "".join(c for c in path.suffix if c.isascii()))
+        os.symlink(os.path.abspath(os.fsencode(path)), os.fsencode(link))
+        yield link  # the file is opened (and stays open) before the link goes
+
+
 def _open(path: Path, max_pixels: int) -> tuple[Any, ImageInfo]:
     """An open ImageInput and the header facts, after every check a decode must pass."""
-    with _captured_stderr() as noise:
-        inp = oiio.ImageInput.open(str(path))
+    with _captured_stderr() as noise, _utf8_name(path) as name:
+        inp = oiio.ImageInput.open(name)
         err = "" if inp is not None else oiio.geterror()
     if inp is None:
         raise InputError(f"cannot read image header: {_first_line(err, *noise)}", path)
