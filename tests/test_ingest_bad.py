@@ -87,6 +87,26 @@ def case_zip_absolute(tmp_path, sample):
     return z, "abs.zip.*unsafe entry name '/etc/evil_diff_1k.png'"
 
 
+def _zip_of(tmp_path, sample, broken: str, data: bytes):
+    z = tmp_path / "z.zip"
+    with zipfile.ZipFile(z, "w") as zf:
+        for f in sorted(sample.iterdir()):
+            zf.writestr(broken if f.name == broken else f.name, data if f.name == broken else f.read_bytes())
+    return z
+
+
+def case_zip_corrupt_member(tmp_path, sample):
+    # issue 22 B15: reported as its temporary file (texprep-zip-XXXX/00001.png), not the member
+    z = _zip_of(tmp_path, sample, "sample_tiles_rough_256px.png", b"\x89PNG\r\n\x1a\n" + b"garbage" * 10)
+    return z, r"^[^ ]*z\.zip:sample_tiles_rough_256px\.png: cannot read image header"
+
+
+def case_zip_truncated_member(tmp_path, sample):
+    data = (sample / "sample_tiles_disp_256px.png").read_bytes()
+    z = _zip_of(tmp_path, sample, "sample_tiles_disp_256px.png", data[: len(data) // 2])
+    return z, r"^[^ ]*z\.zip:sample_tiles_disp_256px\.png: truncated PNG"
+
+
 def case_ambiguous(tmp_path, sample):
     (sample / "sample_tiles_roughness_256px.png").write_bytes((sample / "sample_tiles_rough_256px.png").read_bytes())
     return sample, "no rule to choose"
@@ -99,15 +119,17 @@ def case_not_a_pack(tmp_path, sample):
 
 
 CASES = [case_empty, case_unrecognised, case_truncated_png, case_truncated_jpeg, case_garbage,
-         case_bomb, case_zip_slip, case_zip_absolute, case_ambiguous, case_not_a_pack]
+         case_bomb, case_zip_slip, case_zip_absolute, case_zip_corrupt_member, case_zip_truncated_member,
+         case_ambiguous, case_not_a_pack]
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c.__name__[5:])
 def test_bad_input_raises_and_writes_nothing(case, tmp_path, sample):
     pack, pattern = case(tmp_path, sample)
     out = tmp_path / "out"
-    with pytest.raises(InputError, match=pattern):
+    with pytest.raises(InputError, match=pattern) as info:
         ingest_pack(pack, out)
+    assert "texprep-zip-" not in str(info.value)  # never a temporary file's name
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]  # no temp left over
 

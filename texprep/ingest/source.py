@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from texprep.errors import InputError
+from texprep.errors import InputError, TexprepError
 from texprep.ingest.naming import IMAGE_EXTS
 
 ZIP_MAX_MEMBERS = 10_000  # a texture pack has tens of files; a huge directory is hostile
@@ -166,6 +166,19 @@ def _dir_files(root: Path, exclude: Path | None = None) -> list[PackFile]:
     return files
 
 
+def _as_member(exc: TexprepError, files: list[PackFile]) -> TexprepError:
+    """``exc`` about an extracted member, told as "pack.zip:member" instead of its temporary file
+    (issue 22, B15); else ``exc`` itself."""
+    for f in files:
+        temp = str(f.path)
+        if f.path != Path() and (exc.path == temp or temp in exc.message):
+            path = f.label if exc.path == temp else exc.path
+            new = type(exc).__new__(type(exc))
+            TexprepError.__init__(new, exc.message.replace(temp, f.label), path)
+            return new
+    return exc
+
+
 @contextlib.contextmanager
 def open_pack(
     path: str | Path, max_bytes: int, exclude: str | Path | None = None, max_total: int = ZIP_MAX_TOTAL
@@ -180,7 +193,14 @@ def open_pack(
         yield "dir", _dir_files(path, None if exclude is None else Path(exclude))
     elif path.is_file() and zipfile.is_zipfile(path):
         with tempfile.TemporaryDirectory(prefix="texprep-zip-") as tmp:
-            yield "zip", _zip_files(path, Path(tmp), max_bytes, max_total)
+            files = _zip_files(path, Path(tmp), max_bytes, max_total)
+            try:
+                yield "zip", files
+            except TexprepError as exc:
+                relabelled = _as_member(exc, files)
+                if relabelled is exc:
+                    raise
+                raise relabelled from exc
     elif path.exists():
         raise InputError("not a folder or a .zip file", path)
     else:
