@@ -55,9 +55,27 @@ _CAUSE = {
 
 
 def os_error(exc: OSError, target: str | Path, doing: str = "cannot write") -> InputError:
-    """An OSError met while writing ``target``, as one line naming ``target`` (exit 2)."""
+    """An OSError met while writing ``target``, as one line naming ``target`` (exit 2).
+
+    The wording names the real problem (issue 22, B18): a parent that is a file (mkdir says
+    "File exists", open says ENOTDIR), a dangling symlink at the target (EEXIST), a symlink loop.
+    """
+    if exc.errno in (errno.EEXIST, errno.ENOTDIR):
+        parent = file_parent(target)
+        if parent is not None:
+            return InputError(f"{doing}: {parent} is a file, not a folder", target)
+        if exc.errno == errno.EEXIST and os.path.islink(target) and not os.path.exists(target):
+            return InputError(f"{doing}: it is a symlink to nothing; remove it or pick another output", target)
     cause = _CAUSE.get(exc.errno or -1) or exc.strerror or str(exc)
     return InputError(f"{doing}: {cause}", target)
+
+
+def file_parent(target: str | Path) -> Path | None:
+    """The nearest existing parent of ``target`` that is not a folder (a file, a dangling link)."""
+    for parent in Path(target).parents:  # as the user wrote it
+        if os.path.lexists(parent):
+            return None if os.path.isdir(parent) else parent
+    return None
 
 
 def _unicode_error(target: Path) -> InputError:

@@ -37,6 +37,28 @@ class MissingExtra(TexprepError):
         super().__init__(f"this needs the '{module}' package: pip install 'texprep[{extra}]'")
 
 
+def kind_of(path: str | Path) -> str:
+    """What is at ``path``, for an error that says what it is instead of what it is not:
+    "a folder", "a FIFO (named pipe)", "a symlink to nothing", "a symlink loop", ..."""
+    import errno
+    import os
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "a symlink to nothing" if os.path.islink(path) else "missing"
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a symlink loop"
+        if exc.errno == errno.ENOTDIR:
+            return "under a file, not a folder"
+        return f"unreadable ({exc.strerror})"
+    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"),
+             (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISREG, "a file"))
+    return next((name for test, name in kinds if test(mode)), "not a regular file")
+
+
 def require(module: str, extra: str):
     """Import an optional heavy dependency where it is used, with an error naming the extra."""
     import importlib

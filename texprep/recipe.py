@@ -21,7 +21,7 @@ from typing import Any
 from texprep import registry
 from texprep.batch.cell import Cell, RecipePlan
 from texprep.context import DEFAULT_TEMPLATE, RunContext
-from texprep.errors import InputError
+from texprep.errors import InputError, kind_of
 
 TOP_KEYS = ("name", "description", "output", "template", "inputs", "matrix", "settings", "stage")
 INPUT_KINDS = ("model", "sample", "pack")  # files, embedded sample models, texture packs
@@ -129,7 +129,9 @@ def _glob_inputs(kind: str, patterns: Any, base: Path) -> list[tuple[str, Path]]
             if not full.exists():
                 raise InputError(f"inputs.{kind}: {'model' if kind == 'model' else 'texture pack'} not found: {full}")
             if kind == "model" and not full.is_file():
-                raise InputError(f"inputs.model: {full} is a folder; give model files or a glob such as '{pattern}/*.obj'")
+                if full.is_dir():
+                    raise InputError(f"inputs.model: {full} is a folder; give model files or a glob such as '{pattern}/*.obj'")
+                raise InputError(f"inputs.model: {full} is {kind_of(full)}, not a model file")
             if kind == "pack" and not (full.is_dir() or full.suffix.lower() == ".zip"):
                 raise InputError(f"inputs.pack: {full} is neither a pack folder nor a .zip file")
             hits = [full]

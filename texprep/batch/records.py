@@ -7,6 +7,7 @@ one recipe give the same run.json apart from those keys.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from texprep import __version__
-from texprep.atomic import write_text
+from texprep.atomic import os_error, write_text
 from texprep.batch.cell import Cell
 from texprep.batch.hashing import file_sha256
 from texprep.errors import InputError
@@ -90,7 +91,13 @@ def read_previous(path: Path, *, overwrite: bool = False) -> dict[str, dict[str,
         return {}
     except IsADirectoryError:
         raise InputError("the run record must be a file, but a folder is there", path) from None
-    except (OSError, ValueError):
+    except (NotADirectoryError, PermissionError) as exc:  # a parent is a file; not "not a run record"
+        raise os_error(exc, path, "cannot read the run record") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise os_error(exc, path, "cannot read the run record") from None
+        doc = None
+    except ValueError:
         doc = None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or not isinstance(doc.get("cells"), list):
         if overwrite:

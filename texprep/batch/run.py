@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from texprep.atomic import os_error
 from texprep.batch.cell import Cell, RecipePlan
 from texprep.batch.hashing import input_hashes, load_cache, remember, save_cache
 from texprep.batch.records import (
@@ -99,7 +100,7 @@ def _lock(out_dir: Path) -> int | None:
         out_dir.mkdir(parents=True, exist_ok=True)
         fd = os.open(out_dir, os.O_RDONLY)
     except OSError as exc:
-        raise InputError(f"cannot use the output folder: {exc.strerror or exc}", out_dir) from None
+        raise os_error(exc, out_dir, "cannot use the output folder") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

@@ -4,12 +4,13 @@ Rules: docs/loading.md."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from texprep.errors import InputError, TexprepError
+from texprep.errors import InputError, TexprepError, kind_of
 from texprep.geometry.validate import check_file_size, check_geometry, check_indices, face_cross
 from texprep.types import Mesh
 
@@ -251,10 +252,10 @@ def load_mesh(path: str | Path, *, max_bytes: int | None = None) -> Mesh:
     non-finite mesh. OBJ and glTF go through texprep's own strict readers (docs/loading.md).
     """
     p = Path(path)
-    if not p.exists():
+    if not p.exists() and not os.path.lexists(p):
         raise InputError("file not found", p)
     if not p.is_file():
-        raise InputError("not a file", p)
+        raise InputError(f"not a file: it is {kind_of(p)}", p)
     ext = p.suffix.lower()
     if ext not in SUPPORTED:
         raise InputError(
