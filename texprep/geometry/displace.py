@@ -126,14 +126,35 @@ class Displaced:
     error: dict | None  # None when displace was asked not to measure
 
 
+MAX_RELIEF = 10.0  # the farthest a vertex may move, in model sizes (bounding-box diagonals)
+
+
+def check_relief(positions: np.ndarray, scale: float, midlevel: float, what: object = None) -> None:
+    """Refuse, before any work, a scale that moves vertices more than MAX_RELIEF model sizes or
+    out of float32 range (the glb's): 1e30 baked as "RMS inf", 1e300 printed numpy overflow
+    warnings first (issue 22, B22). The worst case of a height in [0, 1] is used."""
+    if not (math.isfinite(scale) and math.isfinite(midlevel)):
+        raise InputError(f"scale and midlevel must be finite, got {scale}, {midlevel}", what)
+    if not len(positions) or scale == 0:
+        return
+    lo, hi = positions.min(axis=0).astype(np.float64), positions.max(axis=0).astype(np.float64)
+    size = float(np.linalg.norm(hi - lo))
+    reach = abs(scale) * max(midlevel, 1.0 - midlevel)
+    far = float(np.abs(np.concatenate([lo, hi])).max()) + reach
+    if far >= float(np.finfo(np.float32).max) / 1e6:  # margin: normals and metrics square lengths
+        raise InputError(f"scale {scale:g} moves vertices out of float32 range (up to {reach:.3g} model units)", what)
+    if reach > MAX_RELIEF * size:
+        raise InputError(f"scale {scale:g} moves vertices up to {reach:.3g} model units, {reach / size:.3g} times "
+                         f"the model's size ({size:.3g}); at most {MAX_RELIEF:g} times is accepted", what)
+
+
 def displace(s: Subdivided, height: HeightMap, scale: float, midlevel: float, measure: bool = True) -> Displaced:
     """Displace ``s``'s welded vertices; seam copies average their heights (one rule).
 
     ``measure``: compute the bake error now (else ``error`` is None and ``bake_error`` can be
     called later on the same inputs, e.g. in a thread beside the next stages).
     """
-    if not (math.isfinite(scale) and math.isfinite(midlevel)):
-        raise InputError(f"displacement scale and midlevel must be finite, got {scale}, {midlevel}")
+    check_relief(s.positions, scale, midlevel)
     n = len(s.positions)
     base_normals = smooth_normals(s.positions, s.faces)
     h_uv = sample(height, s.uvs)

@@ -22,6 +22,7 @@ from texprep.types import Asset, MaterialPack, TextureMap
 DEFAULT_MAX_FACES = 1_000_000  # auto's cap when max_faces is not given
 DEFAULT_SCALE_PER_TILE = 0.02  # displacement amount when neither options nor manifest say: 2% of a tile
 DEFAULT_MIDLEVEL = 0.5
+MAX_SCALE = 1e30  # displacement scales at or past it leave float32 (3.4e38) once squared in metrics
 TEXTURE_FORMATS = ("png", "jpeg", "webp")
 GLB_ROLES = ("albedo", "arm", "normal")  # the maps gather embeds
 
@@ -110,8 +111,9 @@ class DisplaceOptions:
 
     def __post_init__(self) -> None:
         one_of("weld", self.weld, ("position", "source"))
-        if self.scale is not None and not np.isfinite(self.scale):
-            raise InputError(f"scale must be a finite number, got {self.scale!r}")
+        if self.scale is not None and not (np.isfinite(self.scale) and abs(self.scale) < MAX_SCALE):
+            raise InputError(f"scale must be a finite number of model units below {MAX_SCALE:g} "
+                             f"(a glb holds float32 positions), got {self.scale!r}")
         if self.midlevel is not None and not (np.isfinite(self.midlevel) and 0.0 <= self.midlevel <= 1.0):
             raise InputError(f"midlevel must be a number in [0, 1], got {self.midlevel!r}")
 
@@ -170,6 +172,7 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
         return asset.replace(mesh=mesh, meta={"notes": tuple(notes), "displacement": None, "bake_error": None,
                                               "source_vertex": mesh.source_vertex})
     scale, midlevel = displacement_amount(asset, options)
+    disp.check_relief(welded.positions, scale, midlevel, _label(asset))  # before any vertex moves
     try:
         height = disp.load_height(dmap.path, _source_depth(asset.material, dmap.bit_depth))
     except InputError as exc:  # name the user's file, not the ingested copy in the cache
