@@ -155,6 +155,23 @@ def subdivide_once(s: Subdivided, scheme: str = "midpoint") -> Subdivided:
     return Subdivided(pos, _split_faces(s.faces, slot_edge, n), uvs, _split_faces(s.uv_faces, uv_slot, na), uv_to_pos)
 
 
+BAKE_BYTES_PER_FACE = 600  # peak bytes of a bake (subdivide, displace, tangents, weld, glb) per final face
+BAKE_BASE_BYTES = 200 << 20  # the interpreter, numpy, the model and its maps (measured ~150 MiB)
+
+
+def check_memory(faces: int, levels: int) -> None:
+    """Refuse ``faces`` (after ``levels`` splits) when a bake's estimated peak does not fit in what
+    this process may still take (texprep.memory): it died as ``internal: MemoryError`` after a
+    minute at 7.45 GB instead (issue 22, B13). Figures: docs/bake.md, "Memory bound"."""
+    from texprep import memory
+
+    need = BAKE_BASE_BYTES + BAKE_BYTES_PER_FACE * faces
+    room = memory.available()
+    if room is not None and need > room[0]:
+        raise InputError(f"level {levels} makes {faces:,} faces, which needs about {memory.gib(need)} of memory; "
+                         f"this machine has {memory.gib(room[0])} {room[1]}: ask a lower level or fewer max_faces")
+
+
 def subdivide(s: Subdivided, levels: int, scheme: str = "midpoint") -> Subdivided:
     """``levels`` times ``subdivide_once`` (faces x 4**levels); InputError past MAX_FACES."""
     if scheme not in SCHEMES:
@@ -162,6 +179,7 @@ def subdivide(s: Subdivided, levels: int, scheme: str = "midpoint") -> Subdivide
     if len(s.faces) * 4**levels > MAX_FACES:
         raise InputError(f"level {levels} would make {len(s.faces) * 4**levels:,} faces from "
                          f"{len(s.faces):,}, over the limit of {MAX_FACES:,}: ask a lower level")
+    check_memory(len(s.faces) * 4**levels, levels)
     for _ in range(levels):
         s = subdivide_once(s, scheme)
     return s
