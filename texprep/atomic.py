@@ -433,6 +433,54 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
         _remove_tree(staging)
 
 
+@contextlib.contextmanager
+def atomic_files(targets: list[str | Path]) -> Iterator[list[Path]]:
+    """Yield one staged path per target (all in one folder); on success move every one in, each
+    replacing its target: a multi-file output (a turntable's frames) whole or not at all.
+
+    A failure while the files are written (a full disk) leaves every target as it was; one while
+    they are moved in takes back those moved so far and restores what they replaced. The caller
+    decides whether the targets may be replaced (texprep/ownership.py).
+    """
+    shown = [Path(t) for t in targets]
+    works = [Path(os.path.abspath(t)) for t in shown]
+    if not works or len({w.parent for w in works}) != 1 or len(set(works)) != len(works):
+        raise ValueError("atomic_files takes distinct targets in one folder")
+    for w, t in zip(works, shown, strict=True):
+        if w.is_dir():
+            raise InputError("output must be a file, not a folder", t)
+    for w in works[1:]:
+        recover(w)
+    with _staged(shown[0], works[0], "files") as (staging, _ident):
+        tmps = [staging / f"{i:05d}.new" for i in range(len(works))]  # fixed-length names: any target name fits
+        for tmp in tmps:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        yield tmps
+        _move_in(tmps, works, staging)
+        _remove_tree(staging)
+
+
+def _move_in(tmps: list[Path], works: list[Path], staging: Path) -> None:
+    moved: list[Path] = []
+    kept: list[tuple[Path, Path]] = []  # (the replaced file, now in staging; its target)
+    try:
+        for i, (tmp, work) in enumerate(zip(tmps, works, strict=True)):
+            if os.path.lexists(work):
+                old = staging / f"{i:05d}.old"
+                os.rename(work, old)
+                kept.append((old, work))
+            os.rename(tmp, work)
+            moved.append(work)
+    except BaseException:
+        for work in moved:
+            with contextlib.suppress(OSError):
+                os.unlink(work)
+        for old, work in kept:
+            with contextlib.suppress(OSError):
+                os.rename(old, work)
+        raise
+
+
 def write_bytes(target: str | Path, data: bytes) -> Path:
     with atomic_path(target) as tmp:
         tmp.write_bytes(data)

@@ -23,6 +23,7 @@ from typing import Any
 
 from texprep.atomic import MARKER, PROBE, os_error, read_marker, recover
 from texprep.errors import InputError
+from texprep.image_record import image_record
 
 RECORD = ".texprep-output.json"
 RECORD_SCHEMA = "texprep.output/1"
@@ -242,7 +243,7 @@ def check_output_file(target: str | Path, command: str, *, inputs: Iterable[str 
             raise InputError("output would write over an input (texprep never does); pick another -o", target)
     if overwrite:
         return
-    owned = glb_record(target) if target.suffix.lower() == ".glb" else None
+    owned = glb_record(target) if target.suffix.lower() == ".glb" else image_record(target)  # a stamped PNG/WebP
     if owned is None:
         raise InputError("output exists and texprep did not write it; pass --overwrite to replace it, or pick another -o", target)
     rec, intact = owned

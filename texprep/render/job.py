@@ -138,10 +138,10 @@ def render_file(model: str | Path, output: str | Path, options: RenderOptions, *
             raise InputError("the model has no UVs: a checker view needs them", model)
         shots = frames(asset, environ, options, turntable, cache_dir=cache_dir)
         figures = screen_figures(asset, options.camera, options.size) if metrics and asset.mesh.uvs is not None else None
-    for t, f in zip(targets, shots, strict=True):
-        write_png(t, f.image)
+    from texprep.render.output import write_frames
+
+    write_frames(targets, [f.image for f in shots], webp)  # one output: whole or not at all, stamped
     if webp is not None:
-        write_webp(webp, [f.image for f in shots])
         targets.append(webp)
     summary: dict[str, Any] = {"outputs": [str(t) for t in targets], "mode": options.mode, "size": options.size,
                                "camera": {"azimuth": options.camera.azimuth, "elevation": options.camera.elevation,
