@@ -43,7 +43,7 @@ def table_rows(row: dict[str, Any]) -> list[tuple[str, list[tuple[str, str]] | s
             out.append((cell["method"], cell["error"] or "failed"))
             continue
         vals = []
-        flagged = defects(cell["metrics"])
+        flagged = defects(cell["metrics"], row.get("overlap_rule", "unique"))
         for path, _label, better in COLUMNS:
             value = lookup(cell["metrics"], path)
             text = format_percent(value) if path in PERCENT else format_value(value)

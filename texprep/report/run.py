@@ -25,11 +25,13 @@ from texprep.errors import InputError
 from texprep.geometry.unwrap import METHODS, UnwrapOptions
 from texprep.report.best import (
     AS_IS,
+    OVERLAP_RULES,
     Measured,
     best_per_column,
     canonical_method,
     error_text,
     measure_method,
+    overlap_rule,
     recommend,
 )
 from texprep.types import Mesh
@@ -148,7 +150,7 @@ def build_report(
                 if keep_geometry:
                     run.cells[(model_id, method)] = measured
             done += 1
-        rows.append(_model_row(model_id, name, path, mesh, err, cells, ok, cols))
+        rows.append(_model_row(model_id, name, path, mesh, err, cells, ok, cols, overlap_rule(pack)))
     say(done, total, "done")
 
     n_ok = sum(c["status"] == "ok" for r in rows for c in r["cells"])
@@ -163,6 +165,7 @@ def build_report(
         "generator": {"name": "texprep", "version": __version__},
         "options": {"methods": list(wanted) if wanted else None, "tile_size": float(tile_size), "texel_aspect": float(texel_aspect), "pack": pack},
         "methods": all_methods,
+        "overlap_rule": {"rule": overlap_rule(pack), "text": OVERLAP_RULES[overlap_rule(pack)]},
         "models": rows,
         "summary": {
             "models": len(rows),
@@ -195,7 +198,7 @@ def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: flo
     return cell, measured
 
 
-def _model_row(model_id, name, path, mesh, err, cells, ok, cols) -> dict[str, Any]:
+def _model_row(model_id, name, path, mesh, err, cells, ok, cols, rule="unique") -> dict[str, Any]:
     return {
         "id": model_id,
         "name": name,
@@ -205,8 +208,9 @@ def _model_row(model_id, name, path, mesh, err, cells, ok, cols) -> dict[str, An
         "has_uvs": mesh is not None and mesh.uvs is not None,
         "error": err,
         "cells": cells,
-        "best": best_per_column(ok),
-        "recommendation": recommend(ok, list(cols)),
+        "best": best_per_column(ok, rule),
+        "recommendation": recommend(ok, list(cols), rule),
+        "overlap_rule": rule,
     }
 
 
@@ -315,4 +319,5 @@ def _pack_info(pack: str | Path) -> dict[str, Any]:
     tile = material.tile_size_m
     width, height = material.resolution
     return {"name": material.name, "path": str(pack), "tile_size_m": None if tile is None else float(tile),
-            "texel_aspect": width / height if width and height else 1.0}
+            "texel_aspect": width / height if width and height else 1.0,
+            "tiles": "gltf_material" not in material.manifest}  # a texture pack tiles; a glb's own atlas does not
