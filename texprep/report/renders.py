@@ -9,7 +9,9 @@ says why, in one line.
 from __future__ import annotations
 
 import io
+import tempfile
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,10 +56,7 @@ def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT
     from texprep.render import gl
     from texprep.render.camera import Camera
     from texprep.render.env import Environment
-    from texprep.render.job import environment, screen_figures
-    from texprep.render.scene import RenderOptions, render
-    from texprep.report.best import error_text
-    from texprep.types import Asset
+    from texprep.render.job import environment
 
     say = progress or (lambda _d, _t, _w: None)
     report = run.report
@@ -74,6 +73,31 @@ def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT
     info["renderer"] = gl.renderer()
     camera = Camera.view(view)
     out: dict[str, bytes] = {}
+    with tempfile.TemporaryDirectory(prefix="texprep-report-pack-") as work:
+        material = _material((report.get("options") or {}).get("pack"), Path(work))
+        info["material"] = material.name if material is not None else None
+        _draw_cells(run, environ, material, camera, size, view, cache_dir, say, out)
+    say(len(run.cells), len(run.cells), "renders done")
+    return out
+
+
+def _material(pack: dict[str, Any] | None, workdir: Path):
+    """The report's pack as a material for the pbr frames (they drew a white model though the report
+    names a pack: issue 22); None without a pack. Its maps must outlive the frames (``workdir``)."""
+    if not pack or not pack.get("path"):
+        return None
+    from texprep.unwrap_job import resolve_pack
+
+    return resolve_pack(pack["path"], workdir)
+
+
+def _draw_cells(run, environ, material, camera, size: int, view: str, cache_dir, say, out: dict[str, bytes]) -> None:
+    from texprep.render.job import screen_figures
+    from texprep.render.scene import RenderOptions, render
+    from texprep.report.best import error_text
+    from texprep.types import Asset
+
+    report = run.report
     total, done = len(run.cells), 0
     for row in report["models"]:
         for cell in row["cells"]:
@@ -83,7 +107,8 @@ def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT
             say(done, total, f"rendering {row['name']} / {cell['method']}")
             stem = f"images/{row['id']}__{cell['method']}"
             try:
-                asset = Asset(_mesh(measured, row["name"]), meta={"model": row["path"] or row["name"]})
+                # UVs are in tiles of the pack's texture: the pbr frame shows it as the glb would
+                asset = Asset(_mesh(measured, row["name"]), material=material, meta={"model": row["path"] or row["name"]})
                 names = {}
                 for mode in RENDER_MODES:
                     frame = render(asset, environ, RenderOptions(mode=mode, size=size, camera=camera),
@@ -97,6 +122,4 @@ def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT
                     out.pop(f"{stem}_{mode}.png", None)
                 cell["renders"] = {"error": error_text(exc)}
             done += 1
-    say(total, total, "renders done")
-    return out
 
