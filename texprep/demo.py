@@ -158,7 +158,8 @@ def _report(tmp: Path, out: Path, pack: Any, methods, models, say, figures: bool
                        texel_aspect=info["texel_aspect"])
     from texprep.render.sheet import demo_environment
 
-    paths = write_report(run, tmp / "report", figures=figures, progress=progress, renders=figures, env=demo_environment())
+    paths = write_report(run, tmp / "report", figures=figures, progress=progress, renders=figures, env=demo_environment(),
+                         material=pack)  # the pack is staged in tmp: its final path does not exist yet
     return {k: str(out / p.relative_to(tmp)) for k, p in paths.items()}
 
 

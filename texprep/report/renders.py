@@ -44,11 +44,13 @@ def _mesh(measured, name: str):
     return Mesh(measured.positions, measured.indices, normals=normals, uvs=measured.uv, name=name)
 
 
-def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT_VIEW,
+def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT_VIEW, material=None,
                  cache_dir=None, progress: Callable[[int, int, str], None] | None = None) -> dict[str, bytes]:
     """Render every measured cell of ``run``: fills each cell's "renders" and "screen_metrics"
     and report["renders"] in place; returns the PNGs by report-relative name.
 
+    ``material``: the pack the pbr frames wear (a MaterialPack), else the report's pack read from
+    its path (``options.pack.path``), else none.
     ``env``: an Environment, a map's path, or None for the generated sky. A missing or corrupt ``env`` is an InputError (the
     user's file); no EGL is a note, not an error.
     """
@@ -74,7 +76,8 @@ def draw_renders(run, *, env=None, size: int = DEFAULT_SIZE, view: str = DEFAULT
     camera = Camera.view(view)
     out: dict[str, bytes] = {}
     with tempfile.TemporaryDirectory(prefix="texprep-report-pack-") as work:
-        material = _material((report.get("options") or {}).get("pack"), Path(work))
+        if material is None:
+            material = _material((report.get("options") or {}).get("pack"), Path(work))
         info["material"] = material.name if material is not None else None
         _draw_cells(run, environ, material, camera, size, view, cache_dir, say, out)
     say(len(run.cells), len(run.cells), "renders done")

@@ -225,6 +225,7 @@ def check_report_dir(out: Path, *, overwrite: bool = False, inputs: Sequence[str
 def write_report(
     run: ReportRun, out_dir: str | Path, *, figures: bool = True, progress: Progress | None = None,
     overwrite: bool = False, renders: bool = False, env: str | Path | None = None, render_size: int = 384,
+    material: Any = None,
 ) -> dict[str, Path]:
     """Build report.json/.md/.html and images/ in a staging folder, then swap it in whole.
 
@@ -246,7 +247,7 @@ def write_report(
     if renders:
         from texprep.report.renders import draw_renders
 
-        images.update(draw_renders(run, env=env, size=render_size, progress=progress))
+        images.update(draw_renders(run, env=env, size=render_size, progress=progress, material=material))
     names = {"json": "report.json", "md": "report.md", "html": "report.html", "timings": "timings.json"}
     with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as tmp:
         if images:
