@@ -1,7 +1,9 @@
 """Content hashes of a cell's inputs and outputs: sha256 of a file, or of a folder's listing.
 
-A folder's hash covers every file under it as ``relative/path\\0sha256\\n`` lines in sorted
-order, so renaming, adding or editing any file changes it; a .zip is hashed as one file.
+A folder's hash covers the files ingest would read from it (texprep.ingest.source.folder_files:
+regular files, no hidden ones, symlinks only inside the folder) as ``relative/path\\0sha256\\n``
+lines in sorted order, so renaming, adding or editing any of them changes it; a .zip is hashed
+as one file. Only regular files are opened: a FIFO or a device never blocks or streams forever.
 File hashes are cached by (path, size, mtime_ns): in memory for the life of the process, and
 in ``<cache folder>/hashes.json`` between runs, so checking a resumed batch reads no file whose
 size and modification time are unchanged.
@@ -12,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 import time
 from pathlib import Path
 from typing import Any
@@ -26,16 +29,22 @@ RACY_NS = 2_000_000_000
 
 
 def file_sha256(path: str | Path) -> str:
-    """The sha256 hex digest of one file (InputError naming it if it cannot be read)."""
+    """The sha256 hex digest of one regular file (InputError naming it if it is not one or unreadable)."""
     path = Path(path)
     try:
         st = path.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"is not a regular file ({_kind(st.st_mode)}); refused", path)
         key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
         if key in _CACHE:
             _USED.add(key)
             return _CACHE[key]
         digest = hashlib.sha256()
-        with open(path, "rb") as fh:
+        # O_NONBLOCK: a file swapped for a FIFO after the stat cannot block the open; fstat says
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with open(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise InputError("is not a regular file; refused", path)
             while chunk := fh.read(_CHUNK):
                 digest.update(chunk)
     except FileNotFoundError:
@@ -45,6 +54,14 @@ def file_sha256(path: str | Path) -> str:
     _CACHE[key] = digest.hexdigest()
     _USED.add(key)
     return _CACHE[key]
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a device"),
+                       (stat.S_ISBLK, "a device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a file"
 
 
 def remember(path: str | Path, sha256: str) -> None:
@@ -88,25 +105,16 @@ def save_cache(path: Path) -> None:
         pass
 
 
-def folder_files(root: Path) -> list[tuple[str, Path]]:
-    """Every file under ``root`` as (posix relative path, path), sorted; symlinked folders skipped."""
-    found = []
-    for folder, dirs, files in os.walk(root):
-        dirs.sort()
-        for name in files:
-            full = Path(folder, name)
-            found.append((full.relative_to(root).as_posix(), full))
-    return sorted(found)
-
-
 def content_hash(path: str | Path) -> dict[str, Any]:
     """``{"path", "kind", "sha256"}`` (+ ``"files"`` for a folder) describing one input's content."""
     path = Path(path)
     if path.is_dir():
         digest = hashlib.sha256()
-        files = folder_files(path)
-        for rel, full in files:
-            digest.update(f"{rel}\0{file_sha256(full)}\n".encode())
+        from texprep.ingest.source import folder_files  # imported for folders only (numpy comes with it)
+
+        files = folder_files(path)  # ingest's own scan: what a pack stage would read, nothing else
+        for f in files:
+            digest.update(f"{f.name}\0{file_sha256(f.path)}\n".encode())
         return {"path": str(path), "kind": "folder", "sha256": digest.hexdigest(), "files": len(files)}
     return {"path": str(path), "kind": "file", "sha256": file_sha256(path)}
 

@@ -144,7 +144,7 @@ def _inside(path: Path, base: Path) -> bool:
     return real == base or base in real.parents
 
 
-def _dir_files(root: Path, exclude: Path | None = None) -> list[PackFile]:
+def folder_files(root: Path, exclude: Path | None = None) -> list[PackFile]:
     """Every file under ``root`` except hidden ones and those under ``exclude`` (the output).
 
     A symlink (file or folder) whose target lies outside ``root`` is refused: reading it
@@ -177,7 +177,7 @@ def open_pack(
     """
     path = Path(path)
     if path.is_dir():
-        yield "dir", _dir_files(path, None if exclude is None else Path(exclude))
+        yield "dir", folder_files(path, None if exclude is None else Path(exclude))
     elif path.is_file() and zipfile.is_zipfile(path):
         with tempfile.TemporaryDirectory(prefix="texprep-zip-") as tmp:
             yield "zip", _zip_files(path, Path(tmp), max_bytes, max_total)
