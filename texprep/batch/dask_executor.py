@@ -9,12 +9,15 @@ and the output folder at the same paths and run the same texprep version (docs/b
 from __future__ import annotations
 
 import contextlib
+import os
 import socket
 import struct
 import threading
 import time
 import uuid
 from collections.abc import Sequence
+from dataclasses import fields, is_dataclass, replace
+from pathlib import Path
 from typing import Any
 
 from texprep import __version__
@@ -23,6 +26,7 @@ from texprep.batch.executor import OnDone, default_workers, failed_record, input
 from texprep.batch.worker import one_line, run_cell_checked, shippable
 from texprep.context import RunContext
 from texprep.errors import InputError, require
+from texprep.registry import Stage
 
 CONNECT_TIMEOUT_S = 5.0  # the whole handshake (connect, greeting, client registration), not a hang
 SCHEMES = ("tcp", "tls")  # what texprep probes and ships cells over; ucx/ws/inproc are refused
@@ -45,7 +49,8 @@ class DaskSession:
     def run(self, cells: Sequence[tuple[int, Cell]], ctx: RunContext, on_done: OnDone) -> None:
         """Submit every cell (pure=False, keyed by cell id); hand each record over as it lands."""
         client, distributed = self.client, self.distributed
-        ctx = ctx.shippable()
+        ctx = absolute_ctx(ctx.shippable())  # a worker's working folder is not ours
+        cells = [(index, absolute_cell(cell)) for index, cell in cells]
         run_id = uuid.uuid4().hex[:8]  # keys stay unique when one scheduler serves many runs
         futures: dict[Any, tuple[int, Cell]] = {}
         try:
@@ -62,12 +67,58 @@ class DaskSession:
                     record = fut.result()
                 except Exception as exc:  # KilledWorker (it died, also on retries), a lost connection
                     record = failed_record(cell, ctx, f"dask: {one_line(exc)}")
+                record = outputs_seen(record, cell, ctx)
                 on_done(index, record)
                 fut.release()
         except BaseException:
             with contextlib.suppress(Exception):
                 client.cancel(list(futures), force=True)
             raise
+
+
+def _absolute(path: Any) -> Any:
+    return Path(os.path.abspath(path)) if isinstance(path, Path) else path
+
+
+def absolute_ctx(ctx: RunContext) -> RunContext:
+    """``ctx`` with its output and cache folders absolute (as this process sees them)."""
+    return replace(ctx, out_dir=_absolute(ctx.out_dir), cache_dir=_absolute(ctx.cache_dir))
+
+
+def absolute_cell(cell: Cell) -> Cell:
+    """``cell`` with absolute inputs, outputs and path options, so every worker writes where we look."""
+    stages = []
+    for stage in cell.stages:
+        opts = stage.options
+        if is_dataclass(opts):
+            changed = {f.name: _absolute(getattr(opts, f.name)) for f in fields(opts)
+                       if isinstance(getattr(opts, f.name), Path) and not getattr(opts, f.name).is_absolute()}
+            opts = replace(opts, **changed) if changed else opts
+        stages.append(Stage(stage.name, opts))
+    return replace(
+        shippable(cell), inputs={k: _absolute(Path(v)) for k, v in cell.inputs.items()},
+        outputs=tuple(_absolute(Path(p)) for p in cell.outputs), stages=tuple(stages),
+    )
+
+
+def outputs_seen(record: dict[str, Any], cell: Cell, ctx: RunContext) -> dict[str, Any]:
+    """An ok record whose outputs are not here, at the size the worker wrote, becomes a failure.
+
+    A worker on another machine may not share the output folder: its "ok" must not be trusted.
+    """
+    if record.get("status") != "ok":
+        return record
+    for item in record.get("outputs", []):
+        path = Path(item["path"])
+        path = path if path.is_absolute() else Path(ctx.out_dir or ".") / path
+        try:
+            seen = path.stat().st_size == item["bytes"]
+        except OSError:
+            seen = False
+        if not seen:
+            return failed_record(cell, ctx, f"{path}: the worker wrote this output but it is not here "
+                                            "(the workers must see the output folder at the same path)")
+    return record
 
 
 def _connect(distributed: Any, scheduler: Any, workers: int | None) -> tuple[Any, list[Any]]:
