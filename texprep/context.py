@@ -8,6 +8,7 @@ a process pool or a Dask worker with the same results.
 from __future__ import annotations
 
 import logging
+import os
 import string
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -32,6 +33,18 @@ def template_fields(template: str) -> tuple[str, ...]:
         if not name.isidentifier():
             raise InputError(f"output name template {template!r}: field {{{name}}} must be a plain name")
     return tuple(dict.fromkeys(names))
+
+
+def name_max(folder: Path) -> int:
+    """The longest file name (bytes) the file system of ``folder`` (or its nearest parent) takes."""
+    for base in (folder, *folder.parents):
+        try:
+            return os.pathconf(base, "PC_NAME_MAX")
+        except FileNotFoundError:
+            continue
+        except (OSError, ValueError):
+            break
+    return 255  # POSIX NAME_MAX on every common file system
 
 
 @dataclass(frozen=True)
@@ -82,10 +95,19 @@ class RunContext:
                 f"output name template {tpl!r} uses {{{missing[0]}}}, which this run does not "
                 f"define (it has: {', '.join(sorted(merged)) or 'nothing'})"
             )
-        name = tpl.format(**merged)
+        try:
+            name = tpl.format(**merged)
+        except (ValueError, TypeError) as exc:  # a bad format spec, e.g. {model:d}
+            raise InputError(f"output name template {tpl!r}: {exc}") from None
         if not name or Path(name).is_absolute() or ".." in Path(name).parts:
             raise InputError(f"output name {name!r} (from template {tpl!r}) must stay inside the output folder")
-        return (self.out_dir or Path(".")) / name
+        out = self.out_dir or Path(".")
+        limit = name_max(out)
+        for part in Path(name).parts:
+            if len(os.fsencode(part)) > limit:
+                raise InputError(f"output name template {tpl!r} gives a file name of {len(os.fsencode(part))} "
+                                 f"bytes; the file system allows {limit}")
+        return out / name
 
     def __reduce__(self):  # a mappingproxy does not pickle: rebuild from plain field values
         values = (getattr(self, f.name) for f in fields(self))
