@@ -206,7 +206,9 @@ def coerce(value: Any, hint: Any) -> Any:
                 errors.append(str(exc))
         raise TypeError(errors[0] if len(errors) == 1 else f"expected {_hint_name(hint)}, got {value!r}")
     if origin is typing.Literal:
-        if value in typing.get_args(hint):
+        args = typing.get_args(hint)
+        # True == 1: a bool matches only a bool of the literal, never its 1
+        if value in args and (not isinstance(value, bool) or any(a is value for a in args)):
             return value
         raise ValueError(f"must be one of {', '.join(map(repr, typing.get_args(hint)))}, got {value!r}")
     if origin in (tuple, list):

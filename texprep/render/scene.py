@@ -62,7 +62,7 @@ class RenderOptions:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise InputError(f"unknown mode {self.mode!r}; choose from {', '.join(MODES)}")
-        if not isinstance(self.size, int) or not 1 <= self.size <= MAX_SIZE:
+        if isinstance(self.size, bool) or not isinstance(self.size, int) or not 1 <= self.size <= MAX_SIZE:
             raise InputError(f"size must be a whole number of pixels in [1, {MAX_SIZE}], got {self.size}")
         if self.samples not in (0, 1, 2, 4, 8, 16):
             raise InputError(f"samples must be 0, 1, 2, 4, 8 or 16, got {self.samples}")

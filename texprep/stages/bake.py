@@ -16,7 +16,7 @@ import numpy as np
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.registry import register
-from texprep.stages.checks import need_mesh, one_of, positive
+from texprep.stages.checks import finite, need_mesh, one_of, positive
 from texprep.types import Asset, MaterialPack, TextureMap
 
 DEFAULT_MAX_FACES = 1_000_000  # auto's cap when max_faces is not given
@@ -110,9 +110,9 @@ class DisplaceOptions:
 
     def __post_init__(self) -> None:
         one_of("weld", self.weld, ("position", "source"))
-        if self.scale is not None and not np.isfinite(self.scale):
-            raise InputError(f"scale must be a finite number, got {self.scale!r}")
-        if self.midlevel is not None and not (np.isfinite(self.midlevel) and 0.0 <= self.midlevel <= 1.0):
+        finite("scale", self.scale)
+        finite("midlevel", self.midlevel)
+        if self.midlevel is not None and not 0.0 <= self.midlevel <= 1.0:
             raise InputError(f"midlevel must be a number in [0, 1], got {self.midlevel!r}")
 
 
@@ -253,7 +253,7 @@ class TexturesOptions:
             raise InputError(f"max_size must be a whole number of pixels >= 1, got {self.max_size!r}")
         if self.format is not None:
             one_of("format", self.format, TEXTURE_FORMATS)
-        if not 1 <= self.quality <= 100:
+        if isinstance(self.quality, bool) or not 1 <= self.quality <= 100:
             raise InputError(f"quality must lie in 1..100, got {self.quality!r}")
 
 

@@ -34,7 +34,7 @@ def _check_common(opts: Any) -> None:
 def _check_around(opts: Any) -> None:
     positive("repeat", opts.repeat)
     one_of("axis", opts.axis, AXES)
-    if opts.center is not None and not np.all(np.isfinite(opts.center)):
+    if opts.center is not None and (any(isinstance(c, bool) for c in opts.center) or not np.all(np.isfinite(opts.center))):
         raise InputError(f"center must be three finite numbers, got {opts.center}")
 
 
