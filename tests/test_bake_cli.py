@@ -110,11 +110,11 @@ def test_the_recipe_runs(data_dir, tmp_path):
     assert "KHR_mesh_quantization" in _glb_json(glbs[0])["extensionsRequired"]  # the recipe's export quantizes
 
 
-def _pack_with_height(tmp_path, pixels, name="odd"):
-    """A raw pack: the denim maps plus a float EXR height map with the given values."""
+def _pack_with_height(data_dir, tmp_path, pixels, name="odd"):
+    """A raw pack: the denim maps (from TEXPREP_DATA) plus a float EXR height map with the given values."""
     pack = tmp_path / name
     pack.mkdir()
-    for src in (REPO.parent / "shared/data/textures/denim_fabric").iterdir():
+    for src in (data_dir / "textures/denim_fabric").iterdir():
         if "disp" not in src.name:
             (pack / src.name.replace("denim_fabric", name)).write_bytes(src.read_bytes())
     imageio.write(pack / f"{name}_disp_1k.exr", pixels.astype(np.float32))
@@ -143,7 +143,7 @@ def test_bad_heights_are_refused(data_dir, tmp_path, bad, message):
         h[3, 4] = np.nan
     else:
         h[5, 5] = 3.0
-    pack = _pack_with_height(tmp_path, h)
+    pack = _pack_with_height(data_dir, tmp_path, h)
     out = tmp_path / "out" / "x.glb"
     res = _cli(data_dir / "models/sphere.ply", "--pack", pack, "-o", out)
     assert res.returncode == 2 and message in res.stderr, res.stderr
