@@ -58,6 +58,27 @@ def sleep(asset: Asset | None, options: SleepOptions, ctx: RunContext) -> Asset:
     return asset
 
 
+@dataclass(frozen=True)
+class GateOptions:
+    folder: str = ""
+    seconds: float = 120.0  # bounded: a gated cell goes on by itself if no test ever opens the gate
+
+
+@registry.register("test.gate", GateOptions)
+def gate(asset: Asset | None, options: GateOptions, ctx: RunContext) -> Asset:
+    """The first cell to get here passes; the others wait for ``folder/open`` (a batch caught halfway)."""
+    folder = Path(options.folder)
+    try:
+        os.close(os.open(folder / "first", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        return asset
+    except FileExistsError:
+        pass
+    deadline = time.monotonic() + options.seconds
+    while not (folder / "open").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return asset
+
+
 def stages_for(model: Path, method: str, pack: Path | None, extra: tuple = ()) -> tuple:
     stages = [registry.make("load", path=model)]
     if pack is not None:
@@ -96,21 +117,33 @@ RESUME_MODELS = ("sphere.ply", "suzanne.obj", "gazebo.obj", "not_convex.obj")
 RESUME_METHODS = ("box", "cylindrical", "spherical")
 
 
-def resume_plan(out: Path, data: Path, pack: Path, pause: float) -> RecipePlan:
-    """12 real cells (4 small shared models x 3 projections, one pack), each paused ``pause`` s."""
+def resume_plan(out: Path, data: Path, pack: Path, pause: float, gate: str | None = None) -> RecipePlan:
+    """12 real cells (4 small shared models x 3 projections, one pack), each paused ``pause`` s.
+
+    ``gate``: a folder; only the first cell to start finishes, the others wait for ``gate/open``.
+    """
     models = [data / "models" / m for m in RESUME_MODELS]
-    return grid_plan(out, models, RESUME_METHODS, (pack,), extra=(registry.make("test.sleep", seconds=pause),))
+    extra = (registry.make("test.sleep", seconds=pause),)
+    if gate is not None:
+        extra += (registry.make("test.gate", folder=gate),)
+    return grid_plan(out, models, RESUME_METHODS, (pack,), extra=extra)
 
 
-def drive(out: str, data: str, pack: str, pause: float, workers: int) -> None:
-    """A batch in a child process, its errors shown as the CLI shows them (for kill tests)."""
+def drive(out: str, data: str, pack: str, pause: float, workers: int, gate: str | None = None) -> None:
+    """A batch in a child process, its errors shown as the CLI shows them (for kill tests).
+
+    Each finished cell prints ``<status> <id>`` on stdout once the runner holds its record.
+    """
     import sys
 
     from texprep.batch import run_batch
     from texprep.errors import TexprepError
 
+    def said(done: int, total: int, record: dict) -> None:
+        print(record["status"], record["id"], flush=True)
+
     try:
-        run_batch(resume_plan(Path(out), Path(data), Path(pack), pause), workers=workers)
+        run_batch(resume_plan(Path(out), Path(data), Path(pack), pause, gate), workers=workers, progress=said)
     except TexprepError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(exc.exit_code)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -20,10 +21,29 @@ TESTS = Path(__file__).resolve().parent
 PAUSE = 0.4  # seconds per cell on top of its real work, so a kill lands halfway
 
 
-def _start(out: Path, data: Path, pack: Path, workers: int = 2) -> subprocess.Popen:
-    code = f"import batch_stages; batch_stages.drive({str(out)!r}, {str(data)!r}, {str(pack)!r}, {PAUSE}, {workers})"
+def _start(out: Path, data: Path, pack: Path, workers: int = 2, gate: Path | None = None) -> subprocess.Popen:
+    gate_arg = None if gate is None else str(gate)
+    code = (f"import batch_stages; batch_stages.drive({str(out)!r}, {str(data)!r}, {str(pack)!r}, {PAUSE}, "
+            f"{workers}, {gate_arg!r})")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+
+
+def _wait_for_said(proc: subprocess.Popen, status: str, limit: float = 240) -> str:
+    """The id of the first cell the batch says finished with ``status`` (its record is in hand)."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.1)
+        if not ready:
+            assert proc.poll() is None, proc.stderr.read()
+            continue
+        line = proc.stdout.readline()
+        assert line, f"the batch ended early: {proc.stderr.read()}"
+        said, _, cell = line.strip().partition(" ")
+        if said == status:
+            return cell
+    raise AssertionError(f"no cell said {status} within {limit} s")
 
 
 def _descendants(pid: int) -> set[int]:
@@ -125,8 +145,10 @@ def test_sigkill_halfway_then_rerun_runs_only_unfinished_cells_and_gives_the_sam
 def test_sigint_stops_workers_and_leaves_a_consistent_run_json(data_dir, clean, tmp_path, workers):
     pack, _, expected = clean
     out = tmp_path / "out"
-    proc = _start(out, data_dir, pack, workers)
-    _wait_for_ok(out / "run.json", proc, 1, 12)
+    gate = tmp_path / "gate"  # never opened: only the first cell can finish before the signal
+    gate.mkdir()
+    proc = _start(out, data_dir, pack, workers, gate)
+    first = _wait_for_said(proc, "ok")  # the runner holds its record (run.json may lag: throttled)
     workers = _descendants(proc.pid)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what ^C in a terminal does: the whole process group
@@ -139,7 +161,8 @@ def test_sigint_stops_workers_and_leaves_a_consistent_run_json(data_dir, clean, 
     doc = json.loads((out / "run.json").read_text())
     assert doc["run"]["state"] == "interrupted"
     counts = doc["summary"]
-    assert counts["ok"] >= 1 and counts["pending"] >= 1 and counts["failed"] == 0
+    assert counts["ok"] == 1 and counts["pending"] == 11 and counts["failed"] == 0
+    assert [c["id"] for c in doc["cells"] if c["status"] == "ok"] == [first]
     for cell in doc["cells"]:
         if cell["status"] == "ok":
             (o,) = cell["outputs"]
