@@ -36,7 +36,7 @@ import tempfile
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from texprep.errors import InputError, NativeCrash, TexprepError
@@ -161,6 +161,35 @@ def _sweep_stale() -> None:
         finally:
             os.close(fd)  # closing releases a lock we got
         shutil.rmtree(folder, ignore_errors=True)
+
+
+_STOPS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Python signal handlers (^C's KeyboardInterrupt, texprep's SIGTERM) run after the block.
+
+    Handlers run in the main thread only, so only there can one fire inside the block.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[tuple[int, Any]] = []
+    saved = {}
+    for name in _STOPS:
+        sig = getattr(signal, name, None)
+        handler = signal.getsignal(sig) if sig is not None else None
+        if callable(handler):
+            saved[sig] = handler
+            signal.signal(sig, lambda signum, frame: caught.append((signum, frame)))
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        for signum, frame in caught[:1]:  # raises now (KeyboardInterrupt), the block being done
+            saved[signum](signum, frame)
 
 
 def _lock_folder(tmp: str) -> int:
@@ -303,14 +332,15 @@ class Child:
         self.proc: subprocess.Popen | None = None
         self.called = False
         try:
-            self.proc = subprocess.Popen(
-                [sys.executable, "-c", _BOOT, str(write_fd), str(os.getpid()), self.tmp, module or ""],
-                stdin=subprocess.PIPE,
-                stdout=2,  # the child's prints go to our stderr, never into a caller's stdout
-                pass_fds=(write_fd,) if self.lock_fd < 0 else (write_fd, self.lock_fd),
-                env=env,
-                start_new_session=True,  # its own process group: one killpg reaches the worker too
-            )
+            with _signals_deferred():  # a ^C inside Popen would lose the child's pid: an orphan
+                self.proc = subprocess.Popen(
+                    [sys.executable, "-c", _BOOT, str(write_fd), str(os.getpid()), self.tmp, module or ""],
+                    stdin=subprocess.PIPE,
+                    stdout=2,  # the child's prints go to our stderr, never into a caller's stdout
+                    pass_fds=(write_fd,) if self.lock_fd < 0 else (write_fd, self.lock_fd),
+                    env=env,
+                    start_new_session=True,  # its own process group: one killpg reaches the worker too
+                )
             with contextlib.suppress(BrokenPipeError, OSError):  # died at once: call() says how
                 self.proc.stdin.write(pickle.dumps(list(sys.path), protocol=_PROTOCOL))  # type: ignore[union-attr]
                 self.proc.stdin.flush()  # type: ignore[union-attr]
@@ -349,7 +379,8 @@ class Child:
                 raise NativeCrash(f"{label}: {_exit_reason(proc.poll())}") from None
         finally:
             self.close()
-            feeder.join(_WAIT_S)
+            with contextlib.suppress(RuntimeError):  # ^C inside feeder.start(): never started
+                feeder.join(_WAIT_S)
         if status == "ok":
             return payload
         raise _rebuild(payload, label)
