@@ -91,8 +91,10 @@ def _plan(tmp_path: Path, data_dir: Path):
 @pytest.mark.parametrize(
     ("answer", "words"),
     [
-        (None, "did not answer within 5 s (it accepted the connection but sent no Dask handshake"),
-        (silent, "did not answer within 5 s (it accepted the connection but sent no Dask handshake"),
+        pytest.param(None, "did not answer within 5 s (it accepted the connection but sent no Dask handshake",
+                     marks=pytest.mark.slow),  # each waits out the 5 s bound
+        pytest.param(silent, "did not answer within 5 s (it accepted the connection but sent no Dask handshake",
+                     marks=pytest.mark.slow),
         (http, "is not a Dask scheduler: it answered with an HTTP reply"),
         (huge_frame, f"is not a Dask scheduler: it answered with a first frame of {1 << 62} bytes"),
         (garbage_frame, "is not a Dask scheduler: its first message is not a Dask handshake"),
