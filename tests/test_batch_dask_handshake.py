@@ -19,7 +19,7 @@ import pytest
 from batch_stages import grid_plan
 
 from texprep.batch import run_batch
-from texprep.batch.dask_executor import CONNECT_TIMEOUT_S, check_address
+from texprep.batch.dask_handshake import CONNECT_TIMEOUT_S, check_address
 from texprep.errors import InputError
 
 LIFETIME_S = 20.0  # a server thread gives up after this long whatever happens

@@ -42,10 +42,10 @@ def test_name_max_is_the_file_systems(tmp_path):
 def test_a_name_at_the_limit_passes_and_one_byte_more_is_refused(tmp_path):
     ctx = RunContext(out_dir=tmp_path, values={"model": "m"})
     limit = name_max(tmp_path)
-    ok = ctx.output_path("{model:>%d}.glb" % (limit - 4 - 1 + 1))  # exactly `limit` bytes
+    ok = ctx.output_path(f"{{model:>{limit - 4}}}.glb")  # exactly `limit` bytes with ".glb"
     assert len(ok.name) == limit
     with pytest.raises(InputError, match=f"gives a file name of {limit + 1} bytes; the file system allows {limit}"):
-        ctx.output_path("{model:>%d}.glb" % (limit - 3))
+        ctx.output_path(f"{{model:>{limit - 3}}}.glb")
     with pytest.raises(InputError, match="gives a file name of 300 bytes"):
         ctx.output_path("frames/" + "x" * 300)  # every part of the name is checked
 

@@ -81,9 +81,9 @@ def test_coerce_keeps_bool_apart_from_int_literals():
 def test_a_recipe_refuses_true_for_a_number_through_set_and_the_matrix(tmp_path, value):
     recipe = tmp_path / "r.toml"
     recipe.write_text(
-        'template = "{model}_{t}.glb"\n[inputs]\nsample = ["torus"]\n[matrix]\nt = [%s]\n'
+        'template = "{model}_{t}.glb"\n[inputs]\nsample = ["torus"]\n[matrix]\nt = [VALUE]\n'
         '[[stage]]\nuse = "load"\n[[stage]]\nuse = "uv.box"\ntile_size = "{t}"\n'
-        '[[stage]]\nuse = "render"\nsize = 64\n[[stage]]\nuse = "export.glb"\n' % value
+        '[[stage]]\nuse = "render"\nsize = 64\n[[stage]]\nuse = "export.glb"\n'.replace("VALUE", value)
     )
     with pytest.raises(InputError, match="tile_size"):
         load_recipe(recipe, out_dir=tmp_path / "out")

@@ -109,9 +109,10 @@ def content_hash(path: str | Path) -> dict[str, Any]:
     """``{"path", "kind", "sha256"}`` (+ ``"files"`` for a folder) describing one input's content."""
     path = Path(path)
     if path.is_dir():
-        digest = hashlib.sha256()
-        from texprep.ingest.source import folder_files  # imported for folders only (numpy comes with it)
+        # imported for folders only (numpy comes with it)
+        from texprep.ingest.source import folder_files
 
+        digest = hashlib.sha256()
         files = folder_files(path)  # ingest's own scan: what a pack stage would read, nothing else
         for f in files:
             digest.update(f"{f.name}\0{file_sha256(f.path)}\n".encode())
