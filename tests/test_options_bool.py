@@ -36,6 +36,8 @@ def _numeric_tuple(hint) -> int:
 
 def _cases():
     for name in registry.names():
+        if name.startswith("test."):  # the batch tests' own helper stages, when loaded
+            continue
         options = registry.get(name).options
         hints = typing.get_type_hints(options)
         for f in dataclasses.fields(options):
