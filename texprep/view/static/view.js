@@ -1,0 +1,287 @@
+// The page: its state is its URL (?model=&pack=&env=&method=&mode=&azimuth=&elevation=&distance=&fov=&size=),
+// with `texprep render`'s names and defaults; <html data-ready="true"> once that state's frame is drawn.
+import { Renderer } from "./render.js";
+
+const $ = (id) => document.getElementById(id);
+const root = document.documentElement;
+const CAMERA = { azimuth: 45, elevation: 25, distance: null, fov: 35 }; // the three-quarter view
+const DENSITY_RAMP = ["#1a4de6", "#f2f2f2", "#e6331a"]; // surface.frag's density colours
+let catalog = null;
+let state = null;
+let generation = 0; // a newer state makes an older draw's result moot
+const views = {}; // "view" / "view2" -> { renderer, assetUrl }
+const envCache = new Map();
+const assetCache = new Map();
+
+function num(v, d) { const x = parseFloat(v); return Number.isFinite(x) ? x : d; }
+
+function readUrl() {
+  const q = new URLSearchParams(location.search);
+  const model = catalog.models.find((m) => m.stem === q.get("model")) || catalog.models[0];
+  return {
+    model: model.stem,
+    pack: q.has("pack") ? q.get("pack") : model.default_pack,
+    env: q.get("env") || catalog.envs[0],
+    method: q.get("method") || model.default_method,
+    mode: q.get("mode") || "pbr",
+    split: q.get("split") || "",
+    size: Math.round(num(q.get("size"), 512)),
+    camera: { azimuth: num(q.get("azimuth"), CAMERA.azimuth), elevation: num(q.get("elevation"), CAMERA.elevation),
+      distance: q.has("distance") ? num(q.get("distance"), null) : null, fov: num(q.get("fov"), CAMERA.fov) },
+    pan: [0, 0, 0],
+  };
+}
+
+function writeUrl() {
+  const q = new URLSearchParams();
+  for (const k of ["model", "pack", "env", "method", "mode"]) q.set(k, state[k]);
+  for (const k of ["azimuth", "elevation", "distance", "fov"]) if (state.camera[k] !== null) q.set(k, +state.camera[k].toFixed(3));
+  q.set("size", state.size);
+  if (state.split) q.set("split", state.split);
+  history.replaceState(null, "", `?${q}`);
+}
+
+function fill(sel, items, value, labels = {}) {
+  sel.innerHTML = "";
+  for (const it of items) sel.add(new Option(labels[it] || it, it, false, it === value));
+  sel.value = value;
+}
+
+async function getJson(url) {
+  const r = await fetch(url);
+  const doc = await r.json().catch(() => ({ state: "error", error: `HTTP ${r.status}` }));
+  if (!r.ok && doc.state !== "error") throw new Error(`HTTP ${r.status} for ${url}`);
+  return doc;
+}
+
+async function getBuf(url) {
+  const r = await fetch(url);
+  if (!r.ok) throw new Error(`HTTP ${r.status} for ${url}`);
+  return r.arrayBuffer();
+}
+
+// poll a preparation job until it is ready (its progress in the status line)
+async function job(url, what) {
+  for (;;) {
+    const doc = await getJson(`${url}&wait=2`);
+    if (doc.state === "ready") return doc.url;
+    if (doc.state === "error") throw new Error(doc.error);
+    $("status").textContent = `${what}: ${doc.progress}`;
+  }
+}
+
+async function loadEnv(stem) {
+  if (!envCache.has(stem)) envCache.set(stem, (async () => {
+    const base = await job(`/api/env?env=${encodeURIComponent(stem)}`, `environment ${stem}`);
+    const doc = await getJson(`${base}env.json`);
+    const [bg, lut, ...spec] = await Promise.all([getBuf(`${base}bg.f32`), getBuf(`${base}lut.f32`),
+      ...doc.specular.map((_, i) => getBuf(`${base}spec${i}.f32`))]);
+    return { doc, bg: new Float32Array(bg), lut: new Float32Array(lut), spec: spec.map((b) => new Float32Array(b)) };
+  })());
+  const p = envCache.get(stem);
+  p.catch(() => envCache.delete(stem));
+  return p;
+}
+
+function assetQuery(s, method) {
+  return `model=${encodeURIComponent(s.model)}&pack=${encodeURIComponent(s.pack)}&method=${encodeURIComponent(method)}`;
+}
+
+async function loadAsset(s, method) {
+  const key = assetQuery(s, method);
+  if (!assetCache.has(key)) assetCache.set(key, (async () => {
+    const base = await job(`/api/asset?${key}`, `${s.model} x ${method}`);
+    const scene = await getJson(`${base}scene.json`);
+    const files = {};
+    for (const p of scene.parts) for (const m of Object.values(p.maps)) files[m.file] = m.srgb;
+    const [mesh, seams, ...rest] = await Promise.all([getBuf(`${base}mesh.bin`), scene.seams ? getBuf(`${base}${scene.seams}`) : null,
+      ...Object.keys(files).map(async (f) => createImageBitmap(await (await fetch(`${base}${f}`)).blob(),
+        { imageOrientation: "flipY", premultiplyAlpha: "none", colorSpaceConversion: "none" })),
+      ...Object.values(scene.heat).map((h) => getBuf(`${base}${h.file}`))]);
+    const bitmaps = {};
+    Object.keys(files).forEach((f, i) => { bitmaps[f] = { bitmap: rest[i], srgb: files[f] }; });
+    const faces = {};
+    Object.keys(scene.heat).forEach((m, i) => { faces[m] = rest[Object.keys(files).length + i]; });
+    return { base, scene, mesh, seams, bitmaps, faces };
+  })());
+  const p = assetCache.get(key);
+  p.catch(() => assetCache.delete(key));
+  return p;
+}
+
+function renderer(id) {
+  if (!views[id]) views[id] = { renderer: new Renderer($(id)), assetKey: null, env: null };
+  return views[id];
+}
+
+function showFigures(scene) {
+  const m = scene.metrics || {};
+  const rows = [["triangles", scene.faces], ["method", scene.method], ["L2 stretch", m.l2_stretch], ["Linf stretch", m.linf_stretch],
+    ["angle K (mean)", m.angle && m.angle.mean], ["area |log| (mean)", m.area && m.area.mean_abs_log],
+    ["flipped faces", m.flipped_faces], ["charts", m.charts], ["seam vertices", scene.seam_vertices]];
+  $("figures").innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${typeof v === "number" && !Number.isInteger(v) ? v.toFixed(3) : v ?? "-"}</td></tr>`).join("");
+}
+
+function showColorbar(scene) {
+  const bar = $("colorbar");
+  const heat = scene && scene.heat[state.mode];
+  if (heat) {
+    $("bar").style.background = `linear-gradient(to right, ${heat.ramp.join(", ")})`;
+    $("bar-label").textContent = heat.label;
+    $("bar-lo").textContent = heat.lo;
+    $("bar-hi").textContent = heat.hi;
+  } else if (state.mode === "density") {
+    $("bar").style.background = `linear-gradient(to right, ${DENSITY_RAMP.join(", ")})`;
+    $("bar-label").textContent = "texels per pixel (log2)";
+    $("bar-lo").textContent = "1/8";
+    $("bar-hi").textContent = "8";
+  }
+  bar.hidden = !(heat || state.mode === "density");
+}
+
+let screenTimer = null;
+function screenFigures() {
+  clearTimeout(screenTimer);
+  const gen = generation;
+  screenTimer = setTimeout(async () => {
+    const c = state.camera;
+    const q = `${assetQuery(state, state.method)}&azimuth=${c.azimuth}&elevation=${c.elevation}&fov=${c.fov}&size=${state.size}` + (c.distance ? `&distance=${c.distance}` : "");
+    try {
+      const doc = await getJson(`/api/screen?${q}`);
+      if (gen !== generation) return;
+      const r = doc.result || {};
+      const rows = doc.state === "error" ? [["error", doc.error]] : Object.entries(r).filter(([, v]) => typeof v === "number");
+      $("screen").innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${typeof v === "number" && !Number.isInteger(v) ? v.toFixed(3) : v}</td></tr>`).join("");
+    } catch (e) { $("screen").innerHTML = ""; }
+  }, 250);
+}
+
+async function drawOne(id, method, gen) {
+  const v = renderer(id);
+  const [asset, env] = await Promise.all([loadAsset(state, method), state.mode === "pbr" ? loadEnv(state.env) : null]);
+  if (gen !== generation) return null;
+  const key = assetQuery(state, method);
+  if (v.assetKey !== key) { v.renderer.setAsset(asset); v.assetKey = key; }
+  if (env && v.env !== state.env) { v.renderer.setEnv(env); v.env = state.env; }
+  await v.renderer.draw(state);
+  return asset;
+}
+
+// draw the current state into both canvases; data-ready / data-error say how it went
+async function redraw({ quick = false } = {}) {
+  const gen = ++generation;
+  root.removeAttribute("data-ready");
+  if (!quick) writeUrl();
+  try {
+    const jobs = [drawOne("view", state.method, gen)];
+    if (state.split) jobs.push(drawOne("view2", state.split, gen));
+    const [asset] = await Promise.all(jobs);
+    if (gen !== generation || !asset) return;
+    $("caption").textContent = `${state.model} · ${state.method} · ${state.mode}`;
+    $("caption2").textContent = state.split ? `${state.model} · ${state.split} · ${state.mode}` : "";
+    $("glb").href = `${asset.base}${asset.scene.glb}`;
+    showFigures(asset.scene);
+    showColorbar(asset.scene);
+    $("status").textContent = `${asset.scene.faces} triangles · ${state.size}px`;
+    $("error").hidden = true;
+    root.removeAttribute("data-error");
+    requestAnimationFrame(() => {
+      if (gen !== generation) return;
+      root.dataset.ready = "true";
+      window.texprepFirstFrameMs = window.texprepFirstFrameMs || performance.now();
+    });
+    if (!quick) screenFigures();
+  } catch (e) {
+    if (gen !== generation) return;
+    const msg = String(e && e.message ? e.message : e);
+    $("error").textContent = msg;
+    $("error").hidden = false;
+    $("status").textContent = "failed";
+    root.dataset.error = msg;
+  }
+}
+
+function syncControls() {
+  fill($("model"), catalog.models.map((m) => m.stem), state.model);
+  fill($("pack"), ["", ...catalog.packs], state.pack, { "": "(model's own)" });
+  fill($("env"), catalog.envs, state.env);
+  fill($("method"), catalog.methods, state.method);
+  fill($("mode"), catalog.modes, state.mode);
+  fill($("method2"), catalog.methods, state.split || catalog.methods.find((m) => m !== state.method) || state.method);
+  $("split").checked = !!state.split;
+  $("second").hidden = !state.split;
+}
+
+function bindControls() {
+  const on = (id, fn) => $(id).addEventListener("change", () => { fn($(id).value); syncControls(); redraw(); });
+  on("model", (v) => {
+    const m = catalog.models.find((x) => x.stem === v);
+    Object.assign(state, { model: v, pack: m.default_pack, method: m.default_method });
+  });
+  on("pack", (v) => { state.pack = v; });
+  on("env", (v) => { state.env = v; });
+  on("method", (v) => { state.method = v; });
+  on("mode", (v) => { state.mode = v; });
+  on("method2", (v) => { if (state.split) state.split = v; });
+  $("split").addEventListener("change", () => { state.split = $("split").checked ? $("method2").value : ""; syncControls(); redraw(); });
+  $("reset").addEventListener("click", () => { state.camera = { ...CAMERA }; state.pan = [0, 0, 0]; redraw(); });
+  for (const id of ["view", "view2"]) bindOrbit($(id));
+}
+
+function bindOrbit(canvas) {
+  let last = null;
+  canvas.addEventListener("pointerdown", (e) => { last = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
+  canvas.addEventListener("pointerup", () => { last = null; redraw(); });
+  canvas.addEventListener("pointermove", (e) => {
+    if (!last) return;
+    const dx = e.clientX - last[0], dy = e.clientY - last[1];
+    last = [e.clientX, e.clientY];
+    const c = state.camera;
+    if (e.shiftKey) { // pan in the view plane, in unit-sphere radii
+      const d = (c.distance || 1.08 / Math.sin((c.fov * Math.PI) / 360)) * 2 * Math.tan((c.fov * Math.PI) / 360) / state.size;
+      const az = (c.azimuth * Math.PI) / 180, el = (c.elevation * Math.PI) / 180;
+      const right = [Math.cos(az), 0, -Math.sin(az)];
+      const up = [-Math.sin(el) * Math.sin(az), Math.cos(el), -Math.sin(el) * Math.cos(az)];
+      for (let i = 0; i < 3; i++) state.pan[i] += (-dx * right[i] + dy * up[i]) * d;
+    } else {
+      c.azimuth -= dx * 0.5;
+      c.elevation = Math.max(-90, Math.min(90, c.elevation + dy * 0.5));
+    }
+    redraw({ quick: true });
+  });
+  canvas.addEventListener("wheel", (e) => {
+    e.preventDefault();
+    const c = state.camera;
+    const d = c.distance || 1.08 / Math.sin((c.fov * Math.PI) / 360);
+    c.distance = Math.max(1.05, d * Math.exp(e.deltaY * 0.001));
+    redraw();
+  }, { passive: false });
+}
+
+// the benchmark's orbit: n frames at stepped azimuths, each finished (readPixels) before the next
+window.texprepOrbit = async (n = 60) => {
+  const v = views.view, gl = v.renderer.gl, px = new Uint8Array(4);
+  await v.renderer.draw(state);
+  const t0 = performance.now();
+  for (let i = 0; i < n; i++) {
+    state.camera.azimuth += 360 / n;
+    await v.renderer.draw(state);
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  }
+  return (n * 1000) / (performance.now() - t0);
+};
+
+async function main() {
+  try {
+    catalog = await getJson("/api/catalog");
+    state = readUrl();
+    syncControls();
+    bindControls();
+    await redraw();
+  } catch (e) {
+    root.dataset.error = String(e.message || e);
+    $("error").textContent = root.dataset.error;
+    $("error").hidden = false;
+  }
+}
+main();
