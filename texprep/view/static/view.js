@@ -171,6 +171,7 @@ async function drawOne(id, method, gen) {
 async function redraw({ quick = false } = {}) {
   const gen = ++generation;
   root.removeAttribute("data-ready");
+  root.removeAttribute("data-error");
   if (!quick) writeUrl();
   try {
     const jobs = [drawOne("view", state.method, gen)];
