@@ -213,7 +213,7 @@ def _ramp(metric: str, n: int = 16) -> list[str]:
     from texprep.render.heatmap import SCALES, colors
 
     lo, hi, _, _ = SCALES[metric]
-    return ["#%02x%02x%02x" % tuple(int(c * 255 + 0.5) for c in rgb) for rgb in colors(np.linspace(lo, hi, n), metric)]
+    return ["#{:02x}{:02x}{:02x}".format(*tuple(int(c * 255 + 0.5) for c in rgb)) for rgb in colors(np.linspace(lo, hi, n), metric)]
 
 
 def load_env(env: Env):

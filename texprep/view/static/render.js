@@ -8,6 +8,7 @@ const HEAT = ["stretch", "angle", "area"];
 const LIGHT = { dir: [-0.5, -1.0, -0.4], color: [1.0, 0.97, 0.92], intensity: 2.0 }; // scene.Light
 const SAMPLES = 4; // RenderOptions.samples
 const CHECKER_CELLS = 4.0;
+const MOTION_SCALE = 0.5; // a frame drawn while the mouse moves: half the canvas size
 const sources = {};
 
 export async function shaderText(name) {
@@ -55,7 +56,7 @@ export class Renderer {
     this.floatLinear = !!gl.getExtension("OES_texture_float_linear");
     this.aniso = gl.getExtension("EXT_texture_filter_anisotropic");
     this.programs = new Map();
-    this.targets = null;
+    this.targets = new Map(); // size|emits|samples -> the frame's targets
     this.quad = gl.createBuffer();
     gl.bindBuffer(gl.ARRAY_BUFFER, this.quad);
     gl.bufferData(gl.ARRAY_BUFFER, new Float32Array([-1, -1, 1, -1, -1, 1, -1, 1, 1, -1, 1, 1]), gl.STATIC_DRAW);
@@ -221,19 +222,19 @@ export class Renderer {
     return a.flat.vbo;
   }
 
-  samples(format) {
+  samples(format, wanted) {
     const gl = this.gl;
     const counts = gl.getInternalformatParameter(gl.RENDERBUFFER, format, gl.SAMPLES);
-    return Math.min(SAMPLES, counts && counts.length ? counts[0] : 0, gl.getParameter(gl.MAX_SAMPLES));
+    return Math.min(wanted, counts && counts.length ? counts[0] : 0, gl.getParameter(gl.MAX_SAMPLES));
   }
 
   // the G-buffer of deferred.Targets: multisampled renderbuffers, resolved into textures
-  gbuffer(size, emits) {
-    const key = `${size}|${emits}`;
-    if (this.targets && this.targets.key === key) return this.targets;
+  gbuffer(size, emits, wanted) {
+    const key = `${size}|${emits}|${wanted}`;
+    if (this.targets.has(key)) return this.targets.get(key);
     const gl = this.gl;
     const formats = [gl.SRGB8_ALPHA8, gl.RGBA16F, gl.RGBA8, ...(emits ? [gl.SRGB8_ALPHA8] : [])];
-    const n = Math.min(...formats.map((f) => this.samples(f)));
+    const n = Math.min(...formats.map((f) => this.samples(f, wanted)));
     const ms = gl.createFramebuffer();
     gl.bindFramebuffer(gl.FRAMEBUFFER, ms);
     const rb = (fmt, att) => {
@@ -259,7 +260,7 @@ export class Renderer {
     // the surface views: one RGBA8 target at the same MSAA (scene._targets)
     const sv = gl.createFramebuffer();
     gl.bindFramebuffer(gl.FRAMEBUFFER, sv);
-    const ns = this.samples(gl.RGBA8);
+    const ns = this.samples(gl.RGBA8, wanted);
     for (const [fmt, att] of [[gl.RGBA8, gl.COLOR_ATTACHMENT0], [gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT]]) {
       const r = gl.createRenderbuffer();
       gl.bindRenderbuffer(gl.RENDERBUFFER, r);
@@ -274,8 +275,9 @@ export class Renderer {
     gl.bindFramebuffer(gl.FRAMEBUFFER, sr);
     gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, st, 0);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    this.targets = { key, ms, resolved, count: formats.length, surface: sv, surfaceResolved: sr, samples: n };
-    return this.targets;
+    const t = { key, ms, resolved, count: formats.length, surface: sv, surfaceResolved: sr, samples: n };
+    this.targets.set(key, t);
+    return t;
   }
 
   emits() {
@@ -290,18 +292,28 @@ export class Renderer {
     const { view, proj, eye } = matrices(state.camera, state.pan);
     const vp = mul(proj, view);
     const emits = this.emits();
-    const t = this.gbuffer(size, emits);
+    // a frame while the mouse moves is drawn at half the size without MSAA (SwiftShader shades
+    // every sample) and scaled up; the settled frame, and every URL state's, is texprep render's
+    const rs = state.moving ? Math.max(1, Math.round(size * MOTION_SCALE)) : size;
+    const t = this.gbuffer(rs, emits, state.moving ? 0 : SAMPLES);
     // compile first: a draw never waits half-way
     const progs = state.mode === "pbr"
       ? await Promise.all([...a.scene.parts.map((p) => this.program("mesh.vert", "gbuffer.frag", [...p.defines, ...(emits ? ["EMISSION"] : [])])),
         this.program("quad.vert", "shade.frag", [...(emits ? ["EMISSION"] : []), "BACKGROUND"])])
       : [await this.program("mesh.vert", "surface.frag", [], true)];
-    gl.viewport(0, 0, size, size);
+    gl.viewport(0, 0, rs, rs);
     gl.enable(gl.DEPTH_TEST);
     gl.depthFunc(gl.LESS);
     if (a.scene.cull) { gl.enable(gl.CULL_FACE); gl.cullFace(gl.BACK); } else gl.disable(gl.CULL_FACE);
-    if (state.mode === "pbr") this.drawPbr(progs, vp, eye, t, size, view, proj);
-    else this.drawSurface(progs[0], state.mode, vp, eye, t, size);
+    if (state.mode === "pbr") this.drawPbr(progs, vp, eye, t, rs, view, proj);
+    else this.drawSurface(progs[0], state.mode, vp, eye, t, rs);
+    if (rs !== size) { // the small frame, scaled up onto the canvas
+      gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.surfaceResolved);
+      gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
+      gl.viewport(0, 0, size, size);
+      gl.blitFramebuffer(0, 0, rs, rs, 0, 0, size, size, gl.COLOR_BUFFER_BIT, gl.LINEAR);
+      gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    }
     gl.bindVertexArray(null);
     gl.disable(gl.CULL_FACE);
     gl.disable(gl.DEPTH_TEST);
@@ -322,11 +334,25 @@ export class Renderer {
     return unit;
   }
 
+  // with this.profile = {} each pass ends in a 1-pixel readback and adds its milliseconds (the benchmark)
+  mark(name) {
+    if (!this.profile) return;
+    const gl = this.gl, px = new Uint8Array(4), fb = gl.getParameter(gl.FRAMEBUFFER_BINDING);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
+    const now = performance.now();
+    this.profile[name] = (this.profile[name] || 0) + now - (this.profileT || now);
+    this.profileT = now;
+  }
+
   drawPbr(progs, vp, eye, t, size, view, proj) {
     const gl = this.gl, a = this.asset;
+    this.mark("setup");
     gl.bindFramebuffer(gl.FRAMEBUFFER, t.ms);
     for (let i = 0; i < t.count; i++) gl.clearBufferfv(gl.COLOR, i, [0, 0, 0, 0]);
     gl.clearBufferfv(gl.DEPTH, 0, [1]);
+    this.mark("clear");
     const vpm = columnMajor(vp);
     a.scene.parts.forEach((part, i) => {
       const prog = progs[i];
@@ -342,6 +368,7 @@ export class Renderer {
       gl.bindVertexArray(this.vao(prog, a.vbo, a.ibo, "indexed"));
       gl.drawElements(gl.TRIANGLES, part.count * 3, gl.UNSIGNED_INT, part.first * 12);
     });
+    this.mark("gbuffer");
     gl.disable(gl.CULL_FACE);
     gl.disable(gl.DEPTH_TEST);
     // the MSAA resolve of every target (copy_framebuffer in deferred.render_pbr)
@@ -351,8 +378,10 @@ export class Renderer {
       gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, t.resolved[i].fb);
       gl.blitFramebuffer(0, 0, size, size, 0, 0, size, size, gl.COLOR_BUFFER_BIT, gl.NEAREST);
     }
+    this.mark("resolve");
     const shade = progs[progs.length - 1], env = this.env;
-    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    // onto the canvas; a motion frame into its small target (draw scales it up)
+    gl.bindFramebuffer(gl.FRAMEBUFFER, size === this.canvas.width ? null : t.surfaceResolved);
     gl.useProgram(shade.p);
     // scene.bind_lighting
     this.set(shade, "specular_f", 1.0);
@@ -372,6 +401,7 @@ export class Renderer {
     this.set(shade, "inv_vp", columnMajor(inverse(mul(proj, view))));
     this.set(shade, "cam_pos", eye);
     this.drawQuad(shade);
+    this.mark("shade");
   }
 
   drawQuad(prog) {
@@ -426,6 +456,7 @@ export class Renderer {
     gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.surface);
     gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, t.surfaceResolved);
     gl.blitFramebuffer(0, 0, size, size, 0, 0, size, size, gl.COLOR_BUFFER_BIT, gl.NEAREST);
+    if (size !== this.canvas.width) return; // draw scales the small frame up
     gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.surfaceResolved);
     gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, null);
     gl.blitFramebuffer(0, 0, size, size, 0, 0, size, size, gl.COLOR_BUFFER_BIT, gl.NEAREST);

@@ -174,6 +174,13 @@ async function redraw({ quick = false } = {}) {
   root.removeAttribute("data-error");
   if (!quick) writeUrl();
   try {
+    if (!window.texprepFirstPaintMs) { // the page's first frame: a quick one (as while dragging) first
+      state.moving = true;
+      try { await drawOne("view", state.method, gen); } finally { state.moving = false; }
+      window.texprepFirstPaintMs = performance.now();
+      await new Promise((r) => requestAnimationFrame(r));
+      if (gen !== generation) return;
+    }
     const jobs = [drawOne("view", state.method, gen)];
     if (state.split) jobs.push(drawOne("view2", state.split, gen));
     const [asset] = await Promise.all(jobs);
@@ -232,7 +239,7 @@ function bindControls() {
 function bindOrbit(canvas) {
   let last = null;
   canvas.addEventListener("pointerdown", (e) => { last = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
-  canvas.addEventListener("pointerup", () => { last = null; redraw(); });
+  canvas.addEventListener("pointerup", () => { last = null; state.moving = false; redraw(); });
   canvas.addEventListener("pointermove", (e) => {
     if (!last) return;
     const dx = e.clientX - last[0], dy = e.clientY - last[1];
@@ -248,6 +255,7 @@ function bindOrbit(canvas) {
       c.azimuth -= dx * 0.5;
       c.elevation = Math.max(-90, Math.min(90, c.elevation + dy * 0.5));
     }
+    state.moving = true;
     redraw({ quick: true });
   });
   canvas.addEventListener("wheel", (e) => {
@@ -259,9 +267,11 @@ function bindOrbit(canvas) {
   }, { passive: false });
 }
 
-// the benchmark's orbit: n frames at stepped azimuths, each finished (readPixels) before the next
-window.texprepOrbit = async (n = 60) => {
+// the benchmark's orbit: n frames at stepped azimuths, each finished (readPixels) before the next;
+// moving: as while dragging (no MSAA)
+window.texprepOrbit = async (n = 60, moving = true) => {
   const v = views.view, gl = v.renderer.gl, px = new Uint8Array(4);
+  state.moving = moving;
   await v.renderer.draw(state);
   const t0 = performance.now();
   for (let i = 0; i < n; i++) {
@@ -269,8 +279,11 @@ window.texprepOrbit = async (n = 60) => {
     await v.renderer.draw(state);
     gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
   }
+  state.moving = false;
   return (n * 1000) / (performance.now() - t0);
 };
+
+window.texprepRenderer = () => views.view.renderer;
 
 async function main() {
   try {
