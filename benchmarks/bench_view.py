@@ -6,7 +6,8 @@ usage: python benchmarks/bench_view.py [--faces 100000] [--frames 60]
    pack, spherical UVs), pbr at 512²: from page.goto to <html data-ready="true"> (target <= 2 s),
    and the page's own performance.now() at that moment.
 2. Orbit: the page's texprepOrbit(N) draws N pbr frames at stepped azimuths, each finished by a
-   1-pixel readPixels, at 512² (target >= 20 fps) and 1024²; the peer in the same run is
+   1-pixel readPixels, at 512² (target >= 20 fps) and 1024²: motion frames (as while dragging:
+   half size, no MSAA, scaled up) and full frames (4x MSAA, what a URL state draws); the peer in the same run is
    `texprep render`'s own renderer (moderngl on llvmpipe, in this process) drawing the same glb
    at the same sizes and camera steps (its frame includes the readback of the whole picture).
 Needs Debian's chromium (or TEXPREP_CHROMIUM) and the test extra (playwright). The load average
@@ -103,9 +104,11 @@ def main() -> None:
                     err = wait_ready(page2)
                     first = time.perf_counter() - t
                     assert err is None, err
-                    own = page2.evaluate("window.texprepFirstFrameMs") / 1000
+                    paint, own = page2.evaluate("[window.texprepFirstPaintMs, window.texprepFirstFrameMs]")
                     fps = page2.evaluate(f"texprepOrbit({args.frames})")
-                    print(f"{size}²: first frame {first:.2f} s (page clock {own:.2f} s), orbit {fps:.1f} fps")
+                    full = page2.evaluate(f"texprepOrbit({max(args.frames // 4, 3)}, false)")
+                    print(f"{size}²: data-ready {first:.2f} s after goto (page clock: first paint {paint / 1000:.2f} s, "
+                          f"full frame {own / 1000:.2f} s); orbit {fps:.1f} fps (motion frames), {full:.1f} fps (full frames)")
                     page2.close()
                 browser.close()
             for size in (512, 1024):

@@ -109,7 +109,9 @@ def prepare_asset(model: Model, pack: Pack | None, method: str, root: Path,
             done.append(stage)
             say(f"stage {len(done)}/{len(todo) + 1}: {stage.name}")
 
-        ctx = RunContext(out_dir=tmp, name_template="asset.glb", cache_dir=root / "packs", label=model.stem)
+        # ingested packs are shared between entries; a glTF's own maps only live for this job
+        cache = root / "packs" if pack is not None else Path(work)
+        ctx = RunContext(out_dir=tmp, name_template="asset.glb", cache_dir=cache, label=model.stem)
         prepared = registry.run(todo, None, ctx, on_stage=begun)
         say(f"stage {len(todo) + 1}/{len(todo) + 1}: buffers")
         write_buffers(tmp, tmp / "asset.glb", Path(work), prepared)

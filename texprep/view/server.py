@@ -122,16 +122,16 @@ class App:
         def run():
             from texprep.view.prepare import load_for_render
 
-            asset = self._loaded.get(str(folder))
-            if asset is None:
+            hit = self._loaded.get(str(folder))
+            if hit is None:
                 import tempfile
 
-                work = tempfile.mkdtemp(prefix="texprep-view-")  # the maps: kept while the server runs
-                asset = load_for_render(folder / "asset.glb", Path(work))
+                work = tempfile.TemporaryDirectory(prefix="texprep-view-")  # the maps, removed with the entry
+                hit = (load_for_render(folder / "asset.glb", Path(work.name)), work)
                 if len(self._loaded) > 8:
                     self._loaded.clear()
-                self._loaded[str(folder)] = asset
-            return screen_figures(asset, camera, size)
+                self._loaded[str(folder)] = hit
+            return screen_figures(hit[0], camera, size)
 
         return self.jobs.gl.submit(run).result(timeout=600)
 
