@@ -18,6 +18,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHADERS = sorted(p.name for p in (REPO / "shaders").glob("*.glsl"))
+VIEW_STATIC = sorted(p.name for p in (REPO / "texprep" / "view" / "static").iterdir())
 
 SCRIPT = """
 import sys, numpy as np, texprep
@@ -44,6 +45,7 @@ def test_wheel_ships_the_shaders_and_a_fresh_install_renders(tmp_path):
     (wheel,) = wheels.glob("texprep-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert SHADERS and all(f"texprep/shaders/{s}" in names for s in SHADERS), names
+    assert all(f"texprep/view/static/{s}" in names for s in VIEW_STATIC), names  # texprep view's page
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     py = venv / "bin" / "python"

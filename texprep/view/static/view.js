@@ -109,6 +109,13 @@ async function loadAsset(s, method) {
   return p;
 }
 
+function finish() {
+  for (const v of Object.values(views)) {
+    const gl = v.renderer.gl;
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
+  }
+}
+
 function renderer(id) {
   if (!views[id]) views[id] = { renderer: new Renderer($(id)), assetKey: null, env: null };
   return views[id];
@@ -177,6 +184,7 @@ async function redraw({ quick = false } = {}) {
     if (!window.texprepFirstPaintMs) { // the page's first frame: a quick one (as while dragging) first
       state.moving = true;
       try { await drawOne("view", state.method, gen); } finally { state.moving = false; }
+      finish();
       window.texprepFirstPaintMs = performance.now();
       await new Promise((r) => requestAnimationFrame(r));
       if (gen !== generation) return;
@@ -193,10 +201,13 @@ async function redraw({ quick = false } = {}) {
     $("status").textContent = `${asset.scene.faces} triangles · ${state.size}px`;
     $("error").hidden = true;
     root.removeAttribute("data-error");
+    if (!quick) { // the frame is done, not only queued, when data-ready says so
+      finish();
+      window.texprepFirstFrameMs = window.texprepFirstFrameMs || performance.now();
+    }
     requestAnimationFrame(() => {
       if (gen !== generation) return;
       root.dataset.ready = "true";
-      window.texprepFirstFrameMs = window.texprepFirstFrameMs || performance.now();
     });
     if (!quick) screenFigures();
   } catch (e) {
