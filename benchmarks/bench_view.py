@@ -105,6 +105,8 @@ def main() -> None:
                     first = time.perf_counter() - t
                     assert err is None, err
                     paint, own = page2.evaluate("[window.texprepFirstPaintMs, window.texprepFirstFrameMs]")
+                    steps = page2.evaluate("window.texprepTimes")
+                    print(f"{size}²: page clock, s: " + ", ".join(f"{k} {v / 1000:.2f}" for k, v in steps.items()))
                     fps = page2.evaluate(f"texprepOrbit({args.frames})")
                     full = page2.evaluate(f"texprepOrbit({max(args.frames // 4, 3)}, false)")
                     print(f"{size}²: data-ready {first:.2f} s after goto (page clock: first paint {paint / 1000:.2f} s, "

@@ -12,6 +12,7 @@ as float32 files. Each entry is one folder written whole (texprep.atomic.atomic_
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import tempfile
@@ -29,12 +30,21 @@ HEAT = ("stretch", "angle", "area")
 MAPS = ("albedo_map", "normal_map", "arm_map", "emissive_map")
 
 
+@functools.lru_cache(maxsize=256)
+def _file_digest(path: str, size: int, mtime_ns: int) -> bytes:
+    """sha256 of a file's bytes, once per (path, size, mtime): every API request names its asset."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.digest()
+
+
 def _hash_path(h, path: Path) -> None:
     """File bytes, or a folder's relative names and bytes (sorted), into ``h``."""
     if path.is_file():
-        with open(path, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
+        st = path.stat()
+        h.update(_file_digest(str(path), st.st_size, st.st_mtime_ns))
         return
     for p in sorted(q for q in path.rglob("*") if q.is_file()):
         h.update(str(p.relative_to(path)).encode() + b"\0")

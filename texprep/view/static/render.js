@@ -301,6 +301,7 @@ export class Renderer {
       ? await Promise.all([...a.scene.parts.map((p) => this.program("mesh.vert", "gbuffer.frag", [...p.defines, ...(emits ? ["EMISSION"] : [])])),
         this.program("quad.vert", "shade.frag", [...(emits ? ["EMISSION"] : []), "BACKGROUND"])])
       : [await this.program("mesh.vert", "surface.frag", [], true)];
+    if (this.onCompiled) this.onCompiled();
     gl.viewport(0, 0, rs, rs);
     gl.enable(gl.DEPTH_TEST);
     gl.depthFunc(gl.LESS);

@@ -1,6 +1,6 @@
 // The page: its state is its URL (?model=&pack=&env=&method=&mode=&azimuth=&elevation=&distance=&fov=&size=),
 // with `texprep render`'s names and defaults; <html data-ready="true"> once that state's frame is drawn.
-import { Renderer } from "./render.js";
+import { Renderer, shaderText } from "./render.js";
 
 const $ = (id) => document.getElementById(id);
 const root = document.documentElement;
@@ -12,6 +12,8 @@ let generation = 0; // a newer state makes an older draw's result moot
 const views = {}; // "view" / "view2" -> { renderer, assetUrl }
 const envCache = new Map();
 const assetCache = new Map();
+const times = (window.texprepTimes = {}); // page-clock milliseconds of the first load's steps (the benchmark)
+const stamp = (name) => { if (!(name in times)) times[name] = performance.now(); };
 
 function num(v, d) { const x = parseFloat(v); return Number.isFinite(x) ? x : d; }
 
@@ -76,6 +78,7 @@ async function loadEnv(stem) {
     const doc = await getJson(`${base}env.json`);
     const [bg, lut, ...spec] = await Promise.all([getBuf(`${base}bg.f32`), getBuf(`${base}lut.f32`),
       ...doc.specular.map((_, i) => getBuf(`${base}spec${i}.f32`))]);
+    stamp("env loaded");
     return { doc, bg: new Float32Array(bg), lut: new Float32Array(lut), spec: spec.map((b) => new Float32Array(b)) };
   })());
   const p = envCache.get(stem);
@@ -102,6 +105,7 @@ async function loadAsset(s, method) {
     Object.keys(files).forEach((f, i) => { bitmaps[f] = { bitmap: rest[i], srgb: files[f] }; });
     const faces = {};
     Object.keys(scene.heat).forEach((m, i) => { faces[m] = rest[Object.keys(files).length + i]; });
+    stamp("asset loaded");
     return { base, scene, mesh, seams, bitmaps, faces };
   })());
   const p = assetCache.get(key);
@@ -117,7 +121,10 @@ function finish() {
 }
 
 function renderer(id) {
-  if (!views[id]) views[id] = { renderer: new Renderer($(id)), assetKey: null, env: null };
+  if (!views[id]) {
+    views[id] = { renderer: new Renderer($(id)), assetKey: null, env: null };
+    views[id].renderer.onCompiled = () => stamp("programs compiled");
+  }
   return views[id];
 }
 
@@ -186,6 +193,7 @@ async function redraw({ quick = false } = {}) {
       try { await drawOne("view", state.method, gen); } finally { state.moving = false; }
       finish();
       window.texprepFirstPaintMs = performance.now();
+      stamp("first paint");
       await new Promise((r) => requestAnimationFrame(r));
       if (gen !== generation) return;
     }
@@ -204,6 +212,7 @@ async function redraw({ quick = false } = {}) {
     if (!quick) { // the frame is done, not only queued, when data-ready says so
       finish();
       window.texprepFirstFrameMs = window.texprepFirstFrameMs || performance.now();
+      stamp("full frame");
     }
     requestAnimationFrame(() => {
       if (gen !== generation) return;
@@ -298,6 +307,8 @@ window.texprepRenderer = () => views.view.renderer;
 
 async function main() {
   try {
+    stamp("script");
+    for (const name of ["common", "mesh.vert", "gbuffer.frag", "quad.vert", "shade.frag", "surface.frag"]) shaderText(name);
     catalog = await getJson("/api/catalog");
     state = readUrl();
     syncControls();
