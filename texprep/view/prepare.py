@@ -27,7 +27,7 @@ from texprep.view.catalog import SAMPLE_PACK, SAMPLE_TILE_M, Env, Model, Pack
 
 VIEW_VERSION = "1"  # part of every cache key: bump when what is written changes
 HEAT = ("stretch", "angle", "area")
-MAPS = ("albedo_map", "normal_map", "arm_map", "emissive_map")
+LOD_FACES = 40_000  # above this, frames drawn while the mouse moves use a coarser mesh
 
 
 @functools.lru_cache(maxsize=256)
@@ -205,6 +205,9 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
             heat[metric] = {"file": f"faces_{metric}.bin", "lo": lo, "hi": hi, "label": label,
                             "ramp": _ramp(metric)}
         (folder / "seams.bin").write_bytes(seam_edges(mesh).astype(np.uint32).tobytes())
+    lod = motion_faces(prep.vertices[:, :3], prep.indices.reshape(-1, 3)) if mesh.n_faces > LOD_FACES else None
+    if lod is not None:
+        (folder / "lod.bin").write_bytes(lod.astype(np.uint32).tobytes())
     material = asset.material
     res = material.resolution[1] if material is not None and material.resolution[1] else 1024
     scene = {
@@ -212,12 +215,29 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
         "has_uv": prep.has_uv, "has_tangent": prep.has_tangent, "cull": closed_outward(mesh),
         "texture_res": float(res), "parts": parts, "normal_maps": parts[0]["maps"] if parts else {},
         "heat": heat, "seams": "seams.bin" if mesh.uvs is not None else None,
+        "lod": {"file": "lod.bin", "indices": int(lod.size)} if lod is not None else None,
         "glb": glb.name, "metrics": prepared.meta.get("metrics"),
         "method": prepared.meta.get("method"), "seam_vertices": prepared.meta.get("seam_vertices"),
         "texel_aspect": aspect, "material": material.name if material is not None else None,
     }
     (folder / "scene.json").write_text(json.dumps(scene, indent=1))
     return scene
+
+
+def motion_faces(pos: np.ndarray, faces: np.ndarray, target: int = LOD_FACES // 2) -> np.ndarray | None:
+    """Faces of a coarser mesh for the frames drawn while the mouse moves: vertex clustering on a
+    grid (each cell's first vertex stands for the cell), over the same vertex buffer. The finest
+    grid of 256, 192, ... 32 cells across with at most ``target`` faces; None when none is."""
+    for k in (256, 192, 128, 96, 64, 48, 32):
+        cell = np.floor((pos + 1.0) * (k / 2)).astype(np.int64).clip(0, k - 1)
+        _, first, inverse = np.unique(cell[:, 0] * k * k + cell[:, 1] * k + cell[:, 2], return_index=True,
+                                      return_inverse=True)
+        f = first[inverse.ravel()][faces]
+        f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+        f = np.unique(f, axis=0)  # one face per corner triple (same order: the winding is kept)
+        if len(f) <= target:
+            return f.ravel() if len(f) else None
+    return None
 
 
 def _ramp(metric: str, n: int = 16) -> list[str]:

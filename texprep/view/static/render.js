@@ -168,6 +168,12 @@ export class Renderer {
       gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, seams.ibo);
       gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint32Array(a.seams), gl.STATIC_DRAW);
     }
+    let lod = null; // the coarser faces of motion frames (prepare.motion_faces)
+    if (a.lod && a.lod.byteLength) {
+      lod = { ibo: gl.createBuffer(), count: a.lod.byteLength / 4 };
+      gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, lod.ibo);
+      gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint32Array(a.lod), gl.STATIC_DRAW);
+    }
     const faces = {};
     for (const [metric, buf] of Object.entries(a.faces || {})) {
       const n = buf.byteLength / 12, w = 2048, rows = Math.ceil(n / w);
@@ -176,13 +182,13 @@ export class Renderer {
       faces[metric] = this.floatTexture(px, w, rows, 3, { filter: false });
     }
     if (this.asset) this.dropAsset();
-    this.asset = { scene: s, verts, idx, vbo, ibo, maps, seams, faces, flat: null, vaos: [] };
+    this.asset = { scene: s, verts, idx, vbo, ibo, maps, seams, lod, faces, flat: null, vaos: [] };
     for (const prog of this.programs.values()) prog.vaos.clear();
   }
 
   dropAsset() {
     const gl = this.gl, a = this.asset;
-    for (const b of [a.vbo, a.ibo, a.seams && a.seams.ibo, a.flat && a.flat.vbo]) if (b) gl.deleteBuffer(b);
+    for (const b of [a.vbo, a.ibo, a.seams && a.seams.ibo, a.lod && a.lod.ibo, a.flat && a.flat.vbo]) if (b) gl.deleteBuffer(b);
     for (const t of [...Object.values(a.maps), ...Object.values(a.faces)]) gl.deleteTexture(t);
     for (const v of a.vaos) gl.deleteVertexArray(v);
     this.asset = null;
@@ -295,6 +301,7 @@ export class Renderer {
     // a frame while the mouse moves is drawn at half the size without MSAA (SwiftShader shades
     // every sample) and scaled up; the settled frame, and every URL state's, is texprep render's
     const rs = state.moving ? Math.max(1, Math.round(size * MOTION_SCALE)) : size;
+    this.coarse = !!(state.moving && a.lod && a.scene.parts.length <= 1); // and a coarser mesh
     const t = this.gbuffer(rs, emits, state.moving ? 0 : SAMPLES);
     // compile first: a draw never waits half-way
     const progs = state.mode === "pbr"
@@ -366,8 +373,13 @@ export class Renderer {
       this.set(prog, "roughness_f", part.roughness_f);
       this.set(prog, "occlusion_f", 1.0);
       this.set(prog, "normal_scale", 1.0);
-      gl.bindVertexArray(this.vao(prog, a.vbo, a.ibo, "indexed"));
-      gl.drawElements(gl.TRIANGLES, part.count * 3, gl.UNSIGNED_INT, part.first * 12);
+      if (this.coarse) { // a motion frame of a big single-part mesh
+        gl.bindVertexArray(this.vao(prog, a.vbo, a.lod.ibo, "lod"));
+        gl.drawElements(gl.TRIANGLES, a.lod.count, gl.UNSIGNED_INT, 0);
+      } else {
+        gl.bindVertexArray(this.vao(prog, a.vbo, a.ibo, "indexed"));
+        gl.drawElements(gl.TRIANGLES, part.count * 3, gl.UNSIGNED_INT, part.first * 12);
+      }
     });
     this.mark("gbuffer");
     gl.disable(gl.CULL_FACE);
@@ -442,6 +454,9 @@ export class Renderer {
       this.set(prog, "face_width", 2048);
       gl.bindVertexArray(this.vao(prog, this.flatBuffer(), null, "flat"));
       gl.drawArrays(gl.TRIANGLES, 0, a.idx.length);
+    } else if (this.coarse) {
+      gl.bindVertexArray(this.vao(prog, a.vbo, a.lod.ibo, "lod"));
+      gl.drawElements(gl.TRIANGLES, a.lod.count, gl.UNSIGNED_INT, 0);
     } else {
       gl.bindVertexArray(this.vao(prog, a.vbo, a.ibo, "indexed"));
       gl.drawElements(gl.TRIANGLES, a.idx.length, gl.UNSIGNED_INT, 0);

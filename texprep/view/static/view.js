@@ -97,7 +97,8 @@ async function loadAsset(s, method) {
     const scene = await getJson(`${base}scene.json`);
     const files = {};
     for (const p of scene.parts) for (const m of Object.values(p.maps)) files[m.file] = m.srgb;
-    const [mesh, seams, ...rest] = await Promise.all([getBuf(`${base}mesh.bin`), scene.seams ? getBuf(`${base}${scene.seams}`) : null,
+    const [mesh, seams, lod, ...rest] = await Promise.all([getBuf(`${base}mesh.bin`), scene.seams ? getBuf(`${base}${scene.seams}`) : null,
+      scene.lod ? getBuf(`${base}${scene.lod.file}`) : null,
       ...Object.keys(files).map(async (f) => createImageBitmap(await (await fetch(`${base}${f}`)).blob(),
         { imageOrientation: "flipY", premultiplyAlpha: "none", colorSpaceConversion: "none" })),
       ...Object.values(scene.heat).map((h) => getBuf(`${base}${h.file}`))]);
@@ -106,7 +107,7 @@ async function loadAsset(s, method) {
     const faces = {};
     Object.keys(scene.heat).forEach((m, i) => { faces[m] = rest[Object.keys(files).length + i]; });
     stamp("asset loaded");
-    return { base, scene, mesh, seams, bitmaps, faces };
+    return { base, scene, mesh, seams, lod, bitmaps, faces };
   })());
   const p = assetCache.get(key);
   p.catch(() => assetCache.delete(key));
