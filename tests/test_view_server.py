@@ -141,3 +141,15 @@ def test_stops_cleanly_on_signal(tmp_path, sig):
         socket_probe = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
         socket_probe.request("GET", "/")
         socket_probe.getresponse()
+
+
+@pytest.mark.slow
+def test_a_missing_model_or_a_busy_port_is_one_line_exit_2(tmp_path, server):
+    env = dict(os.environ, TEXPREP_VIEW_CACHE=str(tmp_path / "cache"))
+    missing = subprocess.run([sys.executable, "-m", "texprep", "view", str(tmp_path / "nope.obj")],
+                             capture_output=True, text=True, env=env, timeout=60)
+    busy = subprocess.run([sys.executable, "-m", "texprep", "view", "--port", str(server[0].server_address[1])],
+                          capture_output=True, text=True, env=env, timeout=60)
+    for res, word in ((missing, "nope.obj"), (busy, "cannot listen")):
+        assert res.returncode == 2 and word in res.stderr + res.stdout
+        assert len((res.stderr + res.stdout).strip().splitlines()) == 1 and "Traceback" not in res.stderr
