@@ -129,12 +129,15 @@ function renderer(id) {
   return views[id];
 }
 
-function showFigures(scene) {
-  const m = scene.metrics || {};
-  const rows = [["triangles", scene.faces], ["method", scene.method], ["L2 stretch", m.l2_stretch], ["Linf stretch", m.linf_stretch],
-    ["angle K (mean)", m.angle && m.angle.mean], ["area |log| (mean)", m.area && m.area.mean_abs_log],
-    ["flipped faces", m.flipped_faces], ["charts", m.charts], ["seam vertices", scene.seam_vertices]];
-  $("figures").innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${typeof v === "number" && !Number.isInteger(v) ? v.toFixed(3) : v ?? "-"}</td></tr>`).join("");
+const fmt = (v) => (typeof v === "number" && !Number.isInteger(v) ? v.toFixed(3) : v ?? "-");
+
+// the metrics stage's figures of each drawn method (a column per canvas)
+function showFigures(...scenes) {
+  const rows = [["triangles", (s) => s.faces], ["method", (s) => s.method], ["L2 stretch", (s, m) => m.l2_stretch],
+    ["Linf stretch", (s, m) => m.linf_stretch], ["angle K (mean)", (s, m) => m.angle && m.angle.mean],
+    ["area |log| (mean)", (s, m) => m.area && m.area.mean_abs_log], ["flipped faces", (s, m) => m.flipped_faces],
+    ["charts", (s, m) => m.charts], ["seam vertices", (s) => s.seam_vertices]];
+  $("figures").innerHTML = rows.map(([k, f]) => `<tr><td>${k}</td>${scenes.map((s) => `<td>${fmt(f(s, s.metrics || {}))}</td>`).join("")}</tr>`).join("");
 }
 
 function showColorbar(scene) {
@@ -200,12 +203,12 @@ async function redraw({ quick = false } = {}) {
     }
     const jobs = [drawOne("view", state.method, gen)];
     if (state.split) jobs.push(drawOne("view2", state.split, gen));
-    const [asset] = await Promise.all(jobs);
+    const [asset, second] = await Promise.all(jobs);
     if (gen !== generation || !asset) return;
     $("caption").textContent = `${state.model} · ${state.method} · ${state.mode}`;
     $("caption2").textContent = state.split ? `${state.model} · ${state.split} · ${state.mode}` : "";
     $("glb").href = `${asset.base}${asset.scene.glb}`;
-    showFigures(asset.scene);
+    showFigures(asset.scene, ...(second ? [second.scene] : []));
     showColorbar(asset.scene);
     $("status").textContent = `${asset.scene.faces} triangles · ${state.size}px`;
     $("error").hidden = true;
