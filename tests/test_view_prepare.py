@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import threading
 
 import numpy as np
+import pytest
 
 from texprep.view import catalog, prepare
 from texprep.view.jobs import Jobs
@@ -64,3 +67,18 @@ def test_a_second_request_joins_the_running_job():
     assert jobs.wait(first, 0.2)["state"] == "running"
     gate.set()
     assert jobs.wait(second, 10) == {"state": "ready", "result": 42} and runs == [1]
+
+
+@pytest.mark.slow
+def test_the_figures_are_texprep_reports(data_dir, tmp_path):
+    model, pack = data_dir / "models" / "suzanne.obj", data_dir / "textures" / "metal_plate"
+    subprocess.run([sys.executable, "-m", "texprep", "report", str(model), "--methods", "spherical,box", "--pack", str(pack),
+                    "-o", str(tmp_path / "report"), "--no-figures", "--no-renders"], check=True, capture_output=True, timeout=300)
+    cells = {c["method"]: c["metrics"] for c in json.loads((tmp_path / "report" / "report.json").read_text())["models"][0]["cells"]}
+    cat = catalog.build([model], [pack])
+    for method, want in cells.items():
+        folder = prepare.prepare_asset(cat.models["suzanne"], cat.packs["metal_plate"], method, tmp_path / "cache")
+        got = json.loads((folder / "scene.json").read_text())["metrics"]
+        for key in ("l2_stretch", "linf_stretch", "flipped_faces", "charts"):
+            assert got[key] == pytest.approx(want[key], rel=1e-9), (method, key)
+        assert got["angle"]["mean"] == pytest.approx(want["angle"]["mean"], rel=1e-9)
