@@ -1,6 +1,6 @@
 """The viewer in headless Chromium + SwiftShader (CPU WebGL2): first frame and orbit rate.
 
-usage: python benchmarks/bench_view.py [--faces 100000] [--frames 60]
+usage: python benchmarks/bench_view.py [--faces 100000] [--frames 60] [--repeat 3]
 
 1. First frame: a prepared (cached) ~100k-triangle model (a procedural torus with the sample
    pack, spherical UVs), pbr at 512²: from page.goto to <html data-ready="true"> (target <= 2 s),
@@ -10,6 +10,7 @@ usage: python benchmarks/bench_view.py [--faces 100000] [--frames 60]
    half size, no MSAA, scaled up) and full frames (4x MSAA, what a URL state draws); the peer in the same run is
    `texprep render`'s own renderer (moderngl on llvmpipe, in this process) drawing the same glb
    at the same sizes and camera steps (its frame includes the readback of the whole picture).
+   Rates are the best of --repeat runs.
 Needs Debian's chromium (or TEXPREP_CHROMIUM) and the test extra (playwright). The load average
 is printed with the figures: the machine is shared.
 """
@@ -75,6 +76,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--faces", type=int, default=100_000)
     ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--repeat", type=int, default=3, help="orbit rates: the best of this many runs")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -107,8 +109,8 @@ def main() -> None:
                     paint, own = page2.evaluate("[window.texprepFirstPaintMs, window.texprepFirstFrameMs]")
                     steps = page2.evaluate("window.texprepTimes")
                     print(f"{size}²: page clock, s: " + ", ".join(f"{k} {v / 1000:.2f}" for k, v in steps.items()))
-                    fps = page2.evaluate(f"texprepOrbit({args.frames})")
-                    full = page2.evaluate(f"texprepOrbit({max(args.frames // 4, 3)}, false)")
+                    fps = max(page2.evaluate(f"texprepOrbit({args.frames})") for _ in range(args.repeat))
+                    full = max(page2.evaluate(f"texprepOrbit({max(args.frames // 4, 3)}, false)") for _ in range(args.repeat))
                     print(f"{size}²: data-ready {first:.2f} s after goto (page clock: first paint {paint / 1000:.2f} s, "
                           f"full frame {own / 1000:.2f} s); orbit {fps:.1f} fps (motion frames), {full:.1f} fps (full frames)")
                     page2.close()
@@ -117,7 +119,10 @@ def main() -> None:
                 print(f"{size}²: peer, texprep render (moderngl/llvmpipe): {headless_fps(glb, size, args.frames // 3):.1f} fps")
         finally:
             stop_server(proc)
-    print(f"load average: {os.getloadavg()}")
+    from timing import machine_reference
+
+    print(f"load average: {os.getloadavg()}; machine reference (python -c 'import numpy'): "
+          f"{machine_reference():.3f} s (0.090 s on a fast hour)")
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import numpy as np
 from texprep.errors import InputError
 from texprep.view.catalog import SAMPLE_PACK, SAMPLE_TILE_M, Env, Model, Pack
 
-VIEW_VERSION = "1"  # part of every cache key: bump when what is written changes
+VIEW_VERSION = "2"  # part of every cache key: bump when what is written changes
 HEAT = ("stretch", "angle", "area")
 LOD_FACES = 40_000  # above this, frames drawn while the mouse moves use a coarser mesh
 
@@ -224,7 +224,7 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
     return scene
 
 
-def motion_faces(pos: np.ndarray, faces: np.ndarray, target: int = LOD_FACES // 2) -> np.ndarray | None:
+def motion_faces(pos: np.ndarray, faces: np.ndarray, target: int = LOD_FACES // 4) -> np.ndarray | None:
     """Faces of a coarser mesh for the frames drawn while the mouse moves: vertex clustering on a
     grid (each cell's first vertex stands for the cell), over the same vertex buffer. The finest
     grid of 256, 192, ... 32 cells across with at most ``target`` faces; None when none is."""
