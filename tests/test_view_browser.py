@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-
 from image_compare import mean_abs_diff, ssim
 from view_browser import canvas_shot, launch, start_server, stop_server, wait_ready
 
