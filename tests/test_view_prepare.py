@@ -82,3 +82,26 @@ def test_the_figures_are_texprep_reports(data_dir, tmp_path):
         for key in ("l2_stretch", "linf_stretch", "flipped_faces", "charts"):
             assert got[key] == pytest.approx(want[key], rel=1e-9), (method, key)
         assert got["angle"]["mean"] == pytest.approx(want["angle"]["mean"], rel=1e-9)
+
+
+def test_a_job_failed_by_its_input_is_kept_another_failure_runs_again():
+    from texprep.errors import InputError
+
+    jobs, calls = Jobs(), []
+
+    def bad_input(say):
+        calls.append("input")
+        raise InputError("broken.obj: line 3: bad face")
+
+    def full_disk(say):
+        calls.append("disk")
+        raise OSError(28, "No space left on device")
+
+    first = jobs.start("a", bad_input)
+    assert jobs.wait(first, 10) == {"state": "error", "error": "broken.obj: line 3: bad face"}
+    assert jobs.start("a", bad_input) is first
+    disk = jobs.start("b", full_disk)
+    assert jobs.wait(disk, 10)["state"] == "error"
+    again = jobs.start("b", full_disk)
+    assert again is not disk and jobs.wait(again, 10)["state"] == "error"
+    assert calls == ["input", "disk", "disk"]

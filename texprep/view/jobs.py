@@ -63,6 +63,17 @@ def error_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
+def _retry(job: Job) -> bool:
+    """A job that failed on something other than its input (a full disk, a killed child) runs
+    again when asked for; bad input fails the same way every time (the key is its content)."""
+    from texprep.errors import InputError
+
+    if not job.future.done():
+        return False
+    exc = job.future.exception()
+    return exc is not None and not isinstance(exc, InputError)
+
+
 class Jobs:
     """key -> Job; ``start`` returns the running job of a key instead of starting a second."""
 
@@ -75,7 +86,7 @@ class Jobs:
     def start(self, key: str, fn: Callable[[Callable[[str], None]], Any], gl: bool = False) -> Job:
         with self._lock:
             job = self._jobs.get(key)
-            if job is not None:  # the same content fails the same way: a failed job is kept too
+            if job is not None and not _retry(job):
                 return job
             progress = ["queued"]
             fut = (self.gl if gl else self.cpu).submit(lambda: fn(progress.append))
