@@ -1,0 +1,53 @@
+"""The options of the ``bake.transfer`` stage (and ``texprep transfer``), checked up front."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from texprep.context import template_fields
+from texprep.errors import InputError
+from texprep.stages.checks import one_of, positive
+
+METHODS = ("atlas", "xatlas", "box", "cylindrical", "spherical")
+MAX_SIZE = 8192
+
+
+@dataclass(frozen=True)
+class TransferOptions:
+    """``size`` (texels, a power of two) or ``texel_density`` (texels per model unit) or, with
+    neither, the source's own median density; ``padding`` texels between charts; ``bake_ao``
+    multiplies geometry AO (``ao_rays`` directions, ``ao_distance`` model units, None: 1/4 of
+    the bounding radius) into the occlusion; ``measure`` renders old vs new (6 views)."""
+
+    method: str = "atlas"
+    size: int | None = None
+    texel_density: float | None = None
+    max_size: int = 2048
+    padding: int = 8
+    bake_ao: bool = False
+    ao_rays: int = 64
+    ao_distance: float | None = None
+    measure: bool = True
+    measure_size: int = 384
+    name: str | None = None  # output file template (None: the run's)
+
+    def __post_init__(self) -> None:
+        one_of("method", self.method, METHODS)
+        for key in ("size", "max_size"):
+            v = getattr(self, key)
+            if v is not None and (not isinstance(v, int) or v < 16 or v > MAX_SIZE or v & (v - 1)):
+                raise InputError(f"{key} must be a power of two in [16, {MAX_SIZE}], got {v!r}")
+        if self.size is not None and self.texel_density is not None:
+            raise InputError("give size or texel_density, not both")
+        positive("texel_density", self.texel_density)
+        positive("ao_distance", self.ao_distance)
+        if not isinstance(self.padding, int) or not 0 <= self.padding <= 64:
+            raise InputError(f"padding must be a whole number of texels in [0, 64], got {self.padding!r}")
+        if not isinstance(self.ao_rays, int) or not 4 <= self.ao_rays <= 1024:
+            raise InputError(f"ao_rays must be a whole number in [4, 1024], got {self.ao_rays!r}")
+        if not isinstance(self.measure_size, int) or not 64 <= self.measure_size <= 2048:
+            raise InputError(f"measure_size must be a whole number of pixels in [64, 2048], got {self.measure_size!r}")
+        if self.name is not None:
+            template_fields(self.name)
+            if not self.name.lower().endswith(".glb"):
+                raise InputError(f"name must end in .glb, got {self.name!r}")
