@@ -4,6 +4,7 @@ write, measure. What the ``bake.transfer`` stage runs (texprep.stages.transfer).
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ def choose_size(src, options: TransferOptions) -> tuple[int, float]:
     if options.texel_density is not None:
         area = float(face_areas(src.mesh.positions, src.mesh.indices).sum())
         side = math.sqrt(area * options.texel_density ** 2 / EXPECTED_FILL)
-        return int(min(max(2 ** round(math.log2(max(side, 1.0))), MIN_SIZE), options.max_size)), options.texel_density
+        return int(min(max(2 ** math.ceil(math.log2(max(side, 1.0)) - 0.05), MIN_SIZE), options.max_size)), options.texel_density
     return atlas_size(src, options.max_size)
 
 
@@ -71,9 +72,10 @@ def transfer_file(model: str | Path, out: str | Path, options: TransferOptions, 
     lap("gutter")
     gs = merge.groups(src)
     images = merge.encode(src, filled, ao)
-    packs = merge.packs(src, gs, images)
-    glb = write.gather_groups(mesh, [(g.faces, p) for g, p in zip(gs, packs, strict=True)])
-    write.write(glb, out)
+    with tempfile.TemporaryDirectory(prefix="texprep-transfer-") as work:
+        packs = merge.packs(src, gs, images, Path(work))
+        glb = write.gather_groups(mesh, [(g.faces, p) for g, p in zip(gs, packs, strict=True)])
+        write.write(glb, out)
     lap("write")
     summary: dict[str, Any] = {
         "model": str(model), "output": str(out), "method": options.method, "size": size,
@@ -99,7 +101,7 @@ def transfer_file(model: str | Path, out: str | Path, options: TransferOptions, 
 
 def _line(s: dict[str, Any]) -> str:
     text = (f"{Path(s['model']).name} ({s['triangles']} tris, {s['source_materials']} materials) -> "
-            f"{Path(s['output']).name}: {s['method']} atlas {s['size']}², {s['materials']} material(s), "
+            f"{Path(s['output']).name}: {s['method']} UVs, atlas {s['size']}², {s['materials']} material(s), "
             f"{s['coverage']:.0%} of texels in charts")
     err = s.get("error")
     if err:

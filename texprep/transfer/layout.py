@@ -18,7 +18,8 @@ from texprep.transfer.source import Source
 from texprep.types import Mesh
 
 METHODS = ("atlas", "xatlas", "box", "cylindrical", "spherical")
-MIN_SIZE, EXPECTED_FILL = 64, 0.7  # smallest atlas; the packers' typical chart fill (docs/transfer.md)
+MIN_SIZE, EXPECTED_FILL = 64, 0.7
+OVERLAP_WARN = 0.005  # packed charts touch at texel edges: a few texels count twice without overlapping  # smallest atlas; the packers' typical chart fill (docs/transfer.md)
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,7 +87,7 @@ def atlas_size(src: Source, max_size: int) -> tuple[int, float]:
     if median <= 0:
         return min(1024, max_size), 0.0
     side = math.sqrt(a3.sum() * median ** 2 / EXPECTED_FILL)
-    return int(min(max(2 ** round(math.log2(side)), MIN_SIZE), max_size)), median
+    return int(min(max(2 ** math.ceil(math.log2(side) - 0.05), MIN_SIZE), max_size)), median
 
 
 def new_layout(src: Source, method: str, size: int, padding: int, ctx):
@@ -147,7 +148,7 @@ def build(src: Source, layout, size: int) -> Baked:
     o = o[vmap]
     notes = []
     overlap = _overlap(mesh)
-    if overlap:
+    if overlap > OVERLAP_WARN:
         notes.append(f"warning: {overlap:.1%} of the new UV area is covered twice ({layout.method} islands overlap "
                      "themselves); those texels hold one side only: use --method atlas or xatlas")
     return Baked(mesh, src.uv0[o], src.uv1[o], None if old.tangents is None else old.tangents[o],

@@ -10,6 +10,7 @@ material; the groups share the atlas textures (the glb embeds each image once).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -70,10 +71,17 @@ def to_u8(x: np.ndarray) -> np.ndarray:
     return (np.clip(x, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-def _tmap(role: str, px: np.ndarray, colorspace: str) -> TextureMap:
-    px = np.ascontiguousarray(px)
-    return TextureMap(role, None, px.shape[1], px.shape[0], px.shape[2], 8, colorspace,
-                      source="texprep transfer", normal_convention="gl" if role == "normal" else None, pixels=px)
+PNG_LEVEL = 3  # zlib level of the atlas PNGs: level 6 (Pillow's default) took 2.5x as long for 3% less
+
+
+def _tmap(role: str, px: np.ndarray, colorspace: str, workdir: Path) -> TextureMap:
+    """``px`` encoded as a PNG in ``workdir`` (gather embeds the file's bytes as they are)."""
+    from PIL import Image
+
+    path = workdir / f"{role}.png"
+    Image.fromarray(np.ascontiguousarray(px)).save(path, format="PNG", compress_level=PNG_LEVEL)
+    return TextureMap(role, path, px.shape[1], px.shape[0], px.shape[2], 8, colorspace,
+                      source="texprep transfer", normal_convention="gl" if role == "normal" else None)
 
 
 @dataclass(frozen=True)
@@ -108,21 +116,24 @@ def encode(src: Source, maps: Maps, ao: np.ndarray | None = None) -> Images:
                   None if emissive is None else to_u8(emissive), factor, has_occ)
 
 
-def packs(src: Source, gs: list[Group], images: Images, occlusion_texcoord: int = 0) -> list[MaterialPack]:
-    """One MaterialPack per group (gather writes its fields; maps held as pixels)."""
-    maps = {"albedo": _tmap("albedo", images.base, "srgb")}
+def packs(src: Source, gs: list[Group], images: Images, workdir: Path, occlusion_texcoord: int = 0) -> list[MaterialPack]:
+    """One MaterialPack per group (gather writes its fields) on the atlas PNGs written to ``workdir``."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    todo = {"albedo": (images.base, "srgb"), "metallic_roughness": (images.orm, "linear"),
+            "normal": (images.normal, "linear"), "emissive": (images.emissive, "srgb")}
+    with ThreadPoolExecutor(4, thread_name_prefix="texprep-png") as pool:  # zlib lets go of the GIL
+        jobs = {r: pool.submit(_tmap, r, px, cs, workdir) for r, (px, cs) in todo.items() if px is not None}
+        maps = {r: j.result() for r, j in jobs.items()}
     slots: dict = {"baseColorTexture": {}}
     if images.orm is not None:
-        maps["metallic_roughness"] = _tmap("metallic_roughness", images.orm, "linear")
         slots["metallicRoughnessTexture"] = {}
         if images.occlusion:
             maps["occlusion"] = maps["metallic_roughness"]
             slots["occlusionTexture"] = {"strength": 1.0, **({"texCoord": 1} if occlusion_texcoord else {})}
     if images.normal is not None:
-        maps["normal"] = _tmap("normal", images.normal, "linear")
         slots["normalTexture"] = {"scale": 1.0}
     if images.emissive is not None:
-        maps["emissive"] = _tmap("emissive", images.emissive, "srgb")
         slots["emissiveTexture"] = {}
     out = []
     for g in gs:

@@ -1,0 +1,65 @@
+"""`texprep transfer`: bake a glTF's maps onto new UVs (one atlas), run as the stage list
+``load -> bake.transfer`` (texprep.stages.transfer)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from texprep.cli.app import app, console, emit_json, handle_errors
+from texprep.cli.flags import flag_errors
+
+FLAGS = {"texel_density": "--texel-density", "max_size": "--max-size", "size": "--size", "padding": "--padding",
+         "ao_rays": "--ao-rays", "ao_distance": "--ao-distance", "measure_size": "--measure-size", "method": "--method"}
+
+EXAMPLES = """
+Examples:
+
+  texprep transfer ../shared/data/gltf-reference/DamagedHelmet.glb --method atlas -o helmet_atlas.glb
+
+  texprep transfer CesiumMilkTruck.glb --method xatlas --size 2048 --padding 8 -o truck_one_material.glb --json
+
+  texprep transfer metal_tool_chest_1k.gltf --bake-ao --ao-rays 64 -o chest_ao.glb
+"""
+
+
+@app.command(epilog=EXAMPLES)
+@handle_errors
+def transfer(
+    model: Path = typer.Argument(..., help="A textured glTF (.glb or .gltf)."),
+    output: Path = typer.Option(..., "--output", "-o", help="Output .glb (never the input)."),
+    method: str = typer.Option("atlas", "--method", "-m", help="atlas | xatlas | box | cylindrical | spherical (the new UVs)."),
+    size: int | None = typer.Option(None, "--size", help="Atlas side in texels, a power of two (default: from the texel density)."),
+    texel_density: float | None = typer.Option(None, "--texel-density", help="Texels per model unit (default: the model's median)."),
+    max_size: int = typer.Option(2048, "--max-size", help="Largest atlas side the density may choose."),
+    padding: int = typer.Option(8, "--padding", help="Texels between charts."),
+    bake_ao: bool = typer.Option(False, "--bake-ao", help="Multiply the model's own ambient occlusion into the occlusion map."),
+    ao_rays: int = typer.Option(64, "--ao-rays", help="AO: hemisphere directions (depth maps) per texel."),
+    ao_distance: float | None = typer.Option(None, "--ao-distance", help="AO: occluders farther than this (model units) do not count (default: 1/4 of the model's radius)."),
+    no_measure: bool = typer.Option(False, "--no-measure", help="Skip rendering old vs new (6 views, pbr + normals)."),
+    measure_size: int = typer.Option(384, "--measure-size", help="Pixels of the measuring renders."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output texprep did not write (never an input)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary (with the measured error) as JSON."),
+) -> None:
+    """Move MODEL's textures onto new UVs: every map rebaked into one atlas, materials merged, error measured."""
+    from texprep import registry
+    from texprep.context import RunContext
+    from texprep.unwrap_job import literal
+
+    with flag_errors(FLAGS):
+        stages = [registry.make("load", path=model),
+                  registry.make("bake.transfer", method=method, size=size, texel_density=texel_density,
+                                max_size=max_size, padding=padding, bake_ao=bake_ao, ao_rays=ao_rays,
+                                ao_distance=ao_distance, measure=not no_measure, measure_size=measure_size)]
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="texprep-") as tmp, console.status("transfer", spinner="dots") as status, \
+            flag_errors(FLAGS):
+        ctx = RunContext(out_dir=output.parent, name_template=literal(output.name), overwrite=overwrite,
+                         cache_dir=Path(tmp), label=model.name, progress=lambda msg: status.update(msg))
+        summary = registry.run(stages, None, ctx).meta["transfer"]
+    if as_json:
+        emit_json(summary)
+        return
+    console.print(summary["line"], markup=False, highlight=False)
