@@ -26,9 +26,11 @@ layout(location = 2) out vec4 o_normal;    // new tangent-space normal (-1..1), 
 layout(location = 3) out vec4 o_emissive;  // linear emitted colour, 1
 
 float wrap1(float x, int mode) {
-    if (mode == 1) return fract(x);
+    // REPEAT and CLAMP are the texture's own (GL_REPEAT / GL_CLAMP_TO_EDGE): a fract() here would
+    // jump inside a pixel quad, and llvmpipe's anisotropic path widens its footprint over the jump.
+    // MIRRORED_REPEAT is a triangle wave (continuous) on a clamped texture: the fold reads the edge texel
     if (mode == 2) { float t = mod(x, 2.0); return t > 1.0 ? 2.0 - t : t; }
-    return clamp(x, 0.0, 1.0);
+    return x;
 }
 
 vec4 read_map(int i) {

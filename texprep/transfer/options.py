@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 from texprep.context import template_fields
 from texprep.errors import InputError
-from texprep.stages.checks import one_of, positive
 
 METHODS = ("atlas", "xatlas", "box", "cylindrical", "spherical")
 MAX_SIZE = 8192
@@ -32,15 +31,18 @@ class TransferOptions:
     name: str | None = None  # output file template (None: the run's)
 
     def __post_init__(self) -> None:
-        one_of("method", self.method, METHODS)
+        if self.method not in METHODS:  # (texprep.stages.checks would import every stage: a cycle)
+            raise InputError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         for key in ("size", "max_size"):
             v = getattr(self, key)
             if v is not None and (not isinstance(v, int) or v < 16 or v > MAX_SIZE or v & (v - 1)):
                 raise InputError(f"{key} must be a power of two in [16, {MAX_SIZE}], got {v!r}")
         if self.size is not None and self.texel_density is not None:
             raise InputError("give size or texel_density, not both")
-        positive("texel_density", self.texel_density)
-        positive("ao_distance", self.ao_distance)
+        for key in ("texel_density", "ao_distance"):
+            v = getattr(self, key)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < float("inf")):
+                raise InputError(f"{key} must be a positive number, got {v!r}")
         if not isinstance(self.padding, int) or not 0 <= self.padding <= 64:
             raise InputError(f"padding must be a whole number of texels in [0, 64], got {self.padding!r}")
         if not isinstance(self.ao_rays, int) or not 4 <= self.ao_rays <= 1024:

@@ -51,7 +51,7 @@ def _upload(ctx, slot):
     tex.build_mipmaps()
     tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
     tex.anisotropy = 16.0
-    tex.repeat_x, tex.repeat_y = slot.wrap[0] != 0, slot.wrap[1] != 0
+    tex.repeat_x, tex.repeat_y = slot.wrap[0] == 1, slot.wrap[1] == 1  # mirrored: folded in the shader
     return tex
 
 
