@@ -50,7 +50,14 @@ def seam_band(covered: np.ndarray, texels: int = SEAM_TEXELS) -> np.ndarray:
 
 
 def screen_mask(mesh, texel_mask: np.ndarray, camera, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """(mask pixels, object pixels) of ``texel_mask`` (row 0 = v = 1) on ``mesh`` from ``camera``."""
+    """(mask pixels, object pixels) of a boolean ``texel_mask`` (row 0 = v = 1) seen on ``mesh``."""
+    value, covered = screen_texels(mesh, texel_mask.astype(np.float32), camera, size)
+    return value > 0.5, covered
+
+
+def screen_texels(mesh, texels: np.ndarray, camera, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(value per pixel, object pixels): a [0, 1] texel map (row 0 = v = 1) seen on ``mesh``
+    from ``camera`` (nearest texel, no multisampling, depth tested)."""
     import moderngl
 
     from texprep.render import gl
@@ -61,12 +68,12 @@ def screen_mask(mesh, texel_mask: np.ndarray, camera, size: int) -> tuple[np.nda
     prog = gl.program("mesh.vert", "texel_mask.frag")
     view, proj = camera.matrices()
     prog["mvp"].write((proj @ view).astype(np.float32).T.tobytes())
-    px = np.ascontiguousarray((texel_mask[::-1] * 255).astype(np.uint8))
+    px = np.ascontiguousarray(np.clip(texels[::-1], 0, 1).astype(np.float32))
     objs = []
     try:
-        tex = ctx.texture(px.shape[::-1], 1, px.tobytes())
+        tex = ctx.texture(px.shape[::-1], 1, px.tobytes(), dtype="f4")
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        color, depth = ctx.renderbuffer((size, size), 4), ctx.depth_renderbuffer((size, size))
+        color, depth = ctx.renderbuffer((size, size), 4, dtype="f4"), ctx.depth_renderbuffer((size, size))
         fbo = ctx.framebuffer([color], depth)
         vao = ctx.vertex_array(prog, [(vbo, vertex_layout(prog), *vertex_names(prog))], index_buffer=ibo,
                                index_element_size=4)
@@ -78,12 +85,12 @@ def screen_mask(mesh, texel_mask: np.ndarray, camera, size: int) -> tuple[np.nda
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         vao.render(moderngl.TRIANGLES)
-        img = np.frombuffer(fbo.read(components=4), np.uint8).reshape(size, size, 4)[::-1]
+        img = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(size, size, 4)[::-1]
     finally:
         ctx.disable(moderngl.DEPTH_TEST)
         for o in reversed(objs):
             o.release()
-    return img[..., 0] > 127, img[..., 1] > 127
+    return img[..., 0].copy(), img[..., 1] > 0.5
 
 
 def density_spread(dens: np.ndarray, area: np.ndarray) -> dict[str, float]:
