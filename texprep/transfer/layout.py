@@ -109,21 +109,27 @@ def new_layout(src: Source, method: str, size: int, padding: int, ctx):
         opts = UnwrapOptions(method, tile_size=1.0)
     layout = project(mesh, opts, ctx=ctx)
     if method not in ("atlas", "xatlas"):
-        layout = _pack_islands(layout, size, padding, ctx)
+        layout = _pack_islands(layout, mesh.positions, size, padding, ctx)
     return layout
 
 
-def _pack_islands(layout, size: int, padding: int, ctx):
-    """A projection's layout with its UV islands packed into [0, 1] (islands that overlap
-    themselves stay overlapped: measured and said by the caller)."""
-    from dataclasses import replace
-
+def _pack_islands(layout, positions: np.ndarray, size: int, padding: int, ctx):
+    """A projection's layout with its UV islands packed into [0, 1]. Box maps every face on its
+    own vertices, so corners that share a point and a uv are welded first: the packer's islands
+    are then the projection's connected pieces, not single faces (each padded). Islands that
+    overlap themselves stay overlapped: measured and said by ``build``."""
     from texprep.geometry.atlas import AtlasOptions, _pack
     from texprep.isolate import Child
+    from texprep.metrics.charts import weld_positions
     from texprep.types import UVLayout
 
-    zero = UVLayout(layout.uv, layout.indices, layout.vmapping, layout.method, np.zeros(len(layout.indices), np.int64),
-                    layout.stats)
+    point = weld_positions(positions[layout.vmapping])
+    q = np.round(layout.uv * 2 ** 20).astype(np.int64)  # uv to 1e-6 of a tile
+    _, first, inverse = np.unique(np.column_stack([point, q]), axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    faces = inverse[layout.indices]
+    zero = UVLayout(layout.uv[first], faces, layout.vmapping[first], layout.method, _islands(faces, len(first)),
+                    layout.stats)  # the packer moves each island (chart id) on its own
     opts = AtlasOptions(resolution=size, padding=padding)
     label = f"packing the {layout.method} islands"
     if ctx is None or ctx.isolate:
@@ -131,7 +137,18 @@ def _pack_islands(layout, size: int, padding: int, ctx):
             packed, _ = _pack(zero, opts, 1.0, child, label)
     else:
         packed, _ = _pack(zero, opts, 1.0, None, label)
-    return replace(packed, chart_ids=layout.chart_ids)
+    return UVLayout(packed.uv, packed.indices, packed.vmapping, layout.method, layout.chart_ids, packed.stats)
+
+
+def _islands(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Island id per face: faces joined through shared (welded) uv vertices."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = np.repeat(np.arange(len(faces)), 3)
+    graph = coo_matrix((np.ones(len(f)), (f, faces.ravel())), shape=(len(faces), n_vertices)).tocsr()
+    _, labels = connected_components(graph @ graph.T, directed=False)
+    return labels.astype(np.int64)
 
 
 def build(src: Source, layout, size: int) -> Baked:
