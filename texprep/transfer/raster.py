@@ -83,7 +83,12 @@ def rasterise(src: Source, baked: Baked) -> Maps:
         layout = " ".join(f if n in prog else f"{f[0]}x4" for n, f in zip(names, fmts, strict=True))
         vao = ctx.vertex_array(prog, [(vbo, layout, *[n for n in names if n in prog])], index_buffer=ibo,
                                index_element_size=4)
-        objects.append(vao)
+        f = baked.mesh.indices
+        edges = np.stack([f, f[:, [1, 2, 0]]], axis=2).reshape(-1, 6).astype(np.uint32)  # 3 edges a face, in order
+        ebo = ctx.buffer(edges.tobytes())
+        lines = ctx.vertex_array(prog, [(vbo, layout, *[n for n in names if n in prog])], index_buffer=ebo,
+                                 index_element_size=4)
+        objects += [vao, ebo, lines]
         targets = [ctx.texture((size, size), 4, dtype="f2") for _ in FIELDS]
         objects += targets
         fbo = ctx.framebuffer(color_attachments=targets)
@@ -114,6 +119,9 @@ def rasterise(src: Source, baked: Baked) -> Maps:
             _set(prog, "emissive_f", mat.emissive)
             _set(prog, "normal_scale", mat.slots["normal"].scale if "normal" in mat.slots else 1.0)
             _set(prog, "occlusion_strength", mat.slots["occlusion"].scale if "occlusion" in mat.slots else 1.0)
+            # the chart borders first as lines: texels an edge crosses whose centre no triangle
+            # covers get the edge's own values (conservative borders), then the faces over them
+            lines.render(moderngl.LINES, vertices=count * 6, first=first * 6)
             vao.render(moderngl.TRIANGLES, vertices=count * 3, first=first * 3)
             for t in textures.values():  # one material's maps at a time in memory
                 t.release()
