@@ -1,10 +1,13 @@
-"""Fidelity against a path tracer: DamagedHelmet under venice_sunset_1k.hdr, texprep vs Cycles.
+"""Fidelity against a path tracer: DamagedHelmet and metal_tool_chest under venice_sunset_1k.hdr,
+texprep (the file's own AO, and with geometry AO baked by texprep transfer) vs Cycles.
 
-usage: python benchmarks/bench_fidelity.py [--size 512] [--samples 64] [--venv DIR]
+usage: python benchmarks/bench_fidelity.py [--size 512] [--samples 64] [--models helmet,chest] [--venv DIR]
 
 Installs the ``bpy`` wheel (Blender as a module, with numpy<2) into its own venv (default
 ~/.cache/texprep/bpy-venv; never a test dependency), renders the same camera in Cycles and
-prints SSIM and PSNR of texprep's frame against it (target SSIM >= 0.9), plus both timings.
+prints SSIM and PSNR of texprep's frame against it (target SSIM >= 0.9), SSIM and mean absolute
+difference on the object's own pixels (background masked by texprep's coverage; target 0.95),
+plus both timings.
 Both sides use the "Standard" view (no tone curve: texprep with tonemap off), no extra light.
 Conventions matched: glTF Y-up is Blender's Z-up with (x, y, z) -> (x, -z, y); texprep's
 equirect lookup, u = atan2(z, x) / 2pi + 1/2, is Cycles' 1/2 - atan2(y_b, x_b) / 2pi unrotated; the camera's vertical fov and the
@@ -80,30 +83,44 @@ def bpy_python(venv: Path) -> Path:
     return py
 
 
-def ssim(a: np.ndarray, b: np.ndarray) -> float:
-    """Mean SSIM over the RGB channels (Wang et al. 2004: Gaussian window sigma 1.5, K = 0.01, 0.03)."""
-    from scipy.ndimage import gaussian_filter
+def ssim(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Mean SSIM over the RGB channels (Wang et al. 2004: Gaussian window sigma 1.5, K = 0.01, 0.03),
+    over the pixels of ``mask`` when given (the object alone)."""
+    from texprep.transfer.measure import ssim as texprep_ssim
 
-    c1, c2 = (0.01 * 255) ** 2, (0.03 * 255) ** 2
-    out = []
-    for ch in range(3):
-        x, y = a[..., ch].astype(float), b[..., ch].astype(float)
-        mx, my = gaussian_filter(x, 1.5), gaussian_filter(y, 1.5)
-        vx = gaussian_filter(x * x, 1.5) - mx * mx
-        vy = gaussian_filter(y * y, 1.5) - my * my
-        cov = gaussian_filter(x * y, 1.5) - mx * my
-        out.append(((2 * mx * my + c1) * (2 * cov + c2) / ((mx * mx + my * my + c1) * (vx + vy + c2))).mean())
-    return float(np.mean(out))
+    return texprep_ssim(a, b, mask)
+
+
+MODELS = {"helmet": "gltf-reference/DamagedHelmet.glb",
+          "chest": "models/polyhaven/metal_tool_chest/metal_tool_chest_1k.gltf"}
+
+
+def object_mask(asset, cam, size: int) -> np.ndarray:
+    """The asset's own pixels from ``cam`` (texprep's coverage; the background is masked out)."""
+    from texprep.transfer.measure import screen_texels
+
+    return screen_texels(asset.mesh, np.ones((1, 1), np.float32), cam, size)[1]
+
+
+def with_baked_ao(model: Path, work: Path, rays: int) -> Path:
+    """``model`` transferred onto an atlas with its geometry AO baked into the occlusion."""
+    from texprep.transfer import TransferOptions
+    from texprep.transfer.job import transfer_file
+
+    out = work / f"{model.stem}_ao.glb"
+    transfer_file(model, out, TransferOptions(bake_ao=True, ao_rays=rays, measure=False))
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--samples", type=int, default=64)
+    ap.add_argument("--models", default="helmet,chest", help=f"comma-separated: {', '.join(MODELS)}")
+    ap.add_argument("--ao-rays", type=int, default=64, help="the baked-AO variant's directions per hemisphere")
     ap.add_argument("--venv", default=str(Path.home() / ".cache" / "texprep" / "bpy-venv"))
     a = ap.parse_args()
     data = Path(os.environ.get("TEXPREP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
-    model = data / "gltf-reference" / "DamagedHelmet.glb"
     envp = data / "envmaps" / "venice_sunset_1k.hdr"
     from PIL import Image
 
@@ -113,32 +130,44 @@ def main() -> None:
     from texprep.render.scene import Light, RenderOptions, render
 
     cam = Camera.view("front")
-    with tempfile.TemporaryDirectory() as work:
-        asset = load_asset(model, work)
-        env = load_environment(envp)
-        opts = RenderOptions(size=a.size, camera=cam, light=Light(intensity=0.0), tonemap=False)
-        render(asset, env, opts, cache_dir=Path(work) / "ibl")
-        t = time.perf_counter()
-        ours = render(asset, env, opts, cache_dir=Path(work) / "ibl").image
-        t_ours = time.perf_counter() - t
-        py = bpy_python(Path(a.venv))
-        out = Path(work) / "cycles.png"
-        script = Path(work) / "scene.py"
-        script.write_text(BLENDER_SCRIPT)
-        args = {"model": str(model), "env": str(envp), "eye": list(map(float, cam.eye())), "fov": cam.fov,
-                "size": a.size, "samples": a.samples, "out": str(out)}
-        res = subprocess.run([str(py), str(script), "--", json.dumps(args)], capture_output=True, text=True)
-        if res.returncode != 0:
-            sys.exit(f"Cycles failed: {res.stderr[-2000:]}")
-        t_cycles = float(next(ln.split()[1] for ln in res.stdout.splitlines() if ln.startswith("CYCLES_SECONDS")))
-        theirs = np.asarray(Image.open(out).convert("RGB"))
-        side = Path(tempfile.gettempdir()) / "texprep_vs_cycles.png"
-        Image.fromarray(np.hstack([ours, theirs])).save(side)
-    mse = float(np.mean((ours.astype(float) - theirs.astype(float)) ** 2))
-    psnr = 10 * np.log10(255 ** 2 / mse) if mse > 0 else float("inf")
+    py = bpy_python(Path(a.venv))
     print(f"load average {os.getloadavg()}")
-    print(f"texprep {t_ours:.3f} s, Cycles ({a.samples} spp, denoised) {t_cycles:.1f} s; ratio {t_cycles / t_ours:.0f}x")
-    print(f"SSIM {ssim(ours, theirs):.4f} (target 0.9), PSNR {psnr:.2f} dB; side by side: {side}")
+    for name in a.models.split(","):
+        model = data / MODELS[name]
+        with tempfile.TemporaryDirectory() as work:
+            env = load_environment(envp)
+            opts = RenderOptions(size=a.size, camera=cam, light=Light(intensity=0.0), tonemap=False)
+            variants = {"material AO": model, "baked AO": with_baked_ao(model, Path(work), a.ao_rays)}
+            frames, t_ours = {}, 0.0
+            for label, path in variants.items():
+                asset = load_asset(path, Path(work) / label.replace(" ", "_"))
+                render(asset, env, opts, cache_dir=Path(work) / "ibl")
+                t = time.perf_counter()
+                frames[label] = render(asset, env, opts, cache_dir=Path(work) / "ibl").image
+                t_ours = t_ours or time.perf_counter() - t
+                if label == "material AO":
+                    mask = object_mask(asset, cam, a.size)
+            out = Path(work) / "cycles.png"
+            script = Path(work) / "scene.py"
+            script.write_text(BLENDER_SCRIPT)
+            args = {"model": str(model), "env": str(envp), "eye": list(map(float, cam.eye())), "fov": cam.fov,
+                    "size": a.size, "samples": a.samples, "out": str(out)}
+            res = subprocess.run([str(py), str(script), "--", json.dumps(args)], capture_output=True, text=True)
+            if res.returncode != 0:
+                sys.exit(f"Cycles failed: {res.stderr[-2000:]}")
+            t_cycles = float(next(ln.split()[1] for ln in res.stdout.splitlines() if ln.startswith("CYCLES_SECONDS")))
+            theirs = np.asarray(Image.open(out).convert("RGB"))
+            side = Path(tempfile.gettempdir()) / f"texprep_vs_cycles_{name}.png"
+            Image.fromarray(np.hstack([*frames.values(), theirs])).save(side)
+        print(f"{name}: texprep {t_ours:.3f} s, Cycles ({a.samples} spp, denoised) {t_cycles:.1f} s; "
+              f"ratio {t_cycles / t_ours:.0f}x; side by side: {side}")
+        for label, ours in frames.items():
+            mse = float(np.mean((ours.astype(float) - theirs.astype(float)) ** 2))
+            psnr = 10 * np.log10(255 ** 2 / mse) if mse > 0 else float("inf")
+            mad = np.abs(ours.astype(float) - theirs.astype(float)).mean(-1) / 255
+            print(f"  {label:12s} frame SSIM {ssim(ours, theirs):.4f} (target 0.9), PSNR {psnr:.2f} dB, "
+                  f"MAD {mad.mean():.4f}; object SSIM {ssim(ours, theirs, mask):.4f} (target 0.95), "
+                  f"object MAD {mad[mask].mean():.4f} ({int(mask.sum())} px)")
 
 
 if __name__ == "__main__":
