@@ -197,3 +197,27 @@ def test_never_writes_over_its_input_or_a_users_file(tmp_path):
     out = tmp_path / "out.glb"
     transfer_file(src, out, FAST)
     transfer_file(src, out, FAST)  # its own earlier output: replaced
+
+
+def test_command_and_stage(tmp_path):
+    """`texprep transfer` runs load -> bake.transfer; --json prints the summary; bad options are
+    refused before any work, naming the flag."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from texprep import registry
+    from texprep.cli.app import app
+
+    src, _, _ = plane_scene(tmp_path, lambda p: p[:, :2])
+    out = tmp_path / "cli.glb"
+    res = CliRunner().invoke(app, ["transfer", str(src), "-o", str(out), "--size", "128", "--no-measure", "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output)
+    assert summary["size"] == 128 and summary["output"] == str(out) and out.is_file()
+    res = CliRunner().invoke(app, ["transfer", str(src), "-o", str(tmp_path / "x.glb"), "--size", "100"])
+    assert res.exit_code == 2 and "--size must be a power of two" in res.output
+    assert not (tmp_path / "x.glb").exists()
+    with pytest.raises(InputError, match="unknown option 'sise'"):
+        registry.make("bake.transfer", sise=128)
+    assert "bake.transfer" in registry.names()

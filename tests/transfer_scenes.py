@@ -124,7 +124,7 @@ def cube(n: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     sides = [(np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]]), 1), (np.array([[0, 0, 1], [0, 1, 0], [1, 0, 0]]), 0),
              (np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]]), 1), (np.array([[1, 0, 0], [0, 0, 1], [0, 1, 0]]), 0),
              (np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]]), 1), (np.array([[0, 1, 0], [1, 0, 0], [0, 0, 1]]), 0)]
-    for k, (perm, high) in enumerate(sides):
+    for perm, high in sides:
         local = base.copy()
         local[:, 2] = float(high)
         p = local @ perm

@@ -9,8 +9,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.transfer.options import TransferOptions
