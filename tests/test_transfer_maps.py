@@ -199,6 +199,7 @@ def test_never_writes_over_its_input_or_a_users_file(tmp_path):
     transfer_file(src, out, FAST)  # its own earlier output: replaced
 
 
+@pytest.mark.slow  # the whole command in process: typer, the load stage, a GL bake
 def test_command_and_stage(tmp_path):
     """`texprep transfer` runs load -> bake.transfer; --json prints the summary; bad options are
     refused before any work, naming the flag."""
