@@ -90,7 +90,7 @@ def transfer_file(model: str | Path, out: str | Path, options: TransferOptions, 
         from texprep.transfer import measure
 
         summary["error"] = measure.compare(model, out, baked, src, maps.covered, size=options.measure_size,
-                                           cache_dir=ctx.cache_root() / "ibl")
+                                           cache_dir=ctx.cache_dir / "ibl" if ctx.cache_dir else None)  # None: the user's IBL cache
         lap("measure")
     summary["seconds"] = clock
     summary["line"] = _line(summary)
