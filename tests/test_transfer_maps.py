@@ -222,3 +222,18 @@ def test_command_and_stage(tmp_path):
     with pytest.raises(InputError, match="unknown option 'sise'"):
         registry.make("bake.transfer", sise=128)
     assert "bake.transfer" in registry.names()
+
+
+def test_bad_inputs_are_one_line_errors(tmp_path):
+    obj = tmp_path / "cube.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(InputError, match="reads a glTF"):
+        transfer_file(obj, tmp_path / "o.glb", FAST)
+    with pytest.raises(InputError, match="power of two"):
+        TransferOptions(size=8192 * 2)
+    with pytest.raises(InputError, match="size or texel_density"):
+        TransferOptions(size=256, texel_density=100.0)
+    src, _, _ = plane_scene(tmp_path, lambda p: p[:, :2])
+    with pytest.raises(InputError, match="must be a .glb"):
+        transfer_file(src, tmp_path / "o.gltf", FAST)
+    assert not list(tmp_path.glob("o.*"))

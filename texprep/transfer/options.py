@@ -8,7 +8,7 @@ from texprep.context import template_fields
 from texprep.errors import InputError
 
 METHODS = ("atlas", "xatlas", "box", "cylindrical", "spherical")
-MAX_SIZE = 8192
+MAX_SIZE = 4096  # 4 half-float targets + their float32 copies: about 1.5 GB at 4096²
 
 
 @dataclass(frozen=True)
