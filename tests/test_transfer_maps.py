@@ -237,3 +237,22 @@ def test_bad_inputs_are_one_line_errors(tmp_path):
     with pytest.raises(InputError, match="must be a .glb"):
         transfer_file(src, tmp_path / "o.gltf", FAST)
     assert not list(tmp_path.glob("o.*"))
+
+
+@pytest.mark.slow  # the Khronos validator runs in node
+def test_groups_emission_and_ao_are_validator_clean(tmp_path):
+    from gltf_validator import problems, validate
+
+    s = Scene()
+    pos, faces = grid(4)
+    a = s.material({"pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 1]}, "emissiveFactor": [0.2, 0.1, 0]})
+    b = s.material({"name": "leaves", "alphaMode": "MASK", "alphaCutoff": 0.3,
+                    "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 1, 0.4]}})
+    s.primitive(pos, faces, None, a)
+    s.primitive(pos + [2, 0, 0], faces, None, b)
+    out = tmp_path / "groups.glb"
+    transfer_file(s.write(tmp_path / "in.glb"), out, TransferOptions(size=128, measure=False, bake_ao=True, ao_rays=8))
+    doc, _ = read_document(out)
+    assert {m.get("alphaCutoff") for m in doc["materials"]} == {None, 0.3}
+    assert all("occlusionTexture" in m and "emissiveTexture" in m for m in doc["materials"])
+    assert not problems(validate(out))
