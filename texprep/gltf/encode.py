@@ -55,9 +55,13 @@ def json_chunk(doc: dict[str, Any]) -> bytes:
 
 def glb_pieces(model: GltfModel) -> list[memoryview | bytes]:
     """The GLB as a list of byte pieces (write them in order; join them for one ``bytes``)."""
-    views, bin_pieces, bin_length = layout(model)
-    doc = dict(model.doc)
-    if views:
+    if "buffers" in model.doc:  # laid out already (texprep/web/layout.py): the blobs are the BIN chunk
+        doc, views = model.doc, model.doc["bufferViews"]
+        bin_pieces, bin_length = [b.as_buffer() for b in model.blobs], sum(b.nbytes for b in model.blobs)
+    else:
+        views, bin_pieces, bin_length = layout(model)
+        doc = dict(model.doc)
+    if views and "buffers" not in doc:
         doc["bufferViews"] = views
         doc["buffers"] = [{"byteLength": bin_length}]
     js = json_chunk(doc)

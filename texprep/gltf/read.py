@@ -43,7 +43,7 @@ INDEX_COMPONENTS = (5121, 5123, 5125)
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
 TRIANGLES, STRIP, FAN = 4, 5, 6
 # required extensions that change how geometry is stored: we cannot read those files
-UNREADABLE = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+UNREADABLE = ("KHR_draco_mesh_compression",)  # meshopt views decode in texprep/web/decode.py
 
 
 @dataclass(frozen=True)
@@ -255,7 +255,12 @@ def accessor(doc: dict[str, Any], index: Any, buffers: Buffers, path: Path, what
             f"its bufferView has {view_len:,}",
             path,
         )
-    buf = buffers[_int(view, "buffer", None, path, vname)]
+    from texprep.web.decode import meshopt_of, view_bytes
+
+    if meshopt_of(view) is not None:  # EXT_meshopt_compression: the view's bytes, decoded
+        buf, view_off = view_bytes(doc, acc["bufferView"], buffers, path), 0
+    else:
+        buf = buffers[_int(view, "buffer", None, path, vname)]
     if view_off + view_len > len(buf):
         raise InputError(
             f"{vname}: bytes {view_off:,}..{view_off + view_len:,} run past its buffer ({len(buf):,})",

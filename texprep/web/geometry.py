@@ -1,0 +1,260 @@
+"""Web geometry: each triangle primitive reordered (vertex cache, then fetch) and quantized.
+
+Quantization is KHR_mesh_quantization with texprep's own rules (texprep/gltf/quantize.py, the
+bounds in docs/gltf.md), measured per attribute:
+- POSITION: one SHORT grid per mesh (all its primitives share the node's dequantization); the
+  mesh moves to a new child of each node that placed it, carrying translation + uniform scale,
+  so the parent's own transform, children and animation stay as they were. Skinned meshes and
+  meshes with morph targets keep float positions (their deltas / joints would need the grid too).
+- NORMAL / TANGENT: normalized BYTE (padded to 4 bytes).
+- TEXCOORD_n: normalized UNSIGNED_SHORT when the UVs lie in [0, 1]; else over the UV box of all
+  primitives of the material, the box going into KHR_texture_transform of every texture that
+  reads that set (only when none has a transform already and the error stays within
+  UV_BOUND_TEXELS); else float.
+Attributes already stored as integers are kept as they are (e.g. a texprep bake's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from texprep.gltf import quantize as qz
+from texprep.gltf.model import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, GltfModel
+from texprep.web.source import accessor_array
+
+TRIANGLES = 4
+
+
+@dataclass
+class GeometryStats:
+    primitives: int = 0
+    triangles: int = 0
+    vertices_before: int = 0
+    vertices_after: int = 0
+    position_max: float = 0.0  # model units, largest over meshes
+    position_fraction: float = 0.0  # of the mesh's largest extent
+    normal_max_deg: float = 0.0
+    tangent_max_deg: float = 0.0
+    uv_max_texels: float = 0.0
+    float_kept: list[str] = field(default_factory=list)
+
+
+def _set(model: GltfModel, index: int | None, data: np.ndarray, gl_type: str, target: int | None,
+         normalized: bool = False, minmax: bool = False) -> int:
+    """Accessor ``index`` replaced in place by ``data`` (a new accessor if None)."""
+    new = model.add_accessor(data, gl_type, target, minmax=minmax, normalized=normalized)
+    acc = model.doc["accessors"].pop(new)
+    if index is None:
+        return model.append("accessors", acc)
+    old = model.doc["accessors"][index]
+    acc.update({k: old[k] for k in ("name", "extras") if k in old})
+    model.doc["accessors"][index] = acc
+    return index
+
+
+def _uses(model: GltfModel) -> dict[int, int]:
+    """How many times each accessor is referenced by a primitive (attributes, indices, targets)."""
+    count: dict[int, int] = {}
+    for mesh in model.doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            refs = [*prim.get("attributes", {}).values(), prim.get("indices")]
+            refs += [a for t in prim.get("targets", []) for a in t.values()]
+            for a in refs:
+                if isinstance(a, int):
+                    count[a] = count.get(a, 0) + 1
+    return count
+
+
+def _skinned_meshes(model: GltfModel) -> set[int]:
+    return {n["mesh"] for n in model.doc.get("nodes", []) if "mesh" in n and "skin" in n}
+
+
+def _largest_texture(model: GltfModel) -> int:
+    from texprep.web.textures import image_size
+
+    sizes = [image_size(model.blobs[im["bufferView"]].data) for im in model.doc.get("images", []) if "bufferView" in im]
+    return max((max(s) for s in sizes if s), default=0)
+
+
+def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool) -> GeometryStats:
+    """Reorder and quantize every triangle primitive of ``model`` in place."""
+    from texprep.web import meshopt
+
+    stats = GeometryStats()
+    uses = _uses(model)
+    skinned = _skinned_meshes(model)
+    texels = _largest_texture(model)
+    grids: dict[int, qz.Positions] = {}
+    uv_plan = _uv_plan(model, texels) if quantize else {}
+    for mi, mesh in enumerate(model.doc.get("meshes", [])):
+        prims = mesh.get("primitives", [])
+        floats = [accessor_array(model, p["attributes"]["POSITION"]) for p in prims if "POSITION" in p["attributes"]]
+        quant_pos = (quantize and floats and all(f.dtype == np.float32 for f in floats) and mi not in skinned
+                     and not any(p.get("targets") for p in prims))
+        if quant_pos:
+            grids[mi] = qz.positions(np.concatenate(floats))  # one grid: the whole mesh's box
+        start = 0
+        for prim in prims:
+            attrs = prim["attributes"]
+            n = model.doc["accessors"][attrs["POSITION"]]["count"]
+            stats.primitives += 1
+            stats.vertices_before += n
+            shared = any(uses.get(a, 0) > 1 for a in [*attrs.values(), prim.get("indices")] if a is not None)
+            arrays = {k: accessor_array(model, a) for k, a in attrs.items()}
+            targets = [{k: accessor_array(model, a) for k, a in t.items()} for t in prim.get("targets", [])]
+            indices = (accessor_array(model, prim["indices"])[:, 0].astype(np.int64) if "indices" in prim
+                       else np.arange(n, dtype=np.int64))
+            triangles = prim.get("mode", TRIANGLES) == TRIANGLES
+            if reorder and triangles and len(indices) and len(indices) % 3 == 0:
+                indices, remap, n_new = meshopt.reorder(indices, n)
+                keep = remap >= 0
+                order = np.argsort(remap[keep])
+                arrays = {k: v[keep][order] for k, v in arrays.items()}
+                targets = [{k: v[keep][order] for k, v in t.items()} for t in targets]
+                if quant_pos:  # the mesh's grid rows follow the same remap
+                    rows = np.arange(start, start + n)[keep][order]
+                else:
+                    rows = None
+                n = n_new
+            else:
+                rows = np.arange(start, start + n) if quant_pos else None
+            start += model.doc["accessors"][attrs["POSITION"]]["count"]
+            stats.vertices_after += n
+            stats.triangles += len(indices) // 3 if triangles else 0
+            new_index = None if shared else None  # shared accessors: new ones, the old stay for the others
+
+            def put(name: str, data: np.ndarray, gl_type: str, normalized: bool = False, minmax: bool = False,
+                    target: dict[str, int] = attrs) -> None:
+                old = target[name]
+                target[name] = _set(model, None if shared else old, data, gl_type, ARRAY_BUFFER, normalized, minmax)
+
+            for name, arr in arrays.items():
+                gl_type = model.doc["accessors"][attrs[name]]["type"]
+                acc = model.doc["accessors"][attrs[name]]
+                if name == "POSITION" and rows is not None:
+                    put(name, grids[mi].data[rows], "VEC3", minmax=True)
+                elif quantize and name == "NORMAL" and arr.dtype == np.float32:
+                    data, angle = qz.unit_bytes(arr, pad=True)
+                    stats.normal_max_deg = max(stats.normal_max_deg, angle)
+                    put(name, data, "VEC3", normalized=True)
+                elif quantize and name == "TANGENT" and arr.dtype == np.float32:
+                    data, angle = qz.tangent_bytes(arr)
+                    stats.tangent_max_deg = max(stats.tangent_max_deg, angle)
+                    put(name, data, "VEC4", normalized=True)
+                elif quantize and name.startswith("TEXCOORD_") and arr.dtype == np.float32 and \
+                        (plan := uv_plan.get((prim.get("material"), name))) is not None:
+                    lo, span = plan
+                    q = np.clip(np.rint((arr - lo) / span * qz.USHORT_MAX), 0, qz.USHORT_MAX)
+                    err = np.abs(lo + span * q / qz.USHORT_MAX - arr).max(axis=0) if len(arr) else np.zeros(2)
+                    stats.uv_max_texels = max(stats.uv_max_texels, float(err.max()) * texels)
+                    put(name, q.astype("<u2"), "VEC2", normalized=True)
+                else:
+                    if quantize and arr.dtype == np.float32 and name not in stats.float_kept:
+                        stats.float_kept.append(name)
+                    put(name, arr, gl_type, normalized=bool(acc.get("normalized")), minmax=name == "POSITION")
+            for t, tarr in zip(prim.get("targets", []), targets, strict=True):
+                for name, arr in tarr.items():
+                    put(name, arr, model.doc["accessors"][t[name]]["type"], minmax=name == "POSITION", target=t)
+            del new_index
+            dtype = "<u2" if n < 65535 else "<u4"
+            data = indices.astype(dtype)
+            index = prim.get("indices") if not shared else None
+            prim["indices"] = _set(model, index, data, "SCALAR", ELEMENT_ARRAY_BUFFER)
+        if mi in grids:
+            g = grids[mi]
+            stats.position_max = max(stats.position_max, g.max_error)
+            stats.position_fraction = max(stats.position_fraction, g.max_error / g.extent if g.extent else 0.0)
+    if grids:
+        _place_grids(model, grids)
+        _require(model, "KHR_mesh_quantization")
+    if uv_plan:
+        _apply_uv_plan(model, uv_plan)
+    if quantize and (stats.normal_max_deg or stats.tangent_max_deg or any(
+            a.get("componentType") != FLOAT for a in model.doc.get("accessors", []))):
+        _require(model, "KHR_mesh_quantization")
+    return stats
+
+
+def _require(model: GltfModel, extension: str) -> None:
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if extension not in model.doc.setdefault(key, []):
+            model.doc[key].append(extension)
+
+
+def _place_grids(model: GltfModel, grids: dict[int, qz.Positions]) -> None:
+    """Each node placing a quantized mesh hands it to a new child with the grid's translation + scale."""
+    nodes = model.doc.get("nodes", [])
+    for node in list(nodes):
+        mi = node.get("mesh")
+        if mi not in grids:
+            continue
+        g = grids[mi]
+        child = {"mesh": node.pop("mesh"), "translation": list(g.translation), "scale": [g.step] * 3}
+        if "weights" in node:
+            child["weights"] = node.pop("weights")
+        if "name" in node:
+            child["name"] = f"{node['name']}"
+        nodes.append(child)
+        node.setdefault("children", []).append(len(nodes) - 1)
+
+
+UV_SLOTS = (("pbrMetallicRoughness", "baseColorTexture"), ("pbrMetallicRoughness", "metallicRoughnessTexture"),
+            (None, "normalTexture"), (None, "occlusionTexture"), (None, "emissiveTexture"))
+
+
+def _infos(material: dict[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    for group, slot in UV_SLOTS:
+        holder = material.get(group, {}) if group else material
+        info = holder.get(slot) if isinstance(holder, dict) else None
+        if isinstance(info, dict):
+            out.append(info)
+    return out
+
+
+def _uv_plan(model: GltfModel, texels: int) -> dict[tuple[Any, str], tuple[np.ndarray, np.ndarray]]:
+    """(material, TEXCOORD_n) -> (lo, span) of the UNSIGNED_SHORT grid, for the sets that may be quantized."""
+    boxes: dict[tuple[Any, str], list[np.ndarray]] = {}
+    for mesh in model.doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            for name, a in prim["attributes"].items():
+                if name.startswith("TEXCOORD_") and model.doc["accessors"][a]["componentType"] == FLOAT:
+                    uv = accessor_array(model, a)
+                    if len(uv):
+                        lo, hi = qz.column_range(uv.astype(np.float64))
+                        boxes.setdefault((prim.get("material"), name), []).append(np.stack([lo, hi]))
+    plan = {}
+    materials = model.doc.get("materials", [])
+    for key, found in boxes.items():
+        lo, hi = np.min([b[0] for b in found], axis=0), np.max([b[1] for b in found], axis=0)
+        if lo.min() >= 0.0 and hi.max() <= 1.0:
+            plan[key] = (np.zeros(2), np.ones(2))
+            continue
+        mat, name = key
+        infos = [i for i in _infos(materials[mat]) if f"TEXCOORD_{i.get('texCoord', 0)}" == name] \
+            if isinstance(mat, int) and 0 <= mat < len(materials) else []
+        span = np.where(hi > lo, hi - lo, 1.0)
+        if not infos or any("KHR_texture_transform" in (i.get("extensions") or {}) for i in infos) \
+                or (span / (2 * qz.USHORT_MAX)).max() * max(texels, 1) > qz.UV_BOUND_TEXELS:
+            continue
+        plan[key] = (lo, span)
+    return plan
+
+
+def _apply_uv_plan(model: GltfModel, plan: dict[tuple[Any, str], tuple[np.ndarray, np.ndarray]]) -> None:
+    """KHR_texture_transform (offset, scale) on the textures that read a set quantized over its box."""
+    materials = model.doc.get("materials", [])
+    moved = False
+    for (mat, name), (lo, span) in plan.items():
+        if not isinstance(mat, int) or (lo == 0).all() and (span == 1).all():
+            continue
+        for info in _infos(materials[mat]):
+            if f"TEXCOORD_{info.get('texCoord', 0)}" == name:
+                info.setdefault("extensions", {})["KHR_texture_transform"] = {
+                    "offset": [float(lo[0]), float(lo[1])], "scale": [float(span[0]), float(span[1])]}
+                moved = True
+    if moved:
+        _require(model, "KHR_texture_transform")
