@@ -20,6 +20,7 @@ from urllib.parse import unquote
 
 from texprep.errors import InputError
 from texprep.types import MaterialPack, TextureMap
+from texprep.web.decode import readable_image, texture_source
 
 # glTF texture slot -> (MaterialPack role, colour space)
 SLOTS = {
@@ -88,8 +89,8 @@ def _read(model: Path, doc: dict[str, Any], bin_chunk, workdir: Path, own_uvs: b
         return SourceMaterial(None, True, note)
     textures = doc.get("textures", [])
     plain = [s for s, info in slots.items() if isinstance(info["index"], int) and 0 <= info["index"] < len(textures)
-             and "source" in textures[info["index"]]]
-    if len(plain) < len(slots):  # e.g. KHR_texture_basisu / EXT_texture_webp only
+             and texture_source(textures[info["index"]]) is not None]
+    if len(plain) < len(slots):  # e.g. KHR_texture_basisu only
         note = f"material of {model.name} dropped: a texture has no PNG/JPEG source texprep can embed"
         return SourceMaterial(None, True, note)
     out = workdir / "source-material"
@@ -98,6 +99,7 @@ def _read(model: Path, doc: dict[str, Any], bin_chunk, workdir: Path, own_uvs: b
     for slot, info in slots.items():
         role, colorspace = SLOTS[slot]
         data, where, stem = _image(doc, info, bin_chunk, model)
+        data = readable_image(data, where, model)  # AVIF -> PNG: the renderer's OpenImageIO has no AVIF
         (out / role).mkdir(exist_ok=True)  # one folder per role: two images may share a name
         maps[role] = _texture_map(role, colorspace, data, out / role / f"{stem}{_suffix(data)}", where, model)
     name = mat.get("name") or model.stem
@@ -162,7 +164,7 @@ def _image(doc: dict[str, Any], info: dict[str, Any], bin_chunk: Callable[[], by
     a safe file stem (the image's name)."""
     try:
         texture = doc["textures"][info["index"]]
-        image = doc["images"][texture["source"]]
+        image = doc["images"][texture_source(texture)]
     except (KeyError, IndexError, TypeError):
         raise InputError(f"material texture {info.get('index')!r} has no image texprep can read", model) from None
     uri = image.get("uri")
@@ -178,7 +180,7 @@ def _image(doc: dict[str, Any], info: dict[str, Any], bin_chunk: Callable[[], by
         chunk = data[start : start + view["byteLength"]]
         if len(chunk) != view["byteLength"]:
             raise InputError("material image's bufferView runs past its buffer", model)
-        return chunk, f"{model.name} (embedded image {texture['source']})", stem
+        return chunk, f"{model.name} (embedded image {texture_source(texture)})", stem
     if uri.startswith("data:"):
         return base64.b64decode(uri.split(",", 1)[1]), f"{model.name} (data uri)", stem
     return _inside(model, uri), uri, stem
@@ -217,6 +219,8 @@ def _inside(model: Path, uri: str) -> bytes:
 
 
 def _suffix(data: bytes) -> str:
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return ".webp"
     return ".png" if data[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg" if data[:3] == b"\xff\xd8\xff" else ".img"
 
 

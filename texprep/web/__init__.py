@@ -8,7 +8,18 @@ lod (simplified levels), textures (re-encode), meshopt (codec wrappers), layout 
 decode (what the reader uses), optimize (the one-shot function). docs/web.md.
 """
 
-from texprep.web.optimize import optimize, optimize_file
-from texprep.web.options import WebOptions
+from typing import Any
+
+_LAZY = {"WebOptions": "texprep.web.options", "optimize": "texprep.web.optimize",
+         "optimize_file": "texprep.web.optimize"}
+
+
+def __getattr__(name: str) -> Any:  # lazy: the stage registry imports options at start-up
+    if name not in _LAZY:
+        raise AttributeError(f"module 'texprep.web' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_LAZY[name]), name)
+
 
 __all__ = ["WebOptions", "optimize", "optimize_file"]

@@ -74,3 +74,30 @@ def texture_source(texture: dict[str, Any]) -> Any:
         if isinstance(ext, dict) and "source" in ext:
             return ext["source"]
     return None
+
+
+AVIF_BRANDS = (b"ftypavif", b"ftypavis")
+MAX_IMAGE_PIXELS = 1 << 28  # as texprep/web/textures.py: checked from the header first
+
+
+def readable_image(data: bytes, where: str, path: Path) -> bytes:
+    """``data`` as it is, or an AVIF image as PNG bytes (OpenImageIO, the renderer's reader, has no AVIF)."""
+    if data[4:12] not in AVIF_BRANDS:
+        return data
+    import io
+
+    from PIL import Image
+
+    try:
+        with Image.open(io.BytesIO(data)) as img:
+            if img.width * img.height > MAX_IMAGE_PIXELS:
+                raise InputError(f"AVIF image {where} is {img.width} x {img.height} pixels "
+                                 f"(limit {MAX_IMAGE_PIXELS:,})", path)
+            img.load()
+            out = io.BytesIO()
+            img.save(out, "PNG")
+    except InputError:
+        raise
+    except Exception as exc:  # Pillow raises many types for undecodable data
+        raise InputError(f"AVIF image {where} cannot be decoded ({exc})", path) from None
+    return out.getvalue()

@@ -1,0 +1,56 @@
+"""`texprep optimize`: make any glb / gltf web-ready (meshopt, quantization, WebP/AVIF, LODs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from texprep.cli.app import app, console, emit_json, handle_errors
+from texprep.cli.flags import flag_errors
+
+FLAGS = {"meshopt": "--meshopt", "fallback": "--fallback", "quantize": "--quantize", "reorder": "--reorder",
+         "textures": "--textures", "quality": "--quality", "normal_quality": "--normal-quality",
+         "max_texture": "--max-texture", "lod": "--lod"}
+
+EXAMPLES = """
+Examples:
+
+  texprep optimize ../shared/data/gltf-reference/DamagedHelmet.glb -o out/helmet.web.glb
+
+  texprep optimize out/bust_baked.glb -o out/bust.web.glb --textures avif --max-texture 1024 --lod 0.5,0.25 --json
+
+  texprep optimize crowbar_01_1k.gltf -o crowbar.glb --fallback --normal-quality 0
+"""
+
+
+@app.command(epilog=EXAMPLES)
+@handle_errors
+def optimize(
+    model: Path = typer.Argument(..., help="Input .glb or .gltf (its .bin and images next to it)."),
+    output: Path = typer.Option(..., "--output", "-o", help="Output .glb (never the input)."),
+    meshopt: bool = typer.Option(True, "--meshopt/--no-meshopt", help="EXT_meshopt_compression streams (meshoptimizer)."),
+    fallback: bool = typer.Option(False, "--fallback", help="meshopt's fallback form: plain data kept, the extension only used."),
+    quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents."),
+    reorder: bool = typer.Option(True, "--reorder/--no-reorder", help="Vertex-cache and vertex-fetch order before encoding."),
+    textures: str = typer.Option("webp", "--textures", help="webp (EXT_texture_webp) | avif (EXT_texture_avif) | png | keep."),
+    quality: int = typer.Option(80, "--quality", help="Lossy quality 1..100 of colour and data maps."),
+    normal_quality: int = typer.Option(90, "--normal-quality", help="Quality 1..100 of normal maps; 0: lossless."),
+    max_texture: int | None = typer.Option(None, "--max-texture", help="Longest texture side in pixels (resized in linear light, power-of-two sides)."),
+    lod: str | None = typer.Option(None, "--lod", help="Simplified levels as ratios of the triangles, e.g. 0.5,0.25 (MSFT_lod)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own (never an input)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary (sizes, errors, LOD figures) as JSON."),
+) -> None:
+    """Rewrite MODEL as a web-ready .glb and print its size before and after."""
+    from texprep.web.optimize import optimize_file
+    from texprep.web.options import WebOptions, parse_lod
+
+    with flag_errors(FLAGS):
+        options = WebOptions(meshopt=meshopt, fallback=fallback, quantize=quantize, reorder=reorder,
+                             textures=textures, quality=quality, normal_quality=normal_quality or None,
+                             max_texture=max_texture, lod=parse_lod(lod))
+        summary = optimize_file(model, output, options, overwrite=overwrite)
+    if as_json:
+        emit_json(summary)
+        return
+    console.print(summary["line"], markup=False, highlight=False)
