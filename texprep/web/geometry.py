@@ -124,10 +124,10 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool) -> Geo
             start += model.doc["accessors"][attrs["POSITION"]]["count"]
             stats.vertices_after += n
             stats.triangles += len(indices) // 3 if triangles else 0
-            new_index = None if shared else None  # shared accessors: new ones, the old stay for the others
 
             def put(name: str, data: np.ndarray, gl_type: str, normalized: bool = False, minmax: bool = False,
-                    target: dict[str, int] = attrs) -> None:
+                    target: dict[str, int] = attrs, shared: bool = shared) -> None:
+                """Replace the accessor in place, or add a new one when another primitive shares it."""
                 old = target[name]
                 target[name] = _set(model, None if shared else old, data, gl_type, ARRAY_BUFFER, normalized, minmax)
 
@@ -158,7 +158,6 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool) -> Geo
             for t, tarr in zip(prim.get("targets", []), targets, strict=True):
                 for name, arr in tarr.items():
                     put(name, arr, model.doc["accessors"][t[name]]["type"], minmax=name == "POSITION", target=t)
-            del new_index
             dtype = "<u2" if n < 65535 else "<u4"
             data = indices.astype(dtype)
             index = prim.get("indices") if not shared else None

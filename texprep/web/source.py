@@ -15,7 +15,6 @@ from texprep.errors import InputError
 from texprep.gltf.model import Blob, GltfModel
 
 
-
 def _mime(data: bytes) -> str | None:
     if data[:4] == b"\x89PNG":
         return "image/png"
