@@ -44,7 +44,16 @@ class GeometryStats:
 
 def _set(model: GltfModel, index: int | None, data: np.ndarray, gl_type: str, target: int | None,
          normalized: bool = False, minmax: bool = False) -> int:
-    """Accessor ``index`` replaced in place by ``data`` (a new accessor if None)."""
+    """Accessor ``index`` replaced in place by ``data`` (a new accessor if None).
+
+    Vertex rows of 1- or 2-byte components are padded to a multiple of 4 bytes (the alignment
+    KHR_mesh_quantization and meshopt's ATTRIBUTES mode need); the accessor reads the first columns.
+    """
+    if target == ARRAY_BUFFER and data.ndim == 2 and (data.shape[1] * data.itemsize) % 4:
+        width = -(-data.shape[1] * data.itemsize // 4) * 4 // data.itemsize
+        padded = np.zeros((len(data), width), data.dtype)
+        padded[:, : data.shape[1]] = data
+        data = padded
     new = model.add_accessor(data, gl_type, target, minmax=minmax, normalized=normalized)
     acc = model.doc["accessors"].pop(new)
     if index is None:
