@@ -28,6 +28,7 @@ from texprep.web.source import accessor_array
 LOD_EXT = "MSFT_lod"
 UV_WEIGHT = 1.0
 NORMAL_WEIGHT = 0.5
+MAX_ROUNDS = 8  # re-simplify with flipped faces' corners locked at most this often
 
 
 def _float(model: GltfModel, index: int) -> np.ndarray:
@@ -45,9 +46,47 @@ def seam_lock(positions: np.ndarray) -> np.ndarray:
     return (counts[inverse.reshape(-1)] > 1).astype(np.uint8)
 
 
+def _uv_area(uvs: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    a, b, c = uvs[faces[:, 0]], uvs[faces[:, 1]], uvs[faces[:, 2]]
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
+def uv_flips(uvs: np.ndarray, faces: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """Kept faces whose UV orientation opposes the one their corners had in the source (or is zero)."""
+    area = _uv_area(uvs, faces)
+    side = np.zeros(len(uvs))
+    for k in range(3):
+        np.add.at(side, faces[:, k], np.sign(area))
+    new = _uv_area(uvs, kept)
+    expect = np.sign(side[kept].sum(axis=1))
+    return (new == 0) | (np.sign(new) * expect < 0)
+
+
 def simplify(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None, ratio: float,
-             weights: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """(kept faces (m, 3), meshoptimizer's relative error) of one primitive at ``ratio`` of its triangles."""
+             weights: np.ndarray | None = None, uvs: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """(kept faces (m, 3), meshoptimizer's relative error) of one primitive at ``ratio`` of its triangles.
+
+    With ``uvs``, a level whose UV faces turn over is simplified again with the source 1-ring of
+    those faces' corners locked too, until none does (at most MAX_ROUNDS; the last round's flips
+    are then reported).
+    """
+    lock = seam_lock(positions)
+    for _ in range(MAX_ROUNDS):
+        kept, err = _simplify_once(positions, faces, attrs, ratio, weights, lock)
+        bad = uv_flips(uvs, faces, kept) if uvs is not None and len(kept) else np.zeros(0, bool)
+        if not bad.any():
+            break
+        # the flip came from collapsing neighbours into these corners: lock their source 1-ring
+        # (a ring wider each round, as the locked corners' rings take in the next flips)
+        corners = np.zeros(len(positions), bool)
+        corners[kept[bad].reshape(-1)] = True
+        ring = faces[corners[faces].any(axis=1)].reshape(-1)
+        lock[ring] = 1
+    return kept, err
+
+
+def _simplify_once(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None, ratio: float,
+                   weights: np.ndarray | None, lock: np.ndarray) -> tuple[np.ndarray, float]:
     from texprep.web.deps import meshopt_lib, meshoptimizer
 
     mo = meshoptimizer()
@@ -56,7 +95,7 @@ def simplify(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None,
     target = max(3, int(len(faces) * ratio) * 3)
     out = np.zeros(len(idx), np.uint32)
     err = np.zeros(1, np.float32)
-    lock = seam_lock(positions)
+    lock = np.ascontiguousarray(lock, np.uint8)
     options = mo.SIMPLIFY_LOCK_BORDER
     if attrs is None:
         attrs, weights = np.zeros((len(pos), 1), np.float32), np.zeros(1, np.float32)
@@ -123,7 +162,7 @@ def add_lods(model: GltfModel, ratios: tuple[float, ...]) -> list[dict[str, Any]
             diag = float(np.linalg.norm(np.ptp(pos, axis=0)))
             base_uv = _uv_metrics(pos, faces, uv)
             for k, ratio in enumerate(ratios):
-                kept, err = simplify(pos, faces, extra, ratio, np.asarray(weights) if parts else None)
+                kept, err = simplify(pos, faces, extra, ratio, np.asarray(weights) if parts else None, uv)
                 data = kept.reshape(-1).astype("<u2" if len(pos) < 65535 else "<u4")
                 index = model.add_accessor(data, "SCALAR", ELEMENT_ARRAY_BUFFER)
                 levels[k]["primitives"].append({**{k2: v for k2, v in prim.items() if k2 != "indices"},
