@@ -42,7 +42,7 @@ def optimize(
     as_json: bool = typer.Option(False, "--json", help="Print the summary (sizes, errors, LOD figures) as JSON."),
 ) -> None:
     """Rewrite MODEL as a web-ready .glb and print its size before and after."""
-    from texprep.web.optimize import optimize_file
+    from texprep.web.run import optimize_file
     from texprep.web.options import WebOptions, parse_lod
 
     with flag_errors(FLAGS):

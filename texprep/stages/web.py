@@ -43,7 +43,7 @@ def export_web(asset: Asset | None, options: WebExportOptions, ctx: RunContext) 
     """Gather the asset (quantized as texprep measures it), optimize it for the web and write it."""
     from texprep.gltf import gather, write_model
     from texprep.ownership import check_output_file
-    from texprep.web.optimize import optimize
+    from texprep.web.run import optimize
 
     need_mesh(asset, "export.web")
     (path,) = _outputs(options, ctx)

@@ -10,8 +10,8 @@ decode (what the reader uses), optimize (the one-shot function). docs/web.md.
 
 from typing import Any
 
-_LAZY = {"WebOptions": "texprep.web.options", "optimize": "texprep.web.optimize",
-         "optimize_file": "texprep.web.optimize"}
+_LAZY = {"WebOptions": "texprep.web.options", "optimize": "texprep.web.run",
+         "optimize_file": "texprep.web.run"}
 
 
 def __getattr__(name: str) -> Any:  # lazy: the stage registry imports options at start-up

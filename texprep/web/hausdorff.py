@@ -2,8 +2,7 @@
 
 d(A -> B) = max over sample points a of A of min over triangles t of B of |a - t|, with the
 exact point-triangle distance (Ericson, Real-Time Collision Detection 5.1.5) to the K triangles
-of B whose centroids are nearest a (scipy cKDTree); samples are A's vertices plus ``per_face``
-points at fixed barycentric spots of each face. H = max(d(A -> B), d(B -> A)). The candidates
+of B whose centroids are nearest a (scipy cKDTree); samples are A's vertices and face centroids. H = max(d(A -> B), d(B -> A)). The candidates
 make it an upper bound of the sampled distance (a farther true-closest triangle can only be
 missed, never invented); the sampling makes it a lower bound of the continuous one.
 """
@@ -12,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-K_CANDIDATES = 16
-BARYCENTRIC = np.array([[1 / 3, 1 / 3, 1 / 3], [0.6, 0.2, 0.2], [0.2, 0.6, 0.2], [0.2, 0.2, 0.6]])
+K_CANDIDATES = 8
+BARYCENTRIC = np.array([[1 / 3, 1 / 3, 1 / 3]])  # each face's centroid (and every vertex)
 
 
 def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
