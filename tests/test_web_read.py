@@ -87,6 +87,8 @@ def test_own_streams_decode_with_meshoptimizers_api(tmp_path):
         stream = bin_chunk[ext["byteOffset"]:ext["byteOffset"] + ext["byteLength"]]
         if ext["mode"] == "ATTRIBUTES":
             got = mo.decode_vertex_buffer(ext["count"], ext["byteStride"], stream, dtype=np.dtype((np.void, ext["byteStride"])))
+            if ext.get("filter") == "OCTAHEDRAL":  # normals / tangents: the package's filter decoder
+                got = mo.decode_filter_oct(np.frombuffer(got.tobytes(), np.uint8).copy(), ext["count"], ext["byteStride"])
             want = got.tobytes()
         else:
             # decoded as 32-bit (the package's wrapper always allocates uint32), then narrowed
@@ -95,6 +97,8 @@ def test_own_streams_decode_with_meshoptimizers_api(tmp_path):
         assert bytes(view_bytes(doc, i, buffers, path)) == want
         checked.add(ext["mode"])
     assert checked == {"ATTRIBUTES", "TRIANGLES"}
+    assert any(v.get("extensions", {}).get("EXT_meshopt_compression", {}).get("filter") == "OCTAHEDRAL"
+               for v in doc["bufferViews"])
 
 
 def test_fallback_and_required_forms_read_the_same(tmp_path):

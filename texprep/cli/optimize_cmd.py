@@ -9,7 +9,7 @@ import typer
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 
-FLAGS = {"meshopt": "--meshopt", "fallback": "--fallback", "quantize": "--quantize", "reorder": "--reorder",
+FLAGS = {"meshopt": "--meshopt", "fallback": "--fallback", "quantize": "--quantize", "reorder": "--reorder", "filters": "--filters", "simplify_error": "--simplify-error",
          "textures": "--textures", "quality": "--quality", "normal_quality": "--normal-quality",
          "max_texture": "--max-texture", "lod": "--lod"}
 
@@ -33,9 +33,11 @@ def optimize(
     fallback: bool = typer.Option(False, "--fallback", help="meshopt's fallback form: plain data kept, the extension only used."),
     quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents."),
     reorder: bool = typer.Option(True, "--reorder/--no-reorder", help="Vertex-cache and vertex-fetch order before encoding."),
+    filters: bool = typer.Option(True, "--filters/--no-filters", help="Normals and tangents through meshopt's OCTAHEDRAL filter."),
+    simplify_error: float = typer.Option(1e-4, "--simplify-error", help="Drop triangles while the surface moves less than this fraction of its extent; 0: keep all."),
     textures: str = typer.Option("webp", "--textures", help="webp (EXT_texture_webp) | avif (EXT_texture_avif) | png | keep."),
     quality: int = typer.Option(80, "--quality", help="Lossy quality 1..100 of colour and data maps."),
-    normal_quality: int = typer.Option(90, "--normal-quality", help="Quality 1..100 of normal maps; 0: lossless."),
+    normal_quality: int = typer.Option(80, "--normal-quality", help="Quality 1..100 of normal maps; 0: lossless."),
     max_texture: int | None = typer.Option(None, "--max-texture", help="Longest texture side in pixels (resized in linear light, power-of-two sides)."),
     lod: str | None = typer.Option(None, "--lod", help="Simplified levels as ratios of the triangles, e.g. 0.5,0.25 (MSFT_lod)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own (never an input)."),
@@ -47,6 +49,7 @@ def optimize(
 
     with flag_errors(FLAGS):
         options = WebOptions(meshopt=meshopt, fallback=fallback, quantize=quantize, reorder=reorder,
+                             filters=filters, simplify_error=simplify_error or None,
                              textures=textures, quality=quality, normal_quality=normal_quality or None,
                              max_texture=max_texture, lod=parse_lod(lod))
         summary = optimize_file(model, output, options, overwrite=overwrite)

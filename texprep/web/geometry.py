@@ -88,8 +88,24 @@ def _largest_texture(model: GltfModel) -> int:
     return max((max(s) for s in sizes if s), default=0)
 
 
-def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool) -> GeometryStats:
-    """Reorder and quantize every triangle primitive of ``model`` in place."""
+def _simplified(arrays: dict[str, np.ndarray], attrs: dict[str, int], model: GltfModel, indices: np.ndarray,
+                max_error: float) -> np.ndarray:
+    """The primitive's indices after simplification within ``max_error`` (relative to its extent),
+    seams and borders locked and no UV face turned over (texprep/web/lod.py)."""
+    from texprep.web import lod
+
+    norm = {k: bool(model.doc["accessors"][a].get("normalized")) for k, a in attrs.items()}
+    uv = lod.as_float(arrays["TEXCOORD_0"], norm["TEXCOORD_0"]) if "TEXCOORD_0" in arrays else None
+    nrm = lod.as_float(arrays["NORMAL"], norm["NORMAL"]) if "NORMAL" in arrays else None
+    extra, weights = lod.metric(uv, nrm)
+    pos = arrays["POSITION"].astype(np.float64)
+    kept, _ = lod.simplify(pos, indices.reshape(-1, 3), extra, 0.0, weights, uv, max_error=max_error)
+    return kept.reshape(-1) if len(kept) else indices
+
+
+def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool,
+                      simplify_error: float | None = None) -> GeometryStats:
+    """Simplify (within ``simplify_error``), reorder and quantize every triangle primitive in place."""
     from texprep.web import meshopt
 
     stats = GeometryStats()
@@ -117,6 +133,8 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool) -> Geo
             indices = (accessor_array(model, prim["indices"])[:, 0].astype(np.int64) if "indices" in prim
                        else np.arange(n, dtype=np.int64))
             triangles = prim.get("mode", TRIANGLES) == TRIANGLES
+            if simplify_error and triangles and len(indices) and len(indices) % 3 == 0:
+                indices = _simplified(arrays, attrs, model, indices, simplify_error)
             if reorder and triangles and len(indices) and len(indices) % 3 == 0:
                 indices, remap, n_new = meshopt.reorder(indices, n)
                 keep = remap >= 0

@@ -48,14 +48,51 @@ def _triangle_indices(model: GltfModel) -> set[int]:
     return out
 
 
-def streams(model: GltfModel) -> dict[int, Stream]:
-    """blob index -> its meshopt stream, for the views worth compressing."""
+def _unit_byte_views(model: GltfModel) -> set[int]:
+    """Views holding one primitive's NORMAL or TANGENT as normalized BYTE, 4 bytes a vertex."""
+    accessors = model.doc.get("accessors", [])
+    out = set()
+    for mesh in model.doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            for name in ("NORMAL", "TANGENT"):
+                acc = accessors[prim["attributes"][name]] if name in prim.get("attributes", {}) else None
+                if acc and acc.get("componentType") == 5120 and acc.get("normalized") and "bufferView" in acc \
+                        and model.blobs[acc["bufferView"]].nbytes == 4 * acc["count"]:
+                    out.add(acc["bufferView"])
+    return out
+
+
+def octahedral(model: GltfModel, i: int) -> tuple[bytes, float]:
+    """(the OCTAHEDRAL filter's input for unit-vector view ``i``, largest angle it moves a vector, deg).
+
+    The view's bytes become what the decoder gives back (so the fallback form's plain data and
+    the stream agree), quantized normals moved by at most the returned angle (8-bit octahedral).
+    """
+    import numpy as np
+
+    from texprep.gltf.quantize import max_angle_deg
+    from texprep.web.meshopt import decode, encode, encode_oct
+
+    q = np.frombuffer(bytes(model.blobs[i].as_buffer()), np.int8).reshape(-1, 4).astype(np.float64)
+    v = q[:, :3] / 127.0
+    v /= np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+    filtered = encode_oct(np.column_stack([v, q[:, 3] / 127.0]))
+    data = encode(filtered, "ATTRIBUTES", len(q), 4)
+    back = np.frombuffer(decode(data, "ATTRIBUTES", len(q), 4, "OCTAHEDRAL"), np.int8).reshape(-1, 4)
+    model.blobs[i] = Blob(back.copy(), model.blobs[i].target, model.blobs[i].stride)
+    return data, max_angle_deg(q[:, :3], back[:, :3].astype(np.float64))
+
+
+def streams(model: GltfModel, filters: bool = True) -> dict[int, Stream]:
+    """blob index -> its meshopt stream, for the views worth compressing (normals and tangents
+    through the OCTAHEDRAL filter when ``filters``; the angle it adds is in model.stats)."""
     from texprep.gltf.model import COMPONENT_DTYPE
     from texprep.web.meshopt import encode
 
     users = _view_users(model)
     accessors = model.doc.get("accessors", [])
     tri = {accessors[i]["bufferView"] for i in _triangle_indices(model) if "bufferView" in accessors[i]}
+    units = _unit_byte_views(model) if filters else set()
     out: dict[int, Stream] = {}
     for i, blob in enumerate(model.blobs):
         accs = users.get(i, [])
@@ -74,6 +111,11 @@ def streams(model: GltfModel) -> dict[int, Stream]:
         elif stride % 4 == 0 and stride <= 256:
             mode = "ATTRIBUTES"
         else:
+            continue
+        if i in units:
+            data, angle = octahedral(model, i)
+            model.stats["octahedral_max_deg"] = max(model.stats.get("octahedral_max_deg", 0.0), angle)
+            out[i] = Stream(data, mode, count, stride, "OCTAHEDRAL")
             continue
         data = encode(blob.as_buffer(), mode, count, stride)
         if len(data) < blob.nbytes:

@@ -33,11 +33,7 @@ MAX_ROUNDS = 8  # re-simplify with flipped faces' corners locked at most this of
 
 def _float(model: GltfModel, index: int) -> np.ndarray:
     """An accessor as float64 in its stored units (normalized ints scaled to -1..1 / 0..1)."""
-    acc = model.doc["accessors"][index]
-    arr = accessor_array(model, index)
-    if arr.dtype.kind == "f" or not acc.get("normalized"):
-        return arr.astype(np.float64)
-    return np.maximum(arr.astype(np.float64) / float(np.iinfo(arr.dtype).max), -1.0)
+    return as_float(accessor_array(model, index), bool(model.doc["accessors"][index].get("normalized")))
 
 
 def seam_lock(positions: np.ndarray) -> np.ndarray:
@@ -63,7 +59,8 @@ def uv_flips(uvs: np.ndarray, faces: np.ndarray, kept: np.ndarray) -> np.ndarray
 
 
 def simplify(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None, ratio: float,
-             weights: np.ndarray | None = None, uvs: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+             weights: np.ndarray | None = None, uvs: np.ndarray | None = None,
+             max_error: float = 1.0) -> tuple[np.ndarray, float]:
     """(kept faces (m, 3), meshoptimizer's relative error) of one primitive at ``ratio`` of its triangles.
 
     With ``uvs``, a level whose UV faces turn over is simplified again with the source 1-ring of
@@ -72,7 +69,7 @@ def simplify(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None,
     """
     lock = seam_lock(positions)
     for _ in range(MAX_ROUNDS):
-        kept, err = _simplify_once(positions, faces, attrs, ratio, weights, lock)
+        kept, err = _simplify_once(positions, faces, attrs, ratio, weights, lock, max_error)
         bad = uv_flips(uvs, faces, kept) if uvs is not None and len(kept) else np.zeros(0, bool)
         if not bad.any():
             break
@@ -86,13 +83,13 @@ def simplify(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None,
 
 
 def _simplify_once(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None, ratio: float,
-                   weights: np.ndarray | None, lock: np.ndarray) -> tuple[np.ndarray, float]:
+                   weights: np.ndarray | None, lock: np.ndarray, max_error: float) -> tuple[np.ndarray, float]:
     from texprep.web.deps import meshopt_lib, meshoptimizer
 
     mo = meshoptimizer()
     idx = np.ascontiguousarray(faces.reshape(-1), np.uint32)
     pos = np.ascontiguousarray(positions, np.float32)
-    target = max(3, int(len(faces) * ratio) * 3)
+    target = int(len(faces) * ratio) * 3
     out = np.zeros(len(idx), np.uint32)
     err = np.zeros(1, np.float32)
     lock = np.ascontiguousarray(lock, np.uint8)
@@ -107,7 +104,7 @@ def _simplify_once(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray |
                    ctypes.c_uint, ptr]
     fn.restype = size
     n = fn(out.ctypes.data, idx.ctypes.data, len(idx), pos.ctypes.data, len(pos), 12, attrs.ctypes.data,
-           attrs.shape[1] * 4, weights.ctypes.data, len(weights), lock.ctypes.data, target, 1.0, options,
+           attrs.shape[1] * 4, weights.ctypes.data, len(weights), lock.ctypes.data, target, max_error, options,
            err.ctypes.data)
     kept = out[:n].reshape(-1, 3).astype(np.int64)
     cached = np.zeros(n, np.uint32)
@@ -115,6 +112,26 @@ def _simplify_once(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray |
         mo.optimize_vertex_cache(cached, out[:n], n, len(pos))
         kept = cached.reshape(-1, 3).astype(np.int64)
     return kept, float(err[0])
+
+
+def metric(uv: np.ndarray | None, normals: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The attributes simplify_with_attributes weighs (UVs over their span, normals) and the weights."""
+    parts, weights = [], []
+    if uv is not None:
+        span = np.ptp(uv, axis=0).max() if len(uv) else 1.0
+        parts.append(uv / (span or 1.0))
+        weights += [UV_WEIGHT] * 2
+    if normals is not None:
+        parts.append(normals[:, :3])
+        weights += [NORMAL_WEIGHT] * 3
+    return (np.concatenate(parts, axis=1), np.asarray(weights)) if parts else (None, None)
+
+
+def as_float(arr: np.ndarray, normalized: bool) -> np.ndarray:
+    """Stored values as float64 (normalized integers scaled to -1..1 / 0..1)."""
+    if arr.dtype.kind == "f" or not normalized:
+        return arr.astype(np.float64)
+    return np.maximum(arr.astype(np.float64) / float(np.iinfo(arr.dtype).max), -1.0)
 
 
 def _uv_metrics(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray | None) -> dict[str, Any] | None:
@@ -150,19 +167,11 @@ def add_lods(model: GltfModel, ratios: tuple[float, ...]) -> list[dict[str, Any]
             faces = accessor_array(model, prim["indices"])[:, 0].astype(np.int64).reshape(-1, 3)
             uv = _float(model, attrs["TEXCOORD_0"]) if "TEXCOORD_0" in attrs else None
             nrm = _float(model, attrs["NORMAL"]) if "NORMAL" in attrs else None
-            parts, weights = [], []
-            if uv is not None:
-                span = np.ptp(uv, axis=0).max() or 1.0
-                parts.append(uv / span)
-                weights += [UV_WEIGHT] * 2
-            if nrm is not None:
-                parts.append(nrm[:, :3])
-                weights += [NORMAL_WEIGHT] * 3
-            extra = np.concatenate(parts, axis=1) if parts else None
+            extra, weights = metric(uv, nrm)
             diag = float(np.linalg.norm(np.ptp(pos, axis=0)))
             base_uv = _uv_metrics(pos, faces, uv)
             for k, ratio in enumerate(ratios):
-                kept, err = simplify(pos, faces, extra, ratio, np.asarray(weights) if parts else None, uv)
+                kept, err = simplify(pos, faces, extra, ratio, weights, uv)
                 data = kept.reshape(-1).astype("<u2" if len(pos) < 65535 else "<u4")
                 index = model.add_accessor(data, "SCALAR", ELEMENT_ARRAY_BUFFER)
                 levels[k]["primitives"].append({**{k2: v for k2, v in prim.items() if k2 != "indices"},

@@ -16,7 +16,10 @@ class WebOptions:
 
     ``meshopt``: EXT_meshopt_compression streams; ``fallback``: its fallback form (plain views
     kept, extension only used) instead of the required form. ``quantize``: KHR_mesh_quantization.
-    ``reorder``: vertex-cache + vertex-fetch order (meshoptimizer) before encoding.
+    ``reorder``: vertex-cache + vertex-fetch order (meshoptimizer) before encoding. ``filters``:
+    normals and tangents through meshopt's OCTAHEDRAL filter (8-bit). ``simplify_error``: drop
+    triangles while the surface moves less than this fraction of the mesh's extent (seams, borders
+    locked, no UV flip; glTF-Transform's optimize default, 1e-4); None or 0: keep every triangle.
     ``textures``: webp | avif | png | keep; ``quality`` 1..100 for colour and data maps,
     ``normal_quality`` for normal maps (None: lossless). ``max_texture``: longest side in pixels
     (None: as they are). ``lod``: ratios of the triangle count, each in (0, 1), e.g. (0.5, 0.25),
@@ -27,14 +30,16 @@ class WebOptions:
     fallback: bool = False
     quantize: bool = True
     reorder: bool = True
+    filters: bool = True
+    simplify_error: float | None = 1e-4
     textures: Literal["webp", "avif", "png", "keep"] = "webp"
     quality: int = 80
-    normal_quality: int | None = 90
+    normal_quality: int | None = 80
     max_texture: int | None = None
     lod: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("meshopt", "fallback", "quantize", "reorder"):
+        for name in ("meshopt", "fallback", "quantize", "reorder", "filters"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.textures not in TEXTURES:
@@ -48,6 +53,9 @@ class WebOptions:
         if self.max_texture is not None and (isinstance(self.max_texture, bool) or not isinstance(self.max_texture, int)
                                              or self.max_texture < 4):
             raise InputError(f"max_texture must be a whole number >= 4, got {self.max_texture!r}")
+        if self.simplify_error is not None and (isinstance(self.simplify_error, bool) or not isinstance(
+                self.simplify_error, (int, float)) or not 0 <= self.simplify_error < 1):
+            raise InputError(f"simplify_error must be a number in [0, 1) or none, got {self.simplify_error!r}")
         lod = tuple(self.lod)
         if any(isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r < 1 for r in lod):
             raise InputError(f"lod ratios must be numbers between 0 and 1, got {list(lod)!r}")

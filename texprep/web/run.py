@@ -49,7 +49,8 @@ def optimize(model: GltfModel, options: WebOptions | None = None) -> tuple[GltfM
     before = sum(b.nbytes for b in model.blobs)
     seconds: dict[str, float] = {}
     t = time.perf_counter()
-    geo = optimize_geometry(model, reorder=options.reorder, quantize=options.quantize)
+    geo = optimize_geometry(model, reorder=options.reorder, quantize=options.quantize,
+                            simplify_error=options.simplify_error)
     seconds["geometry"] = time.perf_counter() - t
     lods: list[dict[str, Any]] = []
     if options.lod:
@@ -63,7 +64,7 @@ def optimize(model: GltfModel, options: WebOptions | None = None) -> tuple[GltfM
     seconds["textures"] = time.perf_counter() - t
     prune(model)
     t = time.perf_counter()
-    compressed = streams(model) if options.meshopt else {}
+    compressed = streams(model, options.filters) if options.meshopt else {}
     laid = lay_out(model, compressed, options.fallback)
     seconds["meshopt"] = time.perf_counter() - t
     geometry_bytes = sum(b.nbytes for i, b in enumerate(model.blobs)
@@ -71,7 +72,7 @@ def optimize(model: GltfModel, options: WebOptions | None = None) -> tuple[GltfM
     stats = {
         "bytes_in_views": before,
         "bytes_after": sum(b.nbytes for b in laid.blobs),
-        "geometry": dataclasses.asdict(geo),
+        "geometry": {**dataclasses.asdict(geo), "octahedral_max_deg": model.stats.get("octahedral_max_deg", 0.0)},
         "geometry_bytes": {"plain": geometry_bytes,
                            "compressed": geometry_bytes - sum(model.blobs[i].nbytes - len(s.data)
                                                               for i, s in compressed.items())},
