@@ -44,8 +44,8 @@ def optimize(
     as_json: bool = typer.Option(False, "--json", help="Print the summary (sizes, errors, LOD figures) as JSON."),
 ) -> None:
     """Rewrite MODEL as a web-ready .glb and print its size before and after."""
-    from texprep.web.run import optimize_file
     from texprep.web.options import WebOptions, parse_lod
+    from texprep.web.run import optimize_file
 
     with flag_errors(FLAGS):
         options = WebOptions(meshopt=meshopt, fallback=fallback, quantize=quantize, reorder=reorder,
