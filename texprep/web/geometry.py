@@ -91,7 +91,7 @@ def _largest_texture(model: GltfModel) -> int:
 def _simplified(arrays: dict[str, np.ndarray], attrs: dict[str, int], model: GltfModel, indices: np.ndarray,
                 max_error: float) -> np.ndarray:
     """The primitive's indices after simplification within ``max_error`` (relative to its extent),
-    seams and borders locked and no UV face turned over (texprep/web/lod.py)."""
+    borders locked, seams kept by meshoptimizer's rule, no UV face turned over (texprep/web/lod.py)."""
     from texprep.web import lod
 
     norm = {k: bool(model.doc["accessors"][a].get("normalized")) for k, a in attrs.items()}
@@ -99,12 +99,24 @@ def _simplified(arrays: dict[str, np.ndarray], attrs: dict[str, int], model: Glt
     nrm = lod.as_float(arrays["NORMAL"], norm["NORMAL"]) if "NORMAL" in arrays else None
     extra, weights = lod.metric(uv, nrm)
     pos = arrays["POSITION"].astype(np.float64)
-    kept, _ = lod.simplify(pos, indices.reshape(-1, 3), extra, 0.0, weights, uv, max_error=max_error)
+    kept, _ = lod.simplify(pos, indices.reshape(-1, 3), extra, 0.0, weights, uv, max_error=max_error,
+                           lock_seams=False)
     return kept.reshape(-1) if len(kept) else indices
 
 
+def _welded(arrays: dict[str, np.ndarray], indices: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """Vertices equal in every attribute (bit for bit) merged into one: (arrays, indices, kept rows)."""
+    n = len(next(iter(arrays.values())))
+    rows = np.ascontiguousarray(np.hstack([np.ascontiguousarray(a).view(np.uint8).reshape(n, -1) for a in arrays.values()]))
+    _, first, inverse = np.unique(rows.view(np.dtype((np.void, rows.shape[1]))).reshape(-1),
+                                  return_index=True, return_inverse=True)
+    if len(first) == n:
+        return arrays, indices, np.arange(n)
+    return {k: v[first] for k, v in arrays.items()}, inverse.reshape(-1)[indices], first
+
+
 def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool,
-                      simplify_error: float | None = None) -> GeometryStats:
+                      simplify_error: float | None = None, weld: bool = True) -> GeometryStats:
     """Simplify (within ``simplify_error``), reorder and quantize every triangle primitive in place."""
     from texprep.web import meshopt
 
@@ -133,21 +145,20 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool,
             indices = (accessor_array(model, prim["indices"])[:, 0].astype(np.int64) if "indices" in prim
                        else np.arange(n, dtype=np.int64))
             triangles = prim.get("mode", TRIANGLES) == TRIANGLES
+            rows = np.arange(start, start + n)  # each vertex's row in the mesh's grid
+            if weld and not targets and len(indices):
+                arrays, indices, first = _welded(arrays, indices)
+                rows, n = rows[first], len(first)
             if simplify_error and triangles and len(indices) and len(indices) % 3 == 0:
                 indices = _simplified(arrays, attrs, model, indices, simplify_error)
             if reorder and triangles and len(indices) and len(indices) % 3 == 0:
-                indices, remap, n_new = meshopt.reorder(indices, n)
+                indices, remap, n = meshopt.reorder(indices, n)
                 keep = remap >= 0
                 order = np.argsort(remap[keep])
                 arrays = {k: v[keep][order] for k, v in arrays.items()}
                 targets = [{k: v[keep][order] for k, v in t.items()} for t in targets]
-                if quant_pos:  # the mesh's grid rows follow the same remap
-                    rows = np.arange(start, start + n)[keep][order]
-                else:
-                    rows = None
-                n = n_new
-            else:
-                rows = np.arange(start, start + n) if quant_pos else None
+                rows = rows[keep][order]
+            rows = rows if quant_pos else None
             start += model.doc["accessors"][attrs["POSITION"]]["count"]
             stats.vertices_after += n
             stats.triangles += len(indices) // 3 if triangles else 0

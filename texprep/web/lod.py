@@ -60,14 +60,15 @@ def uv_flips(uvs: np.ndarray, faces: np.ndarray, kept: np.ndarray) -> np.ndarray
 
 def simplify(positions: np.ndarray, faces: np.ndarray, attrs: np.ndarray | None, ratio: float,
              weights: np.ndarray | None = None, uvs: np.ndarray | None = None,
-             max_error: float = 1.0) -> tuple[np.ndarray, float]:
+             max_error: float = 1.0, lock_seams: bool = True) -> tuple[np.ndarray, float]:
     """(kept faces (m, 3), meshoptimizer's relative error) of one primitive at ``ratio`` of its triangles.
 
-    With ``uvs``, a level whose UV faces turn over is simplified again with the source 1-ring of
+    ``lock_seams`` False leaves seams to meshoptimizer's own rule (a seam vertex may only slide
+    along its seam). With ``uvs``, a level whose UV faces turn over is simplified again with the source 1-ring of
     those faces' corners locked too, until none does (at most MAX_ROUNDS; the last round's flips
     are then reported).
     """
-    lock = seam_lock(positions)
+    lock = seam_lock(positions) if lock_seams else np.zeros(len(positions), np.uint8)
     for _ in range(MAX_ROUNDS):
         kept, err = _simplify_once(positions, faces, attrs, ratio, weights, lock, max_error)
         bad = uv_flips(uvs, faces, kept) if uvs is not None and len(kept) else np.zeros(0, bool)
