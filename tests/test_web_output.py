@@ -94,8 +94,8 @@ def test_texprep_reads_its_own_output_back(outputs, tmp_path):
         a = np.unique(np.round(ref.positions / extent, 3), axis=0)
         b = np.unique(np.round(mesh.positions / extent, 3), axis=0)
         assert abs(len(a) - len(b)) <= 0.02 * len(a), key
-        if stats["geometry"]["position_max"]:
-            assert stats["geometry"]["position_fraction"] <= 1.32e-5 * 1.01, key
+        if stats["geometry"]["position_max"]:  # 14-bit grid: sqrt(3)/2 of a step of E / 16382
+            assert 0 < stats["geometry"]["position_fraction"] <= np.sqrt(3) / (4 * 8191) * 1.01, key
         assert np.allclose(np.sort(mesh.uvs[:, 0]), np.sort(ref.uvs[:, 0]), atol=1e-3), key
 
 
@@ -119,3 +119,19 @@ def test_textures_keep_colour_space_and_size_limit(outputs):
     roles = {t["role"] for t in tex}
     assert {"srgb", "normal", "linear"} <= roles
     assert all(t["mime"] == "image/webp" for t in files["webp"][1]["textures"])
+
+
+@pytest.mark.slow
+def test_measured_position_error_bounds_what_reads_back(outputs, tmp_path):
+    """The error export.web reports (re-gridding texprep's 16-bit positions to 14 bits) plus the
+    16-bit grid's own bound covers every vertex read back, and is not a loose guess."""
+    from scipy.spatial import cKDTree
+
+    ref = read_glb(write_plain(tmp_path))
+    path, stats = outputs[1]["quantize"]
+    mesh = load_mesh(path)
+    extent = np.ptp(ref.positions, axis=0).max()
+    d, _ = cKDTree(ref.positions).query(mesh.positions)
+    reported = stats["geometry"]["position_max"]
+    assert d.max() <= reported + 1.32e-5 * extent
+    assert d.max() >= 0.25 * reported

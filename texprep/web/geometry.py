@@ -97,9 +97,9 @@ def _simplified(arrays: dict[str, np.ndarray], attrs: dict[str, int], model: Glt
     norm = {k: bool(model.doc["accessors"][a].get("normalized")) for k, a in attrs.items()}
     uv = lod.as_float(arrays["TEXCOORD_0"], norm["TEXCOORD_0"]) if "TEXCOORD_0" in arrays else None
     nrm = lod.as_float(arrays["NORMAL"], norm["NORMAL"]) if "NORMAL" in arrays else None
-    extra, weights = lod.metric(uv, nrm)
+    del nrm  # positions-only error, as glTF-Transform's optimize measures it; UV flips still refused
     pos = arrays["POSITION"].astype(np.float64)
-    kept, _ = lod.simplify(pos, indices.reshape(-1, 3), extra, 0.0, weights, uv, max_error=max_error,
+    kept, _ = lod.simplify(pos, indices.reshape(-1, 3), None, 0.0, None, uv, max_error=max_error,
                            lock_seams=False)
     return kept.reshape(-1) if len(kept) else indices
 
@@ -115,8 +115,53 @@ def _welded(arrays: dict[str, np.ndarray], indices: np.ndarray) -> tuple[dict[st
     return {k: v[first] for k, v in arrays.items()}, inverse.reshape(-1)[indices], first
 
 
-def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool,
-                      simplify_error: float | None = None, weld: bool = True) -> GeometryStats:
+def grid(p: np.ndarray, bits: int) -> qz.Positions:
+    """Positions on a uniform grid of ``bits``-bit signed steps (texprep/gltf/quantize.py at 16)."""
+    p = np.asarray(p, np.float64)
+    top = (1 << (bits - 1)) - 1
+    lo, hi = qz.column_range(p)
+    centre = (lo + hi) / 2.0
+    extent = float((hi - lo).max())
+    step = extent / (2 * top) if extent > 0 else 1.0
+    q = np.clip(np.rint((p - centre) / step), -top, top)
+    data = np.zeros((len(q), 4), "<i2")
+    data[:, :3] = q
+    d = q * step + centre - p
+    err = float(np.sqrt(np.einsum("ij,ij->i", d, d).max())) if len(d) else 0.0
+    return qz.Positions(data, tuple(float(c) for c in centre), step, err, extent)
+
+
+def _coarsen_in_place(model: GltfModel, mi: int, shift: int, stats: GeometryStats) -> bool:
+    """A mesh already on a SHORT grid (a texprep glb: its own node, uniform scale, no children)
+    moved to a grid ``2 ** shift`` times coarser; the error added is measured in model units."""
+    nodes = [n for n in model.doc.get("nodes", []) if n.get("mesh") == mi]
+    prims = model.doc["meshes"][mi].get("primitives", [])
+    accs = [model.doc["accessors"][p["attributes"]["POSITION"]] for p in prims]
+    if not nodes or not prims or any(a.get("componentType") != 5122 or a.get("normalized") for a in accs):
+        return False
+    scale = nodes[0].get("scale")
+    if not (isinstance(scale, list) and len(scale) == 3 and scale[0] == scale[1] == scale[2]) or any(
+            n.get("children") or n.get("scale") != scale or "matrix" in n or "rotation" in n for n in nodes):
+        return False
+    f = float(1 << shift)
+    worst = 0.0
+    for p in prims:
+        a = p["attributes"]["POSITION"]
+        q = accessor_array(model, a).astype(np.float64)
+        c = np.rint(q / f)
+        worst = max(worst, float(np.linalg.norm(c * f - q, axis=1).max()) * scale[0] if len(q) else 0.0)
+        _set(model, a, c.astype("<i2"), "VEC3", ARRAY_BUFFER, minmax=True)
+    for n in nodes:
+        n["scale"] = [scale[0] * f] * 3
+    extent = float(np.ptp(np.concatenate([accessor_array(model, p["attributes"]["POSITION"]) for p in prims]),
+                          axis=0).max()) * scale[0] * f
+    stats.position_max = max(stats.position_max, worst)
+    stats.position_fraction = max(stats.position_fraction, worst / extent if extent else 0.0)
+    return True
+
+
+def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool, simplify_error: float | None = None,
+                      weld: bool = True, position_bits: int = 16) -> GeometryStats:
     """Simplify (within ``simplify_error``), reorder and quantize every triangle primitive in place."""
     from texprep.web import meshopt
 
@@ -132,7 +177,9 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool,
         quant_pos = (quantize and floats and all(f.dtype == np.float32 for f in floats) and mi not in skinned
                      and not any(p.get("targets") for p in prims))
         if quant_pos:
-            grids[mi] = qz.positions(np.concatenate(floats))  # one grid: the whole mesh's box
+            grids[mi] = grid(np.concatenate(floats), position_bits)  # one grid: the whole mesh's box
+        elif quantize and position_bits < 16 and _coarsen_in_place(model, mi, 16 - position_bits, stats):
+            pass  # a texprep glb's 16-bit grid, 2 ** shift steps merged (its node's scale follows)
         start = 0
         for prim in prims:
             attrs = prim["attributes"]

@@ -15,7 +15,9 @@ class WebOptions:
     """What the web output does (docs/web.md has each option with its measured effect).
 
     ``meshopt``: EXT_meshopt_compression streams; ``fallback``: its fallback form (plain views
-    kept, extension only used) instead of the required form. ``quantize``: KHR_mesh_quantization.
+    kept, extension only used) instead of the required form. ``quantize``: KHR_mesh_quantization,
+    positions on a ``position_bits`` grid (14: off by at most sqrt(3)/2 of a step of E / 16382;
+    16 is export.glb's grid).
     ``reorder``: vertex-cache + vertex-fetch order (meshoptimizer) before encoding. ``filters``:
     normals and tangents through meshopt's OCTAHEDRAL filter (8-bit). ``simplify_error``: drop
     triangles while the surface moves less than this fraction of the mesh's extent (seams, borders
@@ -32,6 +34,7 @@ class WebOptions:
     reorder: bool = True
     filters: bool = True
     simplify_error: float | None = 1e-4
+    position_bits: int = 14
     textures: Literal["webp", "avif", "png", "keep"] = "webp"
     quality: int = 80
     normal_quality: int | None = 80
@@ -56,6 +59,8 @@ class WebOptions:
         if self.simplify_error is not None and (isinstance(self.simplify_error, bool) or not isinstance(
                 self.simplify_error, (int, float)) or not 0 <= self.simplify_error < 1):
             raise InputError(f"simplify_error must be a number in [0, 1) or none, got {self.simplify_error!r}")
+        if isinstance(self.position_bits, bool) or self.position_bits not in range(8, 17):
+            raise InputError(f"position_bits must be a whole number 8..16, got {self.position_bits!r}")
         lod = tuple(self.lod)
         if any(isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r < 1 for r in lod):
             raise InputError(f"lod ratios must be numbers between 0 and 1, got {list(lod)!r}")

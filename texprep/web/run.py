@@ -50,7 +50,7 @@ def optimize(model: GltfModel, options: WebOptions | None = None) -> tuple[GltfM
     seconds: dict[str, float] = {}
     t = time.perf_counter()
     geo = optimize_geometry(model, reorder=options.reorder, quantize=options.quantize,
-                            simplify_error=options.simplify_error)
+                            simplify_error=options.simplify_error, position_bits=options.position_bits)
     seconds["geometry"] = time.perf_counter() - t
     lods: list[dict[str, Any]] = []
     if options.lod:
