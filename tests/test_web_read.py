@@ -145,3 +145,33 @@ def test_lying_file_on_the_command_line_is_one_line_exit_2(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "bad.glb" in proc.stderr and "cannot come from" in proc.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_decoder_survives_mutated_streams(tmp_path):
+    """meshoptimizer's decoders run in-process (not isolated, docs/web.md): they are specified
+    safe on untrusted input. Seeded byte flips and truncations of real streams either decode to
+    exactly the declared size or raise StreamError; the process never dies."""
+    from texprep.web.meshopt import StreamError, decode
+
+    path, _ = write_web(tmp_path, "web.glb", textures="keep")
+    doc, bin_chunk = split(path)
+    rng = np.random.default_rng(21)
+    tried = failed = 0
+    for view in doc["bufferViews"]:
+        ext = view.get("extensions", {}).get("EXT_meshopt_compression")
+        if ext is None:
+            continue
+        stream = bytearray(bin_chunk[ext["byteOffset"]:ext["byteOffset"] + ext["byteLength"]])
+        for _ in range(60):
+            bad = bytearray(stream)
+            for at in rng.integers(0, len(bad), size=int(rng.integers(1, 8))):
+                bad[at] = int(rng.integers(0, 256))
+            if rng.random() < 0.3:
+                bad = bad[: int(rng.integers(1, len(bad)))]
+            tried += 1
+            try:
+                out = decode(bytes(bad), ext["mode"], ext["count"], ext["byteStride"], ext.get("filter", "NONE"))
+                assert len(out) == ext["count"] * ext["byteStride"]
+            except StreamError:
+                failed += 1
+    assert tried >= 180 and failed > 0

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from texprep.cli import bake_cmd, demo_cmd, ingest_cmd, optimize_cmd, render_cmd, report_cmd, run_cmd, unwrap_cmd  # noqa: F401  (registers commands)
+import texprep.cli.optimize_cmd  # noqa: F401  (registers texprep optimize)
+from texprep.cli import bake_cmd, demo_cmd, ingest_cmd, render_cmd, report_cmd, run_cmd, unwrap_cmd  # noqa: F401  (registers commands)
 from texprep.cli.app import app
 
 
