@@ -29,6 +29,7 @@ def _mime(data: bytes) -> str | None:
 
 def load_model(path: str | Path, max_bytes: int | None = None) -> GltfModel:
     """The document of ``path`` with ``bufferViews``/``buffers`` turned into blobs (GltfModel)."""
+    from texprep.geometry.validate import check_file_size
     from texprep.gltf.read import Buffers, read_document, resolve_uri
     from texprep.web.decode import MESHOPT, meshopt_of, view_bytes
 
@@ -64,7 +65,11 @@ def load_model(path: str | Path, max_bytes: int | None = None) -> GltfModel:
                 raise InputError(f"image {i}: its data: URI is not valid base64", path) from None
         else:
             file = resolve_uri(uri, path, f"image {i}")
-            data = file.read_bytes()
+            check_file_size(file, max_bytes)
+            try:
+                data = file.read_bytes()
+            except OSError as exc:
+                raise InputError(f"cannot read image {uri!r}: {exc.strerror}", path) from exc
         mime = _mime(data)
         if mime is None:
             raise InputError(f"image {i} ({uri[:40]!r}) is not a PNG, JPEG, WebP or AVIF", path)
