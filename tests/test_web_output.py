@@ -12,6 +12,7 @@ from web_assets import write_plain, write_web
 
 from texprep.geometry.io import load_mesh
 from texprep.gltf.read import read_glb, read_primitives
+from texprep.web.options import WebOptions
 
 pytest.importorskip("meshoptimizer")
 
@@ -135,3 +136,25 @@ def test_measured_position_error_bounds_what_reads_back(outputs, tmp_path):
     reported = stats["geometry"]["position_max"]
     assert d.max() <= reported + 1.32e-5 * extent
     assert d.max() >= 0.25 * reported
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["CesiumMilkTruck.glb", "BoxTextured.glb"])
+def test_reference_files_optimize_clean_and_in_place(data_dir, tmp_path, name):
+    """Node hierarchies, animation and several materials (CesiumMilkTruck): each mesh's
+    dequantization goes to a child node, so the scene reads back where it was."""
+    from scipy.spatial import cKDTree
+
+    from texprep.web.run import optimize_file
+
+    src = data_dir / "gltf-reference" / name
+    out = tmp_path / "web.glb"
+    summary = optimize_file(src, out, WebOptions(lod=(0.5,), simplify_error=None))  # every triangle kept
+    report = validate_many([out])[0]
+    assert report["issues"]["numErrors"] == 0 and problems(report, ("IMAGE_FEATURES_UNSUPPORTED",)) == []
+    assert summary["bytes_out"] < summary["bytes_in"]
+    a, b = load_mesh(src), load_mesh(out)
+    extent = np.ptp(a.positions, axis=0).max()
+    d, _ = cKDTree(a.positions).query(b.positions)
+    assert d.max() < 2e-4 * extent  # every vertex where the source had one (14-bit grid)
+    assert b.n_faces == a.n_faces
