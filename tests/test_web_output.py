@@ -139,7 +139,7 @@ def test_measured_position_error_bounds_what_reads_back(outputs, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["CesiumMilkTruck.glb", "BoxTextured.glb"])
+@pytest.mark.parametrize("name", ["CesiumMilkTruck.glb", "BoxTextured.glb", "DamagedHelmet.glb"])
 def test_reference_files_optimize_clean_and_in_place(data_dir, tmp_path, name):
     """Node hierarchies, animation and several materials (CesiumMilkTruck): each mesh's
     dequantization goes to a child node, so the scene reads back where it was."""
@@ -151,10 +151,18 @@ def test_reference_files_optimize_clean_and_in_place(data_dir, tmp_path, name):
     out = tmp_path / "web.glb"
     summary = optimize_file(src, out, WebOptions(lod=(0.5,), simplify_error=None))  # every triangle kept
     report = validate_many([out])[0]
-    assert report["issues"]["numErrors"] == 0 and problems(report, ("IMAGE_FEATURES_UNSUPPORTED",)) == []
+    # third-party inputs: DamagedHelmet has a normal map and no tangents (kept as it is)
+    allowed = ("IMAGE_FEATURES_UNSUPPORTED", "MESH_PRIMITIVE_GENERATED_TANGENT_SPACE")
+    assert report["issues"]["numErrors"] == 0 and problems(report, allowed) == []
     assert summary["bytes_out"] < summary["bytes_in"]
     a, b = load_mesh(src), load_mesh(out)
     extent = np.ptp(a.positions, axis=0).max()
     d, _ = cKDTree(a.positions).query(b.positions)
     assert d.max() < 2e-4 * extent  # every vertex where the source had one (14-bit grid)
     assert b.n_faces == a.n_faces
+    # UVs: on [0, 1] as they are, else (DamagedHelmet) over their box with KHR_texture_transform
+    assert (a.uvs is None) == (b.uvs is None)  # load_mesh drops a set some primitives lack (the truck)
+    if a.uvs is not None:
+        span = np.ptp(a.uvs, axis=0).max()
+        d, _ = cKDTree(a.uvs).query(b.uvs)
+        assert d.max() < 1e-4 * span
