@@ -3,9 +3,10 @@
     from texprep.web import WebOptions, optimize_file
     optimize_file("in.glb", "out.glb", WebOptions(textures="webp", lod=(0.5, 0.25)))
 
-Modules: options (WebOptions), source (any glb/gltf -> GltfModel), geometry (reorder + quantize),
-lod (simplified levels), textures (re-encode), meshopt (codec wrappers), layout (streams + buffers),
-decode (what the reader uses), optimize (the one-shot function). docs/web.md.
+Modules: options (WebOptions), source (any glb/gltf -> GltfModel), geometry (weld, simplify,
+reorder, quantize), uvplan (which UV sets quantize how), lod (simplified levels), hausdorff (their
+error), textures (re-encode), meshopt (codec wrappers), layout (streams + buffers), decode (what the
+reader uses), run (optimize, optimize_file: the one-shot functions). docs/web.md.
 """
 
 from typing import Any

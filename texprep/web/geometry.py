@@ -7,7 +7,7 @@ bounds in docs/gltf.md), measured per attribute:
   so the parent's own transform, children and animation stay as they were. Skinned meshes and
   meshes with morph targets keep float positions (their deltas / joints would need the grid too).
 - NORMAL / TANGENT: normalized BYTE (padded to 4 bytes).
-- TEXCOORD_n: normalized UNSIGNED_SHORT when the UVs lie in [0, 1]; else over the UV box of all
+- TEXCOORD_n: normalized UNSIGNED_SHORT (texprep/web/uvplan.py) when the UVs lie in [0, 1]; else over the UV box of all
   primitives of the material, the box going into KHR_texture_transform of every texture that
   reads that set (only when none has a transform already and the error stays within
   UV_BOUND_TEXELS); else float.
@@ -17,13 +17,13 @@ Attributes already stored as integers are kept as they are (e.g. a texprep bake'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from texprep.gltf import quantize as qz
 from texprep.gltf.model import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, GltfModel
 from texprep.web.source import accessor_array
+from texprep.web.uvplan import apply_uv_plan, plan_uvs
 
 TRIANGLES = 4
 
@@ -170,7 +170,7 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool, simpli
     skinned = _skinned_meshes(model)
     texels = _largest_texture(model)
     grids: dict[int, qz.Positions] = {}
-    uv_plan = _uv_plan(model, texels) if quantize else {}
+    uv_plan = plan_uvs(model, texels) if quantize else {}
     for mi, mesh in enumerate(model.doc.get("meshes", [])):
         prims = mesh.get("primitives", [])
         floats = [accessor_array(model, p["attributes"]["POSITION"]) for p in prims if "POSITION" in p["attributes"]]
@@ -254,8 +254,8 @@ def optimize_geometry(model: GltfModel, *, reorder: bool, quantize: bool, simpli
     if grids:
         _place_grids(model, grids)
         _require(model, "KHR_mesh_quantization")
-    if uv_plan:
-        _apply_uv_plan(model, uv_plan)
+    if uv_plan and apply_uv_plan(model, uv_plan):
+        _require(model, "KHR_texture_transform")
     if quantize and (stats.normal_max_deg or stats.tangent_max_deg or any(
             a.get("componentType") != FLOAT for a in model.doc.get("accessors", []))):
         _require(model, "KHR_mesh_quantization")
@@ -283,62 +283,3 @@ def _place_grids(model: GltfModel, grids: dict[int, qz.Positions]) -> None:
             child["name"] = f"{node['name']}"
         nodes.append(child)
         node.setdefault("children", []).append(len(nodes) - 1)
-
-
-UV_SLOTS = (("pbrMetallicRoughness", "baseColorTexture"), ("pbrMetallicRoughness", "metallicRoughnessTexture"),
-            (None, "normalTexture"), (None, "occlusionTexture"), (None, "emissiveTexture"))
-
-
-def _infos(material: dict[str, Any]) -> list[dict[str, Any]]:
-    out = []
-    for group, slot in UV_SLOTS:
-        holder = material.get(group, {}) if group else material
-        info = holder.get(slot) if isinstance(holder, dict) else None
-        if isinstance(info, dict):
-            out.append(info)
-    return out
-
-
-def _uv_plan(model: GltfModel, texels: int) -> dict[tuple[Any, str], tuple[np.ndarray, np.ndarray]]:
-    """(material, TEXCOORD_n) -> (lo, span) of the UNSIGNED_SHORT grid, for the sets that may be quantized."""
-    boxes: dict[tuple[Any, str], list[np.ndarray]] = {}
-    for mesh in model.doc.get("meshes", []):
-        for prim in mesh.get("primitives", []):
-            for name, a in prim["attributes"].items():
-                if name.startswith("TEXCOORD_") and model.doc["accessors"][a]["componentType"] == FLOAT:
-                    uv = accessor_array(model, a)
-                    if len(uv):
-                        lo, hi = qz.column_range(uv.astype(np.float64))
-                        boxes.setdefault((prim.get("material"), name), []).append(np.stack([lo, hi]))
-    plan = {}
-    materials = model.doc.get("materials", [])
-    for key, found in boxes.items():
-        lo, hi = np.min([b[0] for b in found], axis=0), np.max([b[1] for b in found], axis=0)
-        if lo.min() >= 0.0 and hi.max() <= 1.0:
-            plan[key] = (np.zeros(2), np.ones(2))
-            continue
-        mat, name = key
-        infos = [i for i in _infos(materials[mat]) if f"TEXCOORD_{i.get('texCoord', 0)}" == name] \
-            if isinstance(mat, int) and 0 <= mat < len(materials) else []
-        span = np.where(hi > lo, hi - lo, 1.0)
-        if not infos or any("KHR_texture_transform" in (i.get("extensions") or {}) for i in infos) \
-                or (span / (2 * qz.USHORT_MAX)).max() * max(texels, 1) > qz.UV_BOUND_TEXELS:
-            continue
-        plan[key] = (lo, span)
-    return plan
-
-
-def _apply_uv_plan(model: GltfModel, plan: dict[tuple[Any, str], tuple[np.ndarray, np.ndarray]]) -> None:
-    """KHR_texture_transform (offset, scale) on the textures that read a set quantized over its box."""
-    materials = model.doc.get("materials", [])
-    moved = False
-    for (mat, name), (lo, span) in plan.items():
-        if not isinstance(mat, int) or (lo == 0).all() and (span == 1).all():
-            continue
-        for info in _infos(materials[mat]):
-            if f"TEXCOORD_{info.get('texCoord', 0)}" == name:
-                info.setdefault("extensions", {})["KHR_texture_transform"] = {
-                    "offset": [float(lo[0]), float(lo[1])], "scale": [float(span[0]), float(span[1])]}
-                moved = True
-    if moved:
-        _require(model, "KHR_texture_transform")
