@@ -1,17 +1,17 @@
-"""Web geometry: each triangle primitive reordered (vertex cache, then fetch) and quantized.
+"""Web geometry: each triangle primitive welded, simplified, reordered and quantized, in place.
 
-Quantization is KHR_mesh_quantization with texprep's own rules (texprep/gltf/quantize.py, the
-bounds in docs/gltf.md), measured per attribute:
-- POSITION: one SHORT grid per mesh (all its primitives share the node's dequantization); the
-  mesh moves to a new child of each node that placed it, carrying translation + uniform scale,
-  so the parent's own transform, children and animation stay as they were. Skinned meshes and
-  meshes with morph targets keep float positions (their deltas / joints would need the grid too).
+Weld: vertices equal bit for bit merge. Simplify (``simplify_error``): texprep/web/lod.py's call
+with no seam lock and no attribute metric. Reorder: vertex cache, then fetch (meshoptimizer).
+Quantization is KHR_mesh_quantization with texprep's rules (texprep/gltf/quantize.py, the bounds
+in docs/gltf.md), measured per attribute:
+- POSITION: one SHORT grid of ``position_bits`` per mesh (all its primitives share the node's
+  dequantization); the mesh moves to a new child of each node that placed it, carrying
+  translation + uniform scale, so the parent's transform, children and animation stay as they
+  were. A texprep glb's 16-bit grid is coarsened instead. Skinned meshes and meshes with morph
+  targets keep float positions (their joints / deltas would need the grid too).
 - NORMAL / TANGENT: normalized BYTE (padded to 4 bytes).
-- TEXCOORD_n: normalized UNSIGNED_SHORT (texprep/web/uvplan.py) when the UVs lie in [0, 1]; else over the UV box of all
-  primitives of the material, the box going into KHR_texture_transform of every texture that
-  reads that set (only when none has a transform already and the error stays within
-  UV_BOUND_TEXELS); else float.
-Attributes already stored as integers are kept as they are (e.g. a texprep bake's).
+- TEXCOORD_n: normalized UNSIGNED_SHORT where texprep/web/uvplan.py allows, else float.
+Other attributes, and those already stored as integers, are kept as they are.
 """
 
 from __future__ import annotations
