@@ -161,7 +161,11 @@ def test_resume_skips_unchanged_cells_and_reruns_changed_ones(data_dir, pack, tm
     raw = bytearray(out.read_bytes())
     raw[-1] ^= 0xFF
     out.write_bytes(bytes(raw))
-    assert statuses() == ["skipped", "ok", "skipped", "skipped"]
+    # cell 1's output is edited in place (same size): not provably texprep's any more, so the
+    # cell fails naming it and keeps it; with overwrite it runs again
+    assert statuses() == ["skipped", "failed", "skipped", "skipped"]
+    assert out.read_bytes() == bytes(raw)
+    assert statuses(replace(plan, ctx=replace(plan.ctx, overwrite=True))) == ["skipped", "ok", "skipped", "skipped"]
     assert out.read_bytes() != bytes(raw)
     # a stage option changes: only that cell reruns
     cell = plan.cells[3]

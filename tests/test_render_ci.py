@@ -44,8 +44,8 @@ def monkeypatch_module():
 def test_previews_write_one_sheet_per_model_and_mode(previews):
     summary, out = previews
     assert summary["summary"]["ok"] == 6 and summary["exit_code"] == 0
-    assert sorted(summary["sheets"]) == sorted(f"sheets/{m}_{k}.png" for m in MODELS for k in ("pbr", "checker"))
-    for rel in summary["sheets"]:
+    assert sorted(summary["batch"]["render.sheets"]) == sorted(f"sheets/{m}_{k}.png" for m in MODELS for k in ("pbr", "checker"))
+    for rel in summary["batch"]["render.sheets"]:
         sheet = np.asarray(Image.open(out / rel))
         assert sheet.shape == (2 * LABEL + 2 * TILE, LEFT + 2 * TILE, 3)  # 2 methods x 2 views
         for i in range(2):

@@ -296,4 +296,102 @@ def check_output_dir(
                      "pass --overwrite to replace it, or pick another -o", target)
 
 
-__all__ = ["RECORD", "check_output_dir", "check_output_file", "glb_record", "preflight", "read_record", "write_record"]
+# --- a stage list's outputs (the batch road and the Python API) ---------------------------------
+
+CACHE_MARK = ".texprep-cache.json"  # in a cache folder texprep made: proves it texprep's own
+GLB_WRITERS = ("export.glb",)  # stamps a recipe's .glb may carry and still be replaced
+FOREIGN = "exists and was not written by texprep; pass --overwrite"
+
+
+def _links_on_the_way(path: Path, root: Path | None) -> Path | None:
+    """The first symlink among ``path`` and its parents inside ``root`` (only ``path`` without one)."""
+    here = Path(os.path.abspath(path))
+    top = None if root is None else Path(os.path.abspath(root))
+    while True:
+        if os.path.islink(here):
+            return here
+        if top is None or here == top or top not in here.parents:
+            return None
+        here = here.parent
+
+
+def check_outputs(
+    paths: Iterable[str | Path], *, inputs: Iterable[str | Path] = (), overwrite: bool = False,
+    owned: Any = None, root: str | Path | None = None,
+) -> None:
+    """Refuse, before any stage runs, an output path that is (or lies inside) an input, goes
+    through a symlink (below ``root``, the output folder; the link itself always), or holds a
+    file texprep cannot prove it wrote: a .glb with an intact export.glb stamp, or a file whose
+    sha256 ``owned`` (path -> sha256, from the run record) lists. ``overwrite`` replaces the
+    last kind only; inputs and symlinks are refused even then."""
+    owned = owned or {}
+    sources = [Path(os.path.realpath(s)) for s in inputs]
+    for raw in paths:
+        path = Path(raw)
+        link = _links_on_the_way(path, root)
+        if link is not None:
+            raise InputError("is a symlink; texprep never writes through one (remove it or pick another -o)", link)
+        real = Path(os.path.realpath(path))
+        for src in sources:
+            if real == src or src in real.parents:
+                what = "an input" if real == src else f"inside an input folder ({src})"
+                raise InputError(f"output would be {what}; texprep never writes over its inputs", path)
+        try:
+            st = os.lstat(path)
+        except FileNotFoundError:
+            continue
+        except NotADirectoryError:
+            raise InputError("the output's parent is a file, not a folder", path) from None
+        except OSError as exc:
+            raise os_error(exc, path, "cannot use the output") from exc
+        import stat
+
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError("output must be a file, but a folder is there", path)
+        if overwrite:
+            continue
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(FOREIGN, path)
+        key = os.path.abspath(path)
+        if key in owned:
+            try:
+                if sha256_file(path) == owned[key]:
+                    continue
+            except OSError:
+                pass
+            raise InputError("was changed since texprep wrote it; pass --overwrite", path)
+        rec = glb_record(path) if path.suffix.lower() == ".glb" else None
+        if rec is not None and rec[1] and rec[0].get("command") in GLB_WRITERS:
+            continue
+        raise InputError(FOREIGN, path)
+
+
+def check_cache_dir(folder: str | Path, *, default: bool, mark: bool = True) -> None:
+    """The cache folder is texprep's own: new or empty (then, with ``mark``, made and marked
+    now), marked, or, when it is the default ``out/.texprep-cache``, one texprep made before
+    marks existed."""
+    folder = Path(folder)
+    if os.path.islink(folder):
+        raise InputError("the cache folder is a symlink; give the folder it points to", folder)
+    if (folder / CACHE_MARK).is_file():
+        return
+    try:
+        entries = list(folder.iterdir()) if folder.exists() else []
+    except NotADirectoryError:
+        raise InputError("the cache folder must be a folder, not a file", folder) from None
+    except OSError as exc:
+        raise os_error(exc, folder, "cannot use the cache folder") from exc
+    if entries and not default:
+        raise InputError("is not a texprep cache folder (it has no .texprep-cache.json and is not empty); "
+                         "texprep keeps its cache in a folder of its own: pick a new or empty one", folder)
+    if not mark:
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / CACHE_MARK).write_text(json.dumps({"schema": "texprep.cache/1"}) + "\n", "utf-8")
+    except OSError as exc:
+        raise os_error(exc, folder, "cannot make the cache folder") from exc
+
+
+__all__ = ["RECORD", "check_cache_dir", "check_output_dir", "check_output_file", "check_outputs", "glb_record",
+           "preflight", "read_record", "write_record"]

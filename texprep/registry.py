@@ -253,19 +253,172 @@ def _hint_name(hint: Any) -> str:
     return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
 
+def stage_inputs(stages: Iterable[Stage]) -> tuple[Path, ...]:
+    """The files and folders a stage list reads: every path-valued option (model, pack, env)."""
+    found: list[Path] = []
+    for stage in stages:
+        opts = stage.options
+        if not dataclasses.is_dataclass(opts):
+            continue
+        for f in dataclasses.fields(opts):
+            value = getattr(opts, f.name)
+            if isinstance(value, Path):
+                found.append(value)
+    return tuple(dict.fromkeys(found))
+
+
+def check_outputs(
+    stages: Iterable[Stage], ctx: RunContext, *, owned: Mapping[str, str] | None = None,
+    inputs: Iterable[Path] = (),
+) -> tuple[Path, ...]:
+    """Every file the stage list will write, checked before the first stage runs
+    (texprep.ownership.check_outputs: no input, no symlink, nothing of a user's unless
+    ``ctx.overwrite``); returns them."""
+    from texprep.ownership import check_outputs as check
+
+    stages = tuple(stages)
+    outputs = tuple(p for stage in stages for p in stage.outputs(ctx))
+    if outputs:
+        check(outputs, inputs=(*stage_inputs(stages), *inputs), overwrite=ctx.overwrite, owned=owned,
+              root=ctx.out_dir)
+    return outputs
+
+
+Tap = Callable[[Asset], Any]  # a measurement of the asset as one stage left it
+
+
 def run(
     stages: Iterable[Stage],
     asset: Asset | None = None,
     ctx: RunContext | None = None,
     on_stage: Callable[[Stage], None] | None = None,
+    *,
+    owned: Mapping[str, str] | None = None,
+    taps: Mapping[int, Tap] | None = None,
+    tapped: dict[int, Any] | None = None,
 ) -> Asset:
-    """Apply each stage in order; the one runner every command, recipe and executor uses."""
+    """Apply each stage in order; the one runner every command, recipe and executor uses.
+
+    Before the first stage every declared output is checked (``check_outputs``; ``owned``:
+    the files a run record proves texprep wrote). ``taps[i](asset)`` measures the asset stage
+    ``i`` left, beside the stages after it (a thread: numpy releases the GIL); its result goes
+    into ``tapped[i]`` once the last stage is done (an error in a tap is raised then).
+    """
     ctx = ctx or RunContext()
-    for stage in stages:
-        if on_stage is not None:
-            on_stage(stage)
-        ctx.say(stage.name)
-        asset = stage(asset, ctx)
-    if asset is None:
-        raise InputError("the stage list is empty: nothing to run")
+    stages = tuple(stages)
+    check_outputs(stages, ctx, owned=owned)
+    pending: dict[int, Any] = {}
+    pool = None
+    try:
+        for i, stage in enumerate(stages):
+            if on_stage is not None:
+                on_stage(stage)
+            ctx.say(stage.name)
+            asset = stage(asset, ctx)
+            if taps and i in taps:
+                if i == len(stages) - 1:
+                    pending[i] = _Done(taps[i], asset)
+                else:
+                    if pool is None:
+                        from concurrent.futures import ThreadPoolExecutor
+
+                        pool = ThreadPoolExecutor(max_workers=len(taps), thread_name_prefix="texprep-tap")
+                    pending[i] = pool.submit(taps[i], asset)
+        if asset is None:
+            raise InputError("the stage list is empty: nothing to run")
+        for i, fut in pending.items():
+            value = fut.result()
+            if tapped is not None:
+                tapped[i] = value
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     return asset
+
+
+class _Done:
+    """A tap on the last stage runs in this thread: there is nothing left to overlap with."""
+
+    def __init__(self, fn: Tap, asset: Asset) -> None:
+        self._value = fn(asset)
+
+    def result(self) -> Any:
+        return self._value
+
+
+# --- batch-level steps: run once after every cell of a batch (contact sheets, the report) ------
+
+
+@dataclass(frozen=True)
+class BatchStepDef:
+    """A registered batch-level step: ``fn(plan, records, ctx, options) -> {name: path}``."""
+
+    name: str
+    options: type
+    fn: Callable[..., Mapping[str, str]]
+    outputs: Callable[[Any, Any], tuple[Path, ...]]  # (plan, options) -> the folders it replaces whole
+    command: str = ""  # the name its folders' ownership records carry (texprep.ownership)
+
+
+@dataclass(frozen=True)
+class BatchStep:
+    """A named batch-level step with its options; pickles by name as a Stage does."""
+
+    name: str
+    options: Any
+
+    def outputs(self, plan: Any) -> tuple[Path, ...]:
+        return tuple(get_batch(self.name).outputs(plan, self.options))
+
+    def __call__(self, plan: Any, records: Any, ctx: RunContext) -> Mapping[str, str]:
+        return get_batch(self.name).fn(plan, records, ctx, self.options)
+
+
+_BATCH: dict[str, BatchStepDef] = {}
+_ASKS: dict[str, Callable[[Any], tuple[BatchStep, ...]]] = {}  # stage name -> the batch steps it asks for
+
+
+def register_batch(
+    name: str, options: type, *, outputs: Callable[[Any, Any], tuple[Path, ...]], command: str | None = None,
+) -> Callable:
+    """Decorator: register ``fn(plan, records, ctx, options)`` as batch-level step ``name``;
+    ``outputs(plan, options)`` names the folders it replaces whole (checked before any cell)."""
+
+    def deco(fn: Callable[..., Mapping[str, str]]) -> Callable[..., Mapping[str, str]]:
+        if name in _BATCH and _BATCH[name].fn is not fn:
+            raise ValueError(f"batch step {name!r} is registered twice")
+        _BATCH[name] = BatchStepDef(name, options, fn, outputs, command or name)
+        return fn
+
+    return deco
+
+
+def asks_for(stage_name: str, fn: Callable[[Any], tuple[BatchStep, ...]]) -> None:
+    """Declare that stage ``stage_name`` with some options asks for batch steps ``fn(options)``."""
+    _ASKS[stage_name] = fn
+
+
+def get_batch(name: str) -> BatchStepDef:
+    _ensure_loaded()
+    try:
+        return _BATCH[name]
+    except KeyError:
+        hint = _suggest(name, _BATCH) or f" (known: {', '.join(sorted(_BATCH)) or 'none'})"
+        raise InputError(f"unknown batch step {name!r}{hint}") from None
+
+
+def make_batch(name: str, **values: Any) -> BatchStep:
+    sdef = get_batch(name)
+    return BatchStep(name, build_options(StageDef(name, sdef.options, lambda a, o, c: a, ""), values))
+
+
+def batch_steps(plan: Any) -> tuple[BatchStep, ...]:
+    """The plan's batch-level steps: those it declares, then those its cells' stages ask for."""
+    _ensure_loaded()
+    steps = list(getattr(plan, "after", ()) or ())
+    for cell in plan.cells:
+        for stage in cell.stages:
+            ask = _ASKS.get(stage.name)
+            if ask is not None:
+                steps.extend(ask(stage.options))
+    return tuple(dict.fromkeys(steps))

@@ -7,11 +7,11 @@ Everything a Cell holds pickles (stages travel by name), so any executor can shi
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from texprep.context import RunContext
-from texprep.registry import Stage
+from texprep.registry import BatchStep, Stage
 
 
 @dataclass(frozen=True)
@@ -21,6 +21,8 @@ class Cell:
     inputs: Mapping[str, Path]       # files/folders whose CONTENT keys resume (model file, pack folder/zip)
     stages: tuple[Stage, ...]        # texprep.registry.Stage values, picklable
     outputs: tuple[Path, ...]        # every file the cell will write, known before it runs
+    # outputs an earlier run record proves texprep wrote (absolute path -> sha256): replaceable
+    owned: Mapping[str, str] = field(default_factory=dict, compare=False)
 
 
 @dataclass(frozen=True)
@@ -30,3 +32,4 @@ class RecipePlan:
     out_dir: Path
     cells: tuple[Cell, ...]
     ctx: RunContext                  # shared settings; each cell runs with ctx.with_values(**cell.values)
+    after: tuple[BatchStep, ...] = ()  # batch-level steps the recipe declares ([[batch]] tables)

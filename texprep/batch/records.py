@@ -79,29 +79,43 @@ def outputs_intact(record: Mapping[str, Any], out_dir: Path | None) -> bool:
 
 
 def read_previous(path: Path, *, overwrite: bool = False) -> dict[str, dict[str, Any]]:
-    """The finished cell records of an earlier run.json, by cell id ({} if there is none).
+    """The finished cell records of an earlier run.json, by cell id ({} if there is none)."""
+    return previous_run(path, overwrite=overwrite)[0]
+
+
+def previous_run(path: Path, *, overwrite: bool = False) -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
+    """An earlier run.json's finished cells by id, and every output it proves texprep wrote
+    (absolute path -> sha256: the outputs of ok and skipped cells, what failed cells wrote).
 
     A file there that texprep did not write (not JSON, another format) is refused, unless
-    ``overwrite``: it may be the user's, and the run would replace it.
+    ``overwrite``: it may be the user's, and the run would replace it. A symlink is refused
+    always: the record is written by rename, which would replace the link, not follow it.
     """
+    if os.path.islink(path):
+        raise InputError("the run record is a symlink; texprep never writes through one (remove it)", path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        return {}
+        return {}, {}
     except IsADirectoryError:
         raise InputError("the run record must be a file, but a folder is there", path) from None
     except (OSError, ValueError):
         doc = None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or not isinstance(doc.get("cells"), list):
         if overwrite:
-            return {}
+            return {}, {}
         raise InputError(
             f"is not a texprep run record ({FORMAT}); move it away or pick another output folder", path
         )
-    return {
-        c["id"]: c for c in doc["cells"]
-        if isinstance(c, dict) and isinstance(c.get("id"), str) and c.get("status") in FINISHED
-    }
+    cells = [c for c in doc["cells"] if isinstance(c, dict) and isinstance(c.get("id"), str)]
+    owned: dict[str, str] = {}
+    for c in cells:
+        listed = c.get("outputs", []) if c.get("status") in FINISHED else c.get("written", [])
+        for item in listed if isinstance(listed, list) else []:
+            if isinstance(item, dict) and isinstance(item.get("path"), str) and isinstance(item.get("sha256"), str):
+                p = Path(item["path"])
+                owned[os.path.abspath(p if p.is_absolute() else path.parent / p)] = item["sha256"]
+    return {c["id"]: c for c in cells if c.get("status") in FINISHED}, owned
 
 
 def counts(records: Iterable[Mapping[str, Any] | None], total: int) -> dict[str, int]:

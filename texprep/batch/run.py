@@ -23,7 +23,7 @@ from texprep.batch.records import (
     counts,
     document,
     outputs_intact,
-    read_previous,
+    previous_run,
     rel_path,
     resume_key,
 )
@@ -44,8 +44,27 @@ class BatchInterrupted(TexprepError):
     exit_code = 130
 
 
+def _inputs_of(plan: RecipePlan) -> list[Path]:
+    from texprep.registry import stage_inputs
+
+    found = [Path(p) for c in plan.cells for p in (*c.inputs.values(), *stage_inputs(c.stages)) if p is not None]
+    return [Path(os.path.realpath(p)) for p in dict.fromkeys(found)]
+
+
+def _over_input(path: Path, inputs: list[Path]) -> Path | None:
+    real = Path(os.path.realpath(path))
+    return next((src for src in inputs if real == src or src in real.parents), None)
+
+
 def check_plan(plan: RecipePlan) -> None:
-    """Ids unique and filesystem-safe, no two cells writing one file, nothing over run.json."""
+    """Ids unique and filesystem-safe, no two cells writing one file, nothing over run.json,
+    no output (nor the output folder) equal to or inside an input."""
+    inputs = _inputs_of(plan)
+    for what in (plan.out_dir, *(p for c in plan.cells for p in c.outputs)):
+        src = _over_input(Path(what), inputs)
+        if src is not None:
+            where = "is" if Path(os.path.realpath(what)) == src else f"lies inside {src}, which is"
+            raise InputError(f"this output {where} an input of the run; texprep never writes over its inputs", what)
     seen: dict[str, str] = {}
     owner: dict[str, str] = {os.path.abspath(plan.out_dir / RUN_JSON): "the run record"}
     for cell in plan.cells:
@@ -155,8 +174,14 @@ def run_batch(
     total = len(plan.cells)
     records: list[dict[str, Any] | None] = [None] * total
     store = RunJson(out_dir / RUN_JSON)
-    previous = read_previous(store.path, overwrite=ctx.overwrite)  # refuses a file not ours
-    hash_cache = _cache_root(ctx, out_dir) / HASHES
+    previous, owned = previous_run(store.path, overwrite=ctx.overwrite)  # refuses a file not ours
+    steps = _check_batch_steps(plan, ctx)  # batch-level outputs (sheets/, report/): before any cell
+    cache = _cache_root(ctx, out_dir)
+    from texprep.ownership import check_cache_dir
+
+    default_cache = os.path.abspath(cache) == os.path.abspath(out_dir / ".texprep-cache")
+    check_cache_dir(cache, default=default_cache, mark=False)  # marked once the run holds its folder
+    hash_cache = cache / HASHES
     load_cache(hash_cache)
     if not resume:
         previous = {}
@@ -185,7 +210,8 @@ def run_batch(
         if skipped is not None:
             finish(index, skipped, write=False)
         else:
-            todo.append((index, cell))
+            mine = {k: owned[k] for k in map(os.path.abspath, cell.outputs) if k in owned}
+            todo.append((index, replace(cell, owned=mine) if mine else cell))
     session = None
     if executor == "dask" and todo:  # connect first: a scheduler that does not answer writes nothing
         from texprep.batch.dask_executor import DaskSession
@@ -194,6 +220,7 @@ def run_batch(
     lock = None
     try:
         lock = _lock(out_dir)
+        check_cache_dir(cache, default=default_cache)
         store.write(doc(), force=True)  # skips recorded before any work; fails early if unwritable
         if session is not None:
             session.run(todo, ctx, finish)
@@ -201,27 +228,54 @@ def run_batch(
             from texprep.batch.executor import run_local
 
             run_local(todo, ctx, workers, finish)
+        run_info["state"] = "finished"
+        final = doc()
+        for step in steps:  # each made from every cell's record (contact sheets, the report)
+            final.setdefault("batch", {})[step.name] = dict(step(plan, final["cells"], ctx))
+        final["exit_code"] = EXIT_CELLS_FAILED if final["summary"]["failed"] else 0
+        store.write(final, force=True)
     except KeyboardInterrupt:
         run_info["state"] = "interrupted"
-        store.write(doc(), force=True)
+        _last_word(store, doc)
         save_cache(hash_cache)
         tally = counts(records, total)
         raise BatchInterrupted(
             f"interrupted: workers stopped; {total - tally['pending']} of {total} cells finished "
             f"and are recorded in {store.path}; run again to resume"
         ) from None
+    except BaseException as exc:  # never leave run.json "running" after an exit
+        run_info["state"] = "failed"
+        run_info["error"] = str(exc) if isinstance(exc, TexprepError) else f"internal: {type(exc).__name__}"
+        if lock is not None:
+            _last_word(store, doc)
+        raise
     finally:
         if session is not None:
             session.close()
         if lock is not None:
             os.close(lock)
-    run_info["state"] = "finished"
-    final = doc()
-    from texprep.render.sheet import batch_sheets, wants_sheets  # numpy only; no GL needed
-
-    if wants_sheets(plan):  # a render stage's contact sheets are made from every cell's frames
-        final["sheets"] = batch_sheets(plan, final["cells"], ctx, overwrite=ctx.overwrite)
-    final["exit_code"] = EXIT_CELLS_FAILED if final["summary"]["failed"] else 0
-    store.write(final, force=True)
     save_cache(hash_cache)
     return final
+
+
+def _last_word(store: RunJson, doc: Callable[[], dict[str, Any]]) -> None:
+    """Write run.json's final state; a record that cannot be written is not a second error."""
+    try:
+        store.write(doc(), force=True)
+    except (TexprepError, OSError):
+        pass
+
+
+def _check_batch_steps(plan: RecipePlan, ctx: RunContext) -> tuple[Any, ...]:
+    """The plan's batch-level steps, every folder they replace checked now (before any cell)."""
+    from texprep.ownership import check_output_dir
+    from texprep.registry import batch_steps, get_batch
+
+    steps = batch_steps(plan)
+    inputs = _inputs_of(plan)
+    for step in steps:
+        for target in step.outputs(plan):
+            if _over_input(Path(target), inputs) is not None:
+                raise InputError("this batch output lies inside an input of the run; texprep never writes over its inputs", target)
+            check_output_dir(target, get_batch(step.name).command, overwrite=ctx.overwrite, inputs=inputs)
+    return steps

@@ -59,6 +59,7 @@ def run_cell(cell: Cell, ctx: RunContext) -> dict[str, Any]:
     stage_times: list[dict[str, Any]] = []
     marks: list[float] = []
     t_work = None
+    before = {str(p): _stat(p) for p in cell.outputs}
 
     def on_stage(stage: registry.Stage) -> None:
         marks.append(time.perf_counter())
@@ -69,7 +70,7 @@ def run_cell(cell: Cell, ctx: RunContext) -> dict[str, Any]:
         record["inputs"] = inputs
         record["key"] = resume_key(cell, inputs, out_dir)
         t_work = time.perf_counter()
-        registry.run(cell.stages, None, ctx.with_values(**cell.values), on_stage=on_stage)
+        registry.run(cell.stages, None, ctx.with_values(**cell.values), on_stage=on_stage, owned=cell.owned)
         marks.append(time.perf_counter())
         record["outputs"] = describe_outputs(cell, out_dir)
         record["status"] = "ok"
@@ -78,6 +79,8 @@ def run_cell(cell: Cell, ctx: RunContext) -> dict[str, Any]:
         if not isinstance(exc, TexprepError):
             record["traceback"] = "".join(traceback.format_exception(exc))
         marks.append(time.perf_counter())
+        if stage_times:  # the outputs were checked and some stages ran: what they wrote is ours
+            record["written"] = _written(cell, before, out_dir)
     for i, item in enumerate(stage_times):
         item["s"] = round(marks[i + 1] - marks[i], 6)
     total = time.perf_counter() - t0
@@ -89,9 +92,33 @@ def run_cell(cell: Cell, ctx: RunContext) -> dict[str, Any]:
     return record
 
 
+def _stat(path: Any) -> tuple[int, int, int] | None:
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _written(cell: Cell, before: dict[str, Any], out_dir: Any) -> list[dict[str, Any]]:
+    """The declared outputs a failed cell wrote before it failed (new or changed files): its own,
+    so the next run may replace them (texprep.ownership.check_outputs)."""
+    from texprep.batch.hashing import file_sha256
+    from texprep.batch.records import rel_path
+
+    out = []
+    for path in cell.outputs:
+        now = _stat(path)
+        if now is None or now == before.get(str(path)) or os.path.islink(path):
+            continue
+        with contextlib.suppress(TexprepError):
+            out.append({"path": rel_path(path, out_dir), "sha256": file_sha256(path), "bytes": now[1]})
+    return out
+
+
 def shippable(cell: Cell) -> Cell:
     """A copy of ``cell`` whose mappings are plain dicts (a mappingproxy does not pickle)."""
-    return replace(cell, values=dict(cell.values), inputs=dict(cell.inputs))
+    return replace(cell, values=dict(cell.values), inputs=dict(cell.inputs), owned=dict(cell.owned))
 
 
 def run_cell_checked(cell: Cell, ctx: RunContext, version: str) -> dict[str, Any]:

@@ -8,6 +8,9 @@ import typer
 
 from texprep.cli.app import app, console, emit_json, err_console, handle_errors
 
+OVERWRITE = typer.Option(False, "--overwrite", help="Replace files at the cells' output paths that texprep cannot prove it wrote "
+                         "(never an input, never through a symlink; docs/safety.md).")
+
 EXAMPLES = """
 Examples:
 
@@ -16,6 +19,8 @@ Examples:
   texprep run pipelines/models.toml --set 'inputs.model="scans/*.ply"' --set 'matrix.method=["box"]'
 
   texprep run pipelines/packs.toml --dry-run
+
+  texprep run pipelines/demo.toml -o out/demo --overwrite
 
   texprep run pipelines/models.toml --executor dask --scheduler tcp://10.0.0.5:8786 --json
 
@@ -38,11 +43,16 @@ def run(
     workers: int | None = typer.Option(None, "--workers", help="Worker processes (default: the number of cores; 1 runs the cells in a plain loop)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786 (default: a local cluster)."),
     fresh: bool = typer.Option(False, "--no-resume", help="Run every cell again, even those a previous run finished."),
+    overwrite: bool = OVERWRITE,
 ) -> None:
     """Run a recipe: every cell of its matrix (models x methods x packs ...) through its stage list."""
     from texprep.recipe import describe, load_recipe, plan_dict
 
     plan = load_recipe(recipe, overrides, out_dir=output)
+    if overwrite:
+        from dataclasses import replace
+
+        plan = replace(plan, ctx=replace(plan.ctx, overwrite=True))
     if dry_run:
         if as_json:
             emit_json(plan_dict(plan))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from texprep.context import RunContext, template_fields
 from texprep.errors import InputError
-from texprep.registry import register
+from texprep.registry import BatchStep, asks_for, register, register_batch
 from texprep.stages.checks import need_mesh
 from texprep.types import Asset
 
@@ -114,3 +114,28 @@ def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunConte
         write_png(path, contact_sheet(cells, list(options.modes), list(options.views), options.size, title))
         outputs.append(str(path))
     return asset.replace(meta={"outputs": tuple(outputs), "screen_metrics": figures})
+
+
+# --- the batch-level step a render stage's ``sheets`` option asks for ---------------------------
+
+
+@dataclass(frozen=True)
+class SheetsOptions:
+    """``folder``: the contact sheets' folder inside the output folder, e.g. "sheets"."""
+
+    folder: str = "sheets"
+
+
+def _sheet_folders(plan, options: SheetsOptions) -> tuple[Path, ...]:
+    return (Path(plan.out_dir) / options.folder,)
+
+
+@register_batch("render.sheets", SheetsOptions, outputs=_sheet_folders, command="sheets")
+def render_sheets_step(plan, records, ctx: RunContext, options: SheetsOptions) -> dict[str, str]:
+    """Per model and mode one contact sheet of every cell's frames (texprep.render.sheet)."""
+    from texprep.render.sheet import batch_sheets
+
+    return batch_sheets(plan, records, ctx, overwrite=ctx.overwrite)
+
+
+asks_for("render", lambda o: () if o.sheets is None else (BatchStep("render.sheets", SheetsOptions(o.sheets)),))
