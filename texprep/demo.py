@@ -1,40 +1,38 @@
-"""`texprep demo`: the main job on embedded procedural assets (nothing is downloaded).
+"""`texprep demo`: the recipe pipelines/demo.toml on embedded procedural assets (nothing is
+downloaded), run by ``run_batch`` like any recipe.
 
-Writes a sample pack and ingests it, then runs the demo recipe's cells (sample model x UV
-method: load -> material.ingest -> uv.METHOD -> tangents -> metrics -> export.glb) through the
-one runner, and writes the distortion report (report.html with its figures) of the same models
-and methods, so every part of the tool runs end to end and shows what it did.
+Each cell (sample model x UV method: load -> material.ingest -> uv.METHOD -> tangents ->
+metrics -> export.glb) is unwrapped once; the table and the report (the recipe's
+``report.write`` batch step) are made from the cells' own records and metrics files, so
+``texprep demo -o D`` and ``texprep run pipelines/demo.toml -o D`` write the same bytes.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from texprep.geometry.unwrap import METHODS
 
 DEMO_MODELS = ("bust", "capsule", "torus")
-DEMO_TILE_M = 0.25  # one texture tile per 25 cm: the sample models are about 1 m tall
-WRITERS = ("metrics", "export.glb")  # a failure here (a full disk) stops the demo: whole or nothing
+RECIPE = Path(__file__).resolve().parent / "pipelines" / "demo.toml"  # shipped in the package
 
 
-def demo_recipe(pack: Path, methods: tuple[str, ...] = METHODS, models: tuple[str, ...] = DEMO_MODELS) -> dict[str, Any]:
-    """The demo as a recipe document (pipelines/demo.toml, with the pack already ingested)."""
-    return {
-        "name": "demo",
-        "template": "glb/{model}_{method}.glb",
-        "inputs": {"sample": list(models)},
-        "matrix": {"method": list(methods)},
-        "stage": [
-            {"use": "load"},
-            {"use": "material.ingest", "pack": str(pack)},
-            {"use": "uv.{method}"},  # tile_size: the pack's tile_size_m
-            {"use": "tangents"},
-            {"use": "metrics", "file": "metrics/{model}_{method}.json"},
-            {"use": "export.glb"},
-        ],
-    }
+def demo_plan(out_dir: str | Path, *, methods: tuple[str, ...] = METHODS, models: tuple[str, ...] = DEMO_MODELS,
+              overwrite: bool = False, report: bool = True):
+    """The RecipePlan of pipelines/demo.toml for ``models`` x ``methods`` into ``out_dir``."""
+    from texprep.recipe import load_recipe
+
+    sets = [f"inputs.sample={json.dumps(list(models))}", f"matrix.method={json.dumps(list(methods))}"]
+    plan = load_recipe(RECIPE, sets, out_dir=out_dir)
+    if not report:
+        plan = replace(plan, after=tuple(s for s in plan.after if s.name != "report.write"))
+    if overwrite:
+        plan = replace(plan, ctx=replace(plan.ctx, overwrite=True))
+    return plan
 
 
 def run_demo(
@@ -45,127 +43,50 @@ def run_demo(
     progress: Callable[[str], None] | None = None,
     overwrite: bool = False,
     report: bool = True,
+    workers: int | None = None,
 ) -> dict[str, Any]:
-    """Run every stage on the procedural samples; returns a JSON-ready summary.
+    """Run the demo recipe; returns a JSON-ready summary (the run's, plus a row per cell).
 
-    ``out_dir`` is built in a staging folder and swapped in whole; an existing one is replaced
-    only if it is an earlier demo's unedited output, or with ``overwrite`` (docs/safety.md).
-    ``report``: also write report/ (report.html; its figures need matplotlib, the report extra).
+    ``out_dir`` is a batch output folder (docs/safety.md, "The batch road"): a second demo into
+    it resumes (finished cells are skipped). ``report``: also write report/ (its figures need
+    matplotlib, the report extra).
     """
-    from texprep.atomic import atomic_dir
-    from texprep.ownership import check_output_dir, write_record
+    from texprep.batch import run_batch
+    from texprep.stages.report import have_matplotlib
 
-    out = Path(out_dir)
-    check_output_dir(out, "demo", overwrite=overwrite, utf8=True)  # before the work, not after
-    figures = report and _have_matplotlib()  # an extra: without it the report has no figures
+    plan = demo_plan(out_dir, methods=methods, models=models, overwrite=overwrite, report=report)
     say = progress or (lambda _m: None)
-    with atomic_dir(out, verify=lambda: check_output_dir(out, "demo", overwrite=overwrite)) as tmp:
-        pack, results = _run(tmp, out, methods, models, say)
-        baked = _bake(tmp, out, say) if DEMO_BAKE in models else None
-        files = _report(tmp, out, pack, methods, models, say, figures) if report else {}
-        renders = _renders(tmp, out, results, say) if report else {}
-        write_record(tmp, "demo")
-    notes = [] if figures or not report else ["the report has no figures: pip install 'texprep[report]' for them"]
+    summary = run_batch(plan, workers=workers, progress=lambda done, total, rec: say(f"{rec.get('id')} ({done}/{total})"))
+    out = Path(plan.out_dir)
+    steps = summary.get("batch", {})
+    pack_json = json.loads((out / "sample-pack" / "material.json").read_text("utf-8"))
+    notes = [] if have_matplotlib() or not report else ["the report has no figures: pip install 'texprep[report]' for them"]
     return {
         "out_dir": str(out),
-        "pack": {"name": pack.name, "roles": sorted(pack.maps), "resolution": list(pack.resolution),
-                 "manifest": str(out / "sample-pack" / "material.json")},
-        "results": results,
-        "baked": baked,  # the bust subdivided and displaced by the sample pack (texprep.bake_job)
-        "report": files,
-        "renders": renders,
+        "pack": {"name": pack_json.get("name"), "roles": sorted(pack_json.get("maps", {})),
+                 "resolution": list(pack_json.get("resolution", [0, 0])), "manifest": steps["material.publish"]["manifest"]},
+        "results": [_row(plan, cell, rec) for cell, rec in zip(plan.cells, summary["cells"], strict=True)],
+        "report": steps.get("report.write", {}),
+        "run": str(out / "run.json"),
+        "exit_code": summary["exit_code"],
         "notes": notes,
     }
 
 
-DEMO_BAKE = "bust"
-
-
-def _bake(tmp: Path, out: Path, say: Callable[[str], None]) -> dict[str, Any]:
-    from texprep.bake_job import demo_bake
-
-    return demo_bake(tmp, out, say)
-
-
-def _have_matplotlib() -> bool:
-    import importlib.util
-
-    try:
-        return importlib.util.find_spec("matplotlib") is not None
-    except ValueError:  # sys.modules["matplotlib"] is None: imports of it are blocked
-        return False
-
-
-def _run(tmp: Path, out: Path, methods, models, say) -> tuple[Any, list[dict[str, Any]]]:
-    """The demo's cells, written into ``tmp`` (staging); paths in the rows name ``out``."""
-    from texprep import registry
-    from texprep.ingest import ingest_pack
-    from texprep.recipe import plan_from_dict
-    from texprep.samples.packs import write_sample_pack
-
-    say("writing the procedural sample pack")
-    raw = tmp / "sample-pack-raw"
-    write_sample_pack(raw, normal="dx")
-    say("ingesting it")
-    pack = ingest_pack(raw, tmp / "sample-pack", tile_size_m=DEMO_TILE_M)
-    plan = plan_from_dict(demo_recipe(tmp / "sample-pack", methods, models), base=tmp, out_dir=tmp)
-    results: list[dict[str, Any]] = []
-    for cell in plan.cells:
-        model, method = cell.values["model"], cell.values["method"]
-        say(f"{model}: {method}")
-        row: dict[str, Any] = {"model": model, "method": method}
-        current: list[registry.Stage] = []  # the stages begun: the last one is the one that failed
-        try:
-            asset = registry.run(cell.stages, None, plan.ctx.with_values(**cell.values), on_stage=current.append)
-        except Exception as exc:  # one failing cell must not stop the demo, a failed write must
-            if current and current[-1].name in WRITERS:
-                raise
-            row["error"] = str(exc)
-            results.append(row)
-            continue
-        glb = Path(asset.meta["glb"])
-        m = asset.meta["metrics"]
-        row.update(
-            triangles=asset.mesh.n_faces,
-            glb=str(out / glb.relative_to(tmp)),
-            bytes=glb.stat().st_size,
-            seam_vertices=asset.meta["seam_vertices"],
-            l2_stretch=m["l2_stretch"],
-            linf_stretch=m["linf_stretch"],
-            angle_mean=m["angle"]["mean"],
-            area_mean_abs_log=m["area"]["mean_abs_log"],
-            flipped=m["flipped_faces"],
-            charts=m["charts"],
-        )
-        results.append(row)
-    return pack, results
-
-
-def _report(tmp: Path, out: Path, pack: Any, methods, models, say, figures: bool = True) -> dict[str, str]:
-    """report/ (report.json, .md, .html with figures) of the same models and methods."""
-    from texprep.report.run import build_report, write_report
-    from texprep.samples.models import MODELS
-
-    meshes = [MODELS[name]().replace(name=name) for name in models]
-    w, h = pack.resolution
-    info = {"name": pack.name, "path": str(out / "sample-pack"), "tile_size_m": DEMO_TILE_M,
-            "texel_aspect": w / h if w and h else 1.0}
-
-    def progress(done: int, total: int, what: str) -> None:
-        say(f"report: {what}")
-
-    run = build_report(meshes, methods, tile_size=DEMO_TILE_M, pack=info, progress=progress,
-                       texel_aspect=info["texel_aspect"])
-    from texprep.render.sheet import demo_environment
-
-    paths = write_report(run, tmp / "report", figures=figures, progress=progress, renders=figures, env=demo_environment())
-    return {k: str(out / p.relative_to(tmp)) for k, p in paths.items()}
-
-
-def _renders(tmp: Path, out: Path, results: list[dict[str, Any]], say) -> dict[str, str]:
-    """renders/: a contact sheet per model and mode (pbr, checker) of the cells' .glb files."""
-    from texprep.render.sheet import render_sheets
-
-    glbs = {(r["model"], r["method"]): tmp / Path(r["glb"]).relative_to(out) for r in results if "glb" in r}
-    sheets = render_sheets(glbs, tmp / "renders", progress=say)
-    return {name: str(out / "renders" / name) for name in sheets}
+def _row(plan, cell, rec: dict[str, Any]) -> dict[str, Any]:
+    """A table row from a cell's record and the metrics file it wrote."""
+    row: dict[str, Any] = {"model": cell.values["model"], "method": cell.values["method"]}
+    if rec["status"] not in ("ok", "skipped"):
+        row["error"] = rec.get("error")
+        return row
+    ctx = plan.ctx.with_values(**cell.values)
+    metrics_file = next(s for s in cell.stages if s.name == "metrics").options.file
+    doc = json.loads(ctx.output_path(metrics_file).read_text("utf-8"))
+    m = doc["metrics"]
+    glb = next(Path(plan.out_dir) / o["path"] for o in rec["outputs"] if o["path"].endswith(".glb"))
+    row.update(
+        triangles=doc["faces"], glb=str(glb), bytes=glb.stat().st_size, seam_vertices=doc["seam_vertices"],
+        l2_stretch=m["l2_stretch"], linf_stretch=m["linf_stretch"], angle_mean=m["angle"]["mean"],
+        area_mean_abs_log=m["area"]["mean_abs_log"], flipped=m["flipped_faces"], charts=m["charts"],
+    )
+    return row

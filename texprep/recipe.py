@@ -23,7 +23,7 @@ from texprep.batch.cell import Cell, RecipePlan
 from texprep.context import DEFAULT_TEMPLATE, RunContext
 from texprep.errors import InputError
 
-TOP_KEYS = ("name", "description", "output", "template", "inputs", "matrix", "settings", "stage")
+TOP_KEYS = ("name", "description", "output", "template", "inputs", "matrix", "settings", "stage", "batch")
 INPUT_KINDS = ("model", "sample", "pack")  # files, embedded sample models, texture packs
 SETTINGS = ("isolate", "timeout", "cache_dir", "overwrite")
 DEFAULT_OUTPUT = "texprep-run"
@@ -389,7 +389,25 @@ def plan_from_dict(
         dup = next(i for i in ids if ids.count(i) > 1)
         raise InputError(f"two cells are both named {dup!r}: their matrix values differ only in characters "
                          "that file names cannot hold")
-    return RecipePlan(name=name, source=source, out_dir=out, cells=tuple(cells), ctx=ctx)
+    return RecipePlan(name=name, source=source, out_dir=out, cells=tuple(cells), ctx=ctx, after=_batch_steps(doc))
+
+
+def _batch_steps(doc: Mapping[str, Any]) -> tuple[registry.BatchStep, ...]:
+    """The recipe's [[batch]] tables: batch-level steps run once after every cell (docs/recipes.md)."""
+    tables = doc.get("batch", [])
+    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+        raise InputError("batch must be [[batch]] tables, e.g. [[batch]] use = \"report.write\"")
+    steps = []
+    for i, table in enumerate(tables, 1):
+        values = dict(table)
+        use = values.pop("use", None)
+        if not isinstance(use, str):
+            raise InputError(f"batch {i}: needs use = \"NAME\" (a batch-level step)")
+        try:
+            steps.append(registry.make_batch(use, **values))
+        except InputError as exc:
+            raise InputError(f"batch {i} ({use}): {exc.message}") from None
+    return tuple(steps)
 
 
 # --- showing a plan ------------------------------------------------------------------------

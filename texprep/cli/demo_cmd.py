@@ -7,7 +7,8 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from texprep.cli.app import app, console, emit_json, handle_errors
+from texprep.cli import flags
+from texprep.cli.app import app, console, emit_json, err_console, handle_errors
 
 EXAMPLES = """
 Examples:
@@ -15,15 +16,19 @@ Examples:
   texprep demo
 
   texprep demo -o /tmp/texprep-demo --json
+
+Runs pipelines/demo.toml (shipped in the package): the same as
+  texprep run pipelines/demo.toml -o texprep-demo
+Exit codes: 0 every cell ok, 4 some cells failed, 2 bad input (the output folder).
 """
 
 
 @app.command(epilog=EXAMPLES)
 @handle_errors
 def demo(
-    output: Path = typer.Option(Path("texprep-demo"), "--output", "-o", help="Folder for the demo's outputs (texprep's: replaced whole, never a folder of yours)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a demo folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
+    output: Path = flags.output(Path("texprep-demo"), help="Folder for the demo's outputs (a batch output folder: a second demo resumes; a user's files are never replaced)."),
+    as_json: bool = flags.as_json(help="Print the summary as JSON."),
+    overwrite: bool = flags.overwrite(help="Replace files at the demo's output paths that texprep cannot prove it wrote (never through a symlink; docs/safety.md)."),
 ) -> None:
     """Ingest a procedural pack, unwrap procedural models with every method, write .glb and a distortion report."""
     from texprep.demo import run_demo
@@ -32,6 +37,8 @@ def demo(
         summary = run_demo(output, progress=lambda msg: status.update(msg), overwrite=overwrite)
     if as_json:
         emit_json(summary)
+        if summary["exit_code"]:
+            raise typer.Exit(summary["exit_code"])
         return
     p = summary["pack"]
     console.print(f"pack {p['name']}: {', '.join(p['roles'])} at {p['resolution'][0]}x{p['resolution'][1]} -> {p['manifest']}", markup=False)
@@ -40,7 +47,7 @@ def demo(
         table.add_column(col, justify="left" if col in ("model", "method") else "right", no_wrap=True)
     for r in summary["results"]:
         if "error" in r:
-            table.add_row(r["model"], r["method"], str(r["triangles"]), f"error: {r['error']}")
+            table.add_row(r["model"], r["method"], "", f"error: {r['error']}")
             continue
         table.add_row(
             r["model"], r["method"], str(r["triangles"]), str(r["seam_vertices"]), f"{r['l2_stretch']:.3f}",
@@ -53,6 +60,8 @@ def demo(
         console.print(f"distortion report: {summary['report']['html']}", markup=False)
     for note in summary.get("notes", ()):
         console.print(note, markup=False)
-    failed = [r for r in summary["results"] if "error" in r]
-    if failed:
-        raise typer.Exit(1)
+    for r in summary["results"]:
+        if "error" in r:
+            err_console.print(f"failed: {r['model']} {r['method']}: {r['error']}", markup=False, highlight=False)
+    if summary["exit_code"]:
+        raise typer.Exit(summary["exit_code"])  # 4: some cells failed (their rows say why)

@@ -315,10 +315,24 @@ def bar_figure(report: dict[str, Any]):
     return fig
 
 
-def draw_model(row: dict[str, Any], run) -> tuple[dict[str, bytes], dict[str, dict[str, Any]]]:
+def _cell_figures(args) -> tuple:
+    """One cell's two figures (UV layout, 3D view): a module-level function, so a pool can run it."""
+    from texprep.report.best import error_text
+
+    uv, positions, indices, f, title, scales, overlap = args
+    try:
+        uv_png, info = uv_heatmaps(uv, indices, f, f"{title}: UV layout", scales, overlap)
+        png, note, limits3d = view3d_heatmaps(positions, indices, f, f"{title}: 3D view", scales)
+    except Exception as exc:  # a figure that cannot be drawn must not lose the report
+        return ("error", error_text(exc))
+    return ("ok", uv_png, info, png, note, limits3d)
+
+
+def draw_model(row: dict[str, Any], run, map_cells: Callable = map) -> tuple[dict[str, bytes], dict[str, dict[str, Any]]]:
     """Every method of one report row on the same colour scales: (PNGs by name, per method what
     was drawn: {"uv": limits, "view3d": limits, "exploded"}). Fills the row's "scales" and each
-    cell's "images" in place; a method whose figures fail gets {"error"} and no PNG."""
+    cell's "images" in place; a method whose figures fail gets {"error"} and no PNG.
+    ``map_cells(fn, items)``: how the cells' figures are drawn (a process pool's map: in parallel)."""
     from texprep.report.best import error_text, lookup
 
     fields: dict[str, dict[str, np.ndarray]] = {}
@@ -335,20 +349,21 @@ def draw_model(row: dict[str, Any], run) -> tuple[dict[str, bytes], dict[str, di
         row["scales"] = {key: scale.as_dict() for key, scale in scales.items()}
     out: dict[str, bytes] = {}
     drawn: dict[str, dict[str, Any]] = {}
+    todo = []
     for cell in row["cells"]:
         measured = run.cells.get((row["id"], cell["method"]))
         if measured is None or cell["method"] not in fields:
             continue
-        stem = f"images/{row['id']}__{cell['method']}"
         title = f"{row['name']} / {cell['method']}"
-        f = fields[cell["method"]]
         overlap = lookup(cell["metrics"], ("uv_overlap",))
-        try:
-            uv_png, info = uv_heatmaps(measured.uv, measured.indices, f, f"{title}: UV layout", scales, overlap)
-            png, note, limits3d = view3d_heatmaps(measured.positions, measured.indices, f, f"{title}: 3D view", scales)
-        except Exception as exc:  # a figure that cannot be drawn must not lose the report
-            cell["images"] = {"error": error_text(exc)}
+        todo.append((cell, title, (measured.uv, measured.positions, measured.indices, fields[cell["method"]], title,
+                                   scales, overlap)))
+    for (cell, title, _), result in zip(todo, map_cells(_cell_figures, [t[2] for t in todo]), strict=True):
+        if result[0] == "error":
+            cell["images"] = {"error": result[1]}
             continue
+        _, uv_png, info, png, note, limits3d = result
+        stem = f"images/{row['id']}__{cell['method']}"
         out[f"{stem}_uv.png"], out[f"{stem}_3d.png"] = uv_png, png  # both or neither
         drawn[cell["method"]] = {"uv": info["drawn"], "view3d": limits3d, "exploded": info["exploded"]}
         spread = "; UV: charts spread apart for display because they overlap in UV space" if info["exploded"] else ""
@@ -361,21 +376,46 @@ def draw_model(row: dict[str, Any], run) -> tuple[dict[str, bytes], dict[str, di
     return out, drawn
 
 
-def draw_all(run, progress: Callable[[int, int, str], None] | None = None) -> dict[str, bytes]:
+def draw_all(run, progress: Callable[[int, int, str], None] | None = None, workers: int = 1) -> dict[str, bytes]:
     """Draw every figure of ``run``; fills each cell's "images", each model's "scales" and
-    report["images"] in place."""
+    report["images"] in place. ``workers`` > 1: the cells' figures in that many processes
+    (matplotlib holds the GIL; the bytes are the same, each figure is drawn alone)."""
     say = progress or (lambda _d, _t, _w: None)
     report = run.report
     out: dict[str, bytes] = {}
     total = len(run.cells) + 1
     done = 0
-    for row in report["models"]:
-        say(done, total, f"drawing {row['name']}")
-        images, _drawn = draw_model(row, run)
-        out.update(images)
-        done += sum((row["id"], c["method"]) in run.cells for c in row["cells"])
+    with _pool(min(workers, len(run.cells))) as map_cells:
+        for row in report["models"]:
+            say(done, total, f"drawing {row['name']}")
+            images, _drawn = draw_model(row, run, map_cells)
+            out.update(images)
+            done += sum((row["id"], c["method"]) in run.cells for c in row["cells"])
     say(done, total, "drawing bar chart")
     out["images/methods.png"] = bar_chart(report)
     report["images"] = {"methods": "images/methods.png"}
     say(total, total, "figures done")
     return out
+
+
+class _pool:
+    """``map`` here (one worker), else a process pool's map (shut down on leaving)."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers, self.executor = workers, None
+
+    def __enter__(self) -> Callable:
+        if self.workers <= 1:
+            return map
+        import multiprocessing
+        import threading
+        from concurrent.futures import ProcessPoolExecutor
+
+        # fork: matplotlib is loaded already; with other threads alive forking is unsafe
+        method = "fork" if threading.active_count() == 1 else "forkserver"
+        self.executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context(method))
+        return self.executor.map
+
+    def __exit__(self, *exc: object) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)

@@ -210,6 +210,58 @@ def _model_row(model_id, name, path, mesh, err, cells, ok, cols) -> dict[str, An
     }
 
 
+@dataclass(frozen=True)
+class CellResult:
+    """One model x method cell measured elsewhere (a batch cell): its metrics or its error,
+    and the UV geometry the figures draw (None: no figures for it)."""
+
+    method: str
+    metrics: dict[str, Any] | None = None
+    error: str | None = None
+    measured: Measured | None = None
+
+
+def report_from_cells(
+    models: Sequence[tuple[str, str | None, dict[str, Any], Sequence[CellResult]]],
+    methods: Sequence[str], *, tile_size: float, pack: dict[str, Any] | None = None, texel_aspect: float = 1.0,
+) -> ReportRun:
+    """The report of cells a batch measured: ``models`` = (name, path, {faces, vertices,
+    has_uvs}, cells) each; the same rows, ranking and recommendation as build_report."""
+    from texprep import __version__
+
+    run, rows, taken = ReportRun(report={}), [], set()
+    for name, path, info, cells in models:
+        model_id = _slug(name, taken)
+        out_cells, ok = [], {}
+        for c in cells:
+            cell: dict[str, Any] = {"method": c.method, "status": "ok" if c.metrics is not None else "error",
+                                    "metrics": None if c.metrics is None else jsonable(c.metrics),
+                                    "error": None if c.metrics is not None else (c.error or "not run"), "images": {}}
+            out_cells.append(cell)
+            if c.metrics is not None:
+                ok[c.method] = cell["metrics"]
+                if c.measured is not None:
+                    run.cells[(model_id, c.method)] = c.measured
+        cols = [c.method for c in cells]
+        rows.append({"id": model_id, "name": name, "path": path, "faces": info.get("faces"),
+                     "vertices": info.get("vertices"), "has_uvs": bool(info.get("has_uvs")), "error": None,
+                     "cells": out_cells, "best": best_per_column(ok), "recommendation": recommend(ok, cols)})
+    total = sum(len(r["cells"]) for r in rows)
+    n_ok = sum(c["status"] == "ok" for r in rows for c in r["cells"])
+    run.report = {
+        "schema_version": SCHEMA_VERSION,
+        "generator": {"name": "texprep", "version": __version__},
+        "options": {"methods": list(methods), "tile_size": float(tile_size), "texel_aspect": float(texel_aspect),
+                    "pack": pack},
+        "methods": list(dict.fromkeys(m for r in rows for m in (c["method"] for c in r["cells"]))),
+        "models": rows,
+        "summary": {"models": len(rows), "cells": total, "ok": n_ok, "failed": total - n_ok,
+                    "recommendations": {r["id"]: r["recommendation"]["method"] for r in rows}},
+        "images": {},
+    }
+    return run
+
+
 def check_report_dir(out: Path, *, overwrite: bool = False, inputs: Sequence[str | Path] = ()) -> None:
     """Refuse a file, an unwritable place, or a folder holding anything no texprep report wrote
     (the report folder is replaced whole; see docs/safety.md)."""
@@ -238,7 +290,9 @@ def write_report(
     if figures:
         from texprep.report.figures import draw_all
 
-        images = draw_all(run, progress=progress)
+        from texprep.batch.executor import default_workers
+
+        images = draw_all(run, progress=progress, workers=default_workers())
     if renders:
         from texprep.report.renders import draw_renders
 

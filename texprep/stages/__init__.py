@@ -4,6 +4,6 @@ One module per kind of step; each stage is a module-level ``fn(asset, options, c
 frozen options dataclass that checks its values (naming the parameter) before any I/O.
 """
 
-from texprep.stages import bake, export, load, material, metrics, render, tangents, uv  # noqa: F401  (registers)
+from texprep.stages import bake, export, load, material, metrics, render, report, tangents, uv  # noqa: F401  (registers)
 
-__all__ = ["bake", "export", "load", "material", "metrics", "render", "tangents", "uv"]
+__all__ = ["bake", "export", "load", "material", "metrics", "render", "report", "tangents", "uv"]

@@ -85,7 +85,8 @@ def metrics(asset: Asset | None, options: MetricsOptions, ctx: RunContext) -> As
 
         path = ctx.output_path(options.file)
         doc = {"model": asset.meta.get("model"), "method": asset.meta.get("method"),
-               "values": dict(ctx.values), "metrics": result}
+               "values": dict(ctx.values), "metrics": result, "faces": mesh.n_faces, "vertices": mesh.n_vertices,
+               "seam_vertices": asset.meta.get("seam_vertices")}
         write_text(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
         meta["outputs"] = (*asset.meta.get("outputs", ()), str(path))
     return asset.replace(meta=meta)
