@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 from texprep.errors import InputError
@@ -39,8 +40,8 @@ def _level(text: str) -> int | str:
 @handle_errors
 def bake(
     model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
-    pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested); omitted: a glTF model's own material."),
-    method: str = typer.Option("atlas", "--method", "-m", help="auto | spherical | cylindrical | box | atlas | xatlas | as-is."),
+    pack: Path | None = flags.pack(help="Texture pack (raw or ingested); omitted: a glTF model's own material."),
+    method: str = flags.method("atlas", help="auto | spherical | cylindrical | box | atlas | xatlas | as-is."),
     subdivide: str = typer.Option("auto", "--subdivide", help="auto (from texel density) or a number of levels (x4 faces each)."),
     scheme: str = typer.Option("midpoint", "--scheme", help="midpoint (flat) | loop (smooth)."),
     max_faces: int | None = typer.Option(None, "--max-faces", help="Cap for auto (default 1000000); an error if a number level exceeds it."),
@@ -52,9 +53,9 @@ def bake(
     texture_format: str | None = typer.Option(None, "--texture-format", help="png | jpeg | webp (EXT_texture_webp); default: as ingested."),
     texture_quality: int = typer.Option(90, "--texture-quality", help="jpeg / webp quality 1..100."),
     quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents (docs/gltf.md)."),
-    output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL.baked.glb)."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own (never an input)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    output: Path | None = flags.output(None, help="Output .glb (default: MODEL.baked.glb)."),
+    overwrite: bool = flags.overwrite(help="Replace an existing output that is not texprep's own (never an input)."),
+    as_json: bool = flags.as_json(help="Print the summary as JSON."),
 ) -> None:
     """Unwrap MODEL, subdivide it, displace it by the pack's height map and write a PBR .glb."""
     from texprep.bake_job import bake_file

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 
@@ -28,15 +29,15 @@ Example:
 @handle_errors
 def ingest(
     pack: Path = typer.Argument(..., help="Pack folder or .zip file."),
-    out: Path = typer.Option(..., "-o", "--out", help="Output folder (replaced whole, atomically; only texprep's own earlier output is replaced)."),
+    out: Path = flags.output(..., aliases=("--out",), help="Output folder (replaced whole, atomically; only texprep's own earlier output is replaced)."),
     res: str | None = typer.Option(None, "--res", help="Resolution to use when a pack has several: 1k, 2048 or 1024x512."),
     normal_convention: str | None = typer.Option(None, "--normal-convention", help="gl or dx: override the guess from the file name."),
     tile_size_m: float | None = typer.Option(None, "--tile-size-m", help="Real-world size of one texture tile in metres."),
     max_pixels: int | None = typer.Option(None, "--max-pixels", help="Refuse images with more pixels than this (default 16384*16384)."),
     force: bool = typer.Option(False, "--force", help="Rewrite even when the output is up to date."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an output folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
+    overwrite: bool = flags.overwrite(help="Replace an output folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
     max_memory: str | None = typer.Option(None, "--max-memory", help="Peak memory the ingest may use, e.g. 8G or 512M (default 8G); checked from the headers before decoding."),
-    as_json: bool = typer.Option(False, "--json", help="Print material.json instead of the summary line."),
+    as_json: bool = flags.as_json(help="Print material.json instead of the summary line."),
 ) -> None:
     from rich.markup import escape
 

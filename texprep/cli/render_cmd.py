@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 
@@ -40,8 +41,8 @@ def _triple(text: str, name: str) -> tuple[float, float, float]:
 @handle_errors
 def render(
     model: Path = typer.Argument(..., help="Model file: glTF/GLB (with its material), OBJ, PLY, STL or OFF."),
-    output: Path = typer.Option(..., "--output", "-o", help="Output .png (a turntable writes OUT_000.png, OUT_001.png, ... and an animated OUT.webp)."),
-    env: Path | None = typer.Option(None, "--env", help="Equirectangular .hdr/.exr, or a folder of six cubemap faces (posx/negx/... or px/nx/...); default: a generated sky."),
+    output: Path = flags.output(..., help="Output .png (a turntable writes OUT_000.png, OUT_001.png, ... and an animated OUT.webp)."),
+    env: Path | None = flags.env(help="Equirectangular .hdr/.exr, or a folder of six cubemap faces (posx/negx/... or px/nx/...); default: a generated sky."),
     view: str = typer.Option("three-quarter", "--view", help="front | back | left | right | top | bottom | three-quarter"),
     mode: str = typer.Option("pbr", "--mode", help="pbr | checker | stretch | angle | area | density | seams | normals | tangents"),
     size: int = typer.Option(1024, "--size", help="Width and height in pixels."),
@@ -55,8 +56,8 @@ def render(
     light_color: str = typer.Option("1,0.97,0.92", "--light-color", help="The sun's linear colour, r,g,b."),
     light_intensity: float = typer.Option(2.0, "--light-intensity", help="The sun's intensity (0: image-based light only)."),
     samples: int = typer.Option(4, "--samples", help="Multisampling: 0, 1, 2, 4, 8 or 16."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing PNGs (never an input)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the summary and the screen-space metrics as JSON."),
+    overwrite: bool = flags.overwrite(help="Replace existing PNGs (never an input)."),
+    as_json: bool = flags.as_json(help="Print the summary and the screen-space metrics as JSON."),
 ) -> None:
     """Render MODEL headless (EGL) to a PNG; --json adds the distortion measured on screen."""
     from texprep.render.camera import Camera

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, err_console, handle_errors
 from texprep.cli.flags import flag_errors
 
@@ -28,17 +29,17 @@ Examples:
 @handle_errors
 def report(
     models: list[Path] = typer.Argument(..., help="Model files: OBJ, PLY, STL, OFF, glTF or GLB."),
-    output: Path = typer.Option(..., "--output", "-o", help="Report folder: report.json, report.md, report.html, images/ (texprep's: replaced whole, never a folder of yours)."),
+    output: Path = flags.output(..., help="Report folder: report.json, report.md, report.html, images/ (texprep's: replaced whole, never a folder of yours)."),
     methods: str | None = typer.Option(
         None, "--methods", help="Comma list of spherical, cylindrical, box, xatlas, as-is, auto (default: the four projections, plus as-is for models with UVs)."
     ),
-    pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested): its name is recorded, its tile size used."),
-    tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
+    pack: Path | None = flags.pack(help="Texture pack (raw or ingested): its name is recorded, its tile size used."),
+    tile_size: float | None = flags.tile_size(help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
     no_figures: bool = typer.Option(False, "--no-figures", help="Skip the matplotlib heat maps and bar chart (much faster)."),
-    env: Path | None = typer.Option(None, "--env", help="Environment of the pbr renders: an equirectangular .hdr/.exr or a cubemap folder (default: a generated sky)."),
+    env: Path | None = flags.env(help="Environment of the pbr renders: an equirectangular .hdr/.exr or a cubemap folder (default: a generated sky)."),
     no_renders: bool = typer.Option(False, "--no-renders", help="Skip the pbr and checker renders and the screen-space metrics."),
-    as_json: bool = typer.Option(False, "--json", help="Print report.json to stdout."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace a report folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
+    as_json: bool = flags.as_json(help="Print report.json to stdout."),
+    overwrite: bool = flags.overwrite(help="Replace a report folder of texprep's whose files were edited or another command wrote (files texprep did not write are never deleted)."),
 ) -> None:
     """Unwrap each MODEL with each method, measure the distortion, write a JSON/Markdown/HTML report."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn

@@ -6,9 +6,10 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, err_console, handle_errors
 
-OVERWRITE = typer.Option(False, "--overwrite", help="Replace files at the cells' output paths that texprep cannot prove it wrote "
+OVERWRITE = flags.overwrite(help="Replace files at the cells' output paths that texprep cannot prove it wrote "
                          "(never an input, never through a symlink; docs/safety.md).")
 
 EXAMPLES = """
@@ -33,12 +34,12 @@ which and why), 2 bad input (recipe, inputs, output folder), 130 interrupted.
 @handle_errors
 def run(
     recipe: Path = typer.Argument(..., help="Recipe file (TOML): inputs, matrix and [[stage]] list; see docs/recipes.md."),
-    output: Path | None = typer.Option(None, "--output", "-o", help="Output folder (overrides the recipe's output)."),
+    output: Path | None = flags.output(None, help="Output folder (overrides the recipe's output)."),
     overrides: list[str] = typer.Option(
         [], "--set", help="Override a recipe value: KEY=VALUE, dotted keys, TOML values (matrix.method=[\"box\"], stage.3.tile_size=0.5). Repeatable."
     ),
     dry_run: bool = typer.Option(False, "--dry-run", help="Print the plan (cells, their stages and outputs); run nothing."),
-    as_json: bool = typer.Option(False, "--json", help="Print the run summary (or, with --dry-run, the plan) as JSON."),
+    as_json: bool = flags.as_json(help="Print the run summary (or, with --dry-run, the plan) as JSON."),
     executor: str = typer.Option("local", "--executor", help="local (a process pool) or dask (dask.distributed)."),
     workers: int | None = typer.Option(None, "--workers", help="Worker processes (default: the number of cores; 1 runs the cells in a plain loop)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786 (default: a local cluster)."),

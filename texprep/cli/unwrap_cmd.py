@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 from texprep.errors import InputError
@@ -67,11 +68,11 @@ def _key_value(text: str) -> tuple[str, object]:
 @handle_errors
 def unwrap(
     model: Path = typer.Argument(..., help="Model file: OBJ, PLY, STL, OFF, glTF or GLB."),
-    method: str = typer.Option("spherical", "--method", "-m", help="spherical | cylindrical | box | atlas (fast charts) | xatlas | as-is (keep the file's UVs and material) | auto (lowest L2 stretch)"),
-    output: Path | None = typer.Option(None, "--output", "-o", help="Output .glb (default: MODEL with .glb; MODEL.texprep.glb for a .glb MODEL)."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own earlier unwrap output (never an input)."),
-    pack: Path | None = typer.Option(None, "--pack", help="Texture pack (raw or ingested) to bake in as the material."),
-    tile_size: float | None = typer.Option(None, "--tile-size", help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
+    method: str = flags.method("spherical", help="spherical | cylindrical | box | atlas (fast charts) | xatlas | as-is (keep the file's UVs and material) | auto (lowest L2 stretch)"),
+    output: Path | None = flags.output(None, help="Output .glb (default: MODEL with .glb; MODEL.texprep.glb for a .glb MODEL)."),
+    overwrite: bool = flags.overwrite(help="Replace an existing output that is not texprep's own earlier unwrap output (never an input)."),
+    pack: Path | None = flags.pack(help="Texture pack (raw or ingested) to bake in as the material."),
+    tile_size: float | None = flags.tile_size(help="World units one texture tile covers (default: pack's tile size, else 1.0)."),
     repeat: float | None = typer.Option(None, "--repeat", help="Repeat the pattern N times around (spherical/cylindrical); overrides --tile-size."),
     axis: str = typer.Option("auto", "--axis", help="Projection axis: auto (principal axis) | x | y | z."),
     center: str | None = typer.Option(None, "--center", help="Projection centre x,y,z (default: bounding-box centre)."),
@@ -85,7 +86,7 @@ def unwrap(
     uv_space: str = typer.Option("tiles", "--uv-space", help="atlas/xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
     no_tangents: bool = typer.Option(False, "--no-tangents", help="Skip MikkTSpace tangents."),
     report: bool = typer.Option(False, "--report", help="Also print the headline distortion numbers."),
-    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    as_json: bool = flags.as_json(help="Print the summary as JSON."),
 ) -> None:
     """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb."""
     from texprep.context import RunContext
