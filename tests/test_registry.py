@@ -280,3 +280,39 @@ def test_mesh_checks_its_uv_sets_and_source_vertex():
     m = Mesh(**tri, uvs=np.zeros((3, 2)), uvs1=np.ones((3, 2)), source_vertex=[2, 1, 0])
     assert len(m.uv_sets) == 2 and not m.source_vertex.flags.writeable and m.source_vertex.dtype == np.int64
     assert Mesh(**tri).uv_sets == ()
+
+
+# ---------------------------------------------------------------- taps: measuring beside later stages
+def test_a_tap_measures_the_asset_its_stage_left_beside_the_later_stages():
+    import threading
+
+    from texprep.registry import make, run
+
+    seen = {}
+
+    def count(asset, earlier):
+        seen["thread"] = threading.current_thread().name
+        return asset.mesh.n_vertices, asset.mesh.uvs is None
+
+    def after(asset, earlier):  # a later tap may wait on an earlier one
+        return earlier[0].result()[0] + asset.mesh.n_vertices
+
+    tapped = {}
+    out = run([make("load", sample="capsule"), make("uv.box"), make("tangents")], taps={0: count, 1: after},
+              tapped=tapped)
+    n_loaded, no_uvs = tapped[0]
+    assert no_uvs and out.mesh.n_vertices >= tapped[1] - n_loaded > n_loaded  # box splits seams
+    assert seen["thread"].startswith("texprep-tap")
+
+
+def test_a_failing_tap_fails_the_run_and_a_failing_stage_is_not_hidden_by_a_tap():
+    from texprep.errors import InputError
+    from texprep.registry import make, run
+
+    def boom(asset, earlier):
+        raise ValueError("tap failed")
+
+    with pytest.raises(ValueError, match="tap failed"):
+        run([make("load", sample="capsule"), make("uv.box")], taps={0: boom})
+    with pytest.raises(InputError, match="metrics"):  # the stage's error, once the tap is joined
+        run([make("load", sample="capsule"), make("metrics")], taps={0: lambda a, e: a.mesh.n_faces})

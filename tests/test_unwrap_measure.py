@@ -169,13 +169,14 @@ def test_unwrap_file_reports_the_metrics_of_the_glb_it_wrote(data_dir, tmp_path)
 
 
 def test_a_failing_stage_after_the_uv_one_still_fails_cleanly(data_dir, tmp_path):
-    # export.glb cannot write under a regular file; the measure thread must not hide that error
+    # export.glb cannot write under a regular file: the runner's output check says so before any
+    # stage runs (the measure tap never starts)
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
     out = blocker / "x.glb"
     stages = unwrap_stages(data_dir / "models" / "gazebo.obj", out, UnwrapOptions(method="spherical"))
     ctx = replace(RunContext(), out_dir=blocker, name_template=literal(out.name))
-    with pytest.raises(InputError, match="cannot write"):
+    with pytest.raises(InputError, match="parent is a file"):
         _run_and_measure(stages, UnwrapOptions(method="spherical"), ctx)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -100,7 +99,8 @@ def _l2_stretch(asset: Asset) -> float | None:
 
 
 def _unmeasured(stage: registry.Stage) -> registry.Stage:
-    """``stage`` (displace) with its in-stage bake error off: the job measures it in a thread."""
+    """``stage`` (displace) with its in-stage bake error off: the job's tap measures it, with the
+    same functions the stage uses (stages.bake.bake_reference, bake_error_against)."""
     return replace(stage, options=replace(stage.options, measure=False))
 
 
@@ -137,24 +137,23 @@ def bake_file(
         cache = base.cache_dir or user_cache() or Path(tmp)
         run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=cache,
                           overwrite=overwrite, label=base.label or model.name, progress=progress or base.progress)
-        split = next(i for i, s in enumerate(stages) if s.name.startswith("uv.")) + 1
-        unwrapped = registry.run(stages[:split], None, run_ctx)
-        run_ctx.say("measure")
-        l2_unwrap = _l2_stretch(unwrapped)  # the chart method's own figure, before any relief
+        uv_at = next(i for i, s in enumerate(stages) if s.name.startswith("uv."))
         at = next(i for i, s in enumerate(stages) if s.name == "displace")
-        subdivided = registry.run(stages[split:at], unwrapped, run_ctx)
-        # the bake error and the displaced surface's L2 (report figures) are measured beside the
-        # stages: the error's reference (undisplaced) beside displace, the rest beside tangents,
-        # weld, textures and the glb's writing; tangents copy vertices and weld merges only those
-        # equal as written (float32), so the displaced mesh measures as the baked one up to that
-        # rounding (equal on the test data: tests/test_bake.py)
-        with ThreadPoolExecutor(2) as pool:
-            ref_later = pool.submit(bake_reference, subdivided, stages[at].options.weld)
-            displaced = registry.run([_unmeasured(stages[at])], subdivided, run_ctx)
-            err_later = pool.submit(lambda: bake_error_against(ref_later.result(), displaced))
-            l2_later = pool.submit(_l2_stretch, displaced)
-            asset = registry.run(stages[at + 1:], displaced, run_ctx)
-            l2_displaced, err = l2_later.result(), err_later.result()
+        weld = stages[at].options.weld
+        # measured beside the stages (taps): the unwrap's L2 beside subdivision, the bake error's
+        # reference (the undisplaced surface) beside displace, the error and the displaced L2
+        # beside tangents, weld, textures and the glb's writing; tangents copy vertices and weld
+        # merges only those equal as written (float32), so the displaced mesh measures as the
+        # baked one up to that rounding (equal on the test data: tests/test_bake.py)
+        taps = {
+            uv_at: lambda a, _e: _l2_stretch(a),
+            at - 1: lambda a, _e: bake_reference(a, weld),
+            at: lambda a, e: (bake_error_against(e[at - 1].result(), a), _l2_stretch(a)),
+        }
+        tapped: dict[int, Any] = {}
+        stages = [*stages[:at], _unmeasured(stages[at]), *stages[at + 1:]]  # the error is the tap's
+        asset = registry.run(stages, None, run_ctx, taps=taps, tapped=tapped, tap_threads=2)
+        l2_unwrap, (err, l2_displaced) = tapped[uv_at], tapped[at]
     sub, dinfo = asset.meta["subdivide"], asset.meta.get("displacement")
     notes = list(asset.meta.get("notes", ()))
     summary = {

@@ -284,7 +284,7 @@ def check_outputs(
     return outputs
 
 
-Tap = Callable[[Asset], Any]  # a measurement of the asset as one stage left it
+Tap = Callable[[Asset, Mapping[int, Any]], Any]  # (the asset one stage left, earlier taps' futures) -> value
 
 
 def run(
@@ -296,13 +296,16 @@ def run(
     owned: Mapping[str, str] | None = None,
     taps: Mapping[int, Tap] | None = None,
     tapped: dict[int, Any] | None = None,
+    tap_threads: int = 1,
 ) -> Asset:
     """Apply each stage in order; the one runner every command, recipe and executor uses.
 
     Before the first stage every declared output is checked (``check_outputs``; ``owned``:
-    the files a run record proves texprep wrote). ``taps[i](asset)`` measures the asset stage
-    ``i`` left, beside the stages after it (a thread: numpy releases the GIL); its result goes
-    into ``tapped[i]`` once the last stage is done (an error in a tap is raised then).
+    the files a run record proves texprep wrote). ``taps[i](asset, earlier)`` measures the
+    asset stage ``i`` left, beside the stages after it (a thread: numpy releases the GIL);
+    ``earlier`` maps the taps started before it to their futures (``.result()`` waits). Each
+    result goes into ``tapped[i]`` once the last stage is done (a tap's error is raised then).
+    ``tap_threads``: how many taps may run at once (1: one after another, in stage order).
     """
     ctx = ctx or RunContext()
     stages = tuple(stages)
@@ -316,14 +319,15 @@ def run(
             ctx.say(stage.name)
             asset = stage(asset, ctx)
             if taps and i in taps:
+                earlier = dict(pending)
                 if i == len(stages) - 1:
-                    pending[i] = _Done(taps[i], asset)
+                    pending[i] = _Done(taps[i], asset, earlier)
                 else:
                     if pool is None:
                         from concurrent.futures import ThreadPoolExecutor
 
-                        pool = ThreadPoolExecutor(max_workers=len(taps), thread_name_prefix="texprep-tap")
-                    pending[i] = pool.submit(taps[i], asset)
+                        pool = ThreadPoolExecutor(max_workers=tap_threads, thread_name_prefix="texprep-tap")
+                    pending[i] = pool.submit(taps[i], asset, earlier)
         if asset is None:
             raise InputError("the stage list is empty: nothing to run")
         for i, fut in pending.items():
@@ -339,8 +343,8 @@ def run(
 class _Done:
     """A tap on the last stage runs in this thread: there is nothing left to overlap with."""
 
-    def __init__(self, fn: Tap, asset: Asset) -> None:
-        self._value = fn(asset)
+    def __init__(self, fn: Tap, asset: Asset, earlier: Mapping[int, Any]) -> None:
+        self._value = fn(asset, earlier)
 
     def result(self) -> Any:
         return self._value

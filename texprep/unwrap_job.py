@@ -183,25 +183,22 @@ def unwrap_file(
 
 
 def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: RunContext, what: str = "full"):
-    """Run ``stages``; the summary's measure runs on a thread beside the stages after the uv one.
+    """Run ``stages``; the summary's measure is a tap on the uv stage (beside the stages after it).
 
     Tangents and export.glb move no corner's position or UV, and every metric and the box hint
     depend on corner values alone (position ids are by value), so the uv stage's mesh measures
     as the written one does (tests/test_unwrap_measure.py).
     """
-    from concurrent.futures import ThreadPoolExecutor
-
-    split = 1 + max(i for i, s in enumerate(stages) if s.name.startswith("uv."))
-    with ThreadPoolExecutor(1, thread_name_prefix="texprep-measure") as pool:
-        loaded = registry.run(stages[:1], None, ctx)
+    uv_at = max(i for i, s in enumerate(stages) if s.name.startswith("uv."))
+    taps = {
         # scipy's import (~0.15 s, GIL-bound) beside the uv stage: beside the load it slowed the
         # OBJ reader's two threads (1.1M OBJ load 0.80-0.97 -> 0.56-0.75 s, docs/loading.md)
-        pool.submit(importlib.import_module, "scipy.sparse.csgraph")
-        projected = registry.run(stages[1:split], loaded, ctx)
-        del loaded  # the loaded mesh's arrays go before tangents' and the measure's are made
-        job = pool.submit(_measure_written, projected, options, float(projected.meta.get("texel_aspect", 1.0)), what)
-        asset = registry.run(stages[split:], projected, ctx)
-        return asset, job.result()
+        0: lambda _asset, _earlier: importlib.import_module("scipy.sparse.csgraph"),
+        uv_at: lambda asset, _earlier: _measure_written(asset, options, float(asset.meta.get("texel_aspect", 1.0)), what),
+    }
+    tapped: dict[int, Any] = {}
+    asset = registry.run(stages, None, ctx, taps=taps, tapped=tapped)
+    return asset, tapped[uv_at]
 
 
 # the summary line warns above these (docs/unwrap.md, "Warnings")
