@@ -288,11 +288,11 @@ def write_report(
     report = run.report
     images: dict[str, bytes] = {}
     if figures:
+        import os
+
         from texprep.report.figures import draw_all
 
-        from texprep.batch.executor import default_workers
-
-        images = draw_all(run, progress=progress, workers=default_workers())
+        images = draw_all(run, progress=progress, workers=os.cpu_count() or 1)
     if renders:
         from texprep.report.renders import draw_renders
 
