@@ -29,7 +29,8 @@ def test_cli_ingest_json_and_rerun(tmp_path):
 def test_cli_bad_option_value(tmp_path):
     pack = write_sample_pack(tmp_path / "p")
     r = CliRunner().invoke(app, ["ingest", str(pack), "-o", str(tmp_path / "o"), "--normal-convention", "up"])
-    assert r.exit_code == 2 and "gl or dx" in r.stderr and not (tmp_path / "o").exists()
+    assert r.exit_code == 2 and "--normal-convention must be one of 'gl', 'dx'" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
 
 
 def test_cli_help_has_example():

@@ -134,20 +134,22 @@ def test_one_commands_folder_is_not_anothers_without_overwrite(raw, data_dir, tm
     assert read_record(out)["command"] == "report" and not (out / "material.json").exists()
 
 
-def test_demo_folder_is_texprep_s_and_replaced_whole(tmp_path):
+def test_the_demo_folder_is_a_batch_folder_that_keeps_a_users_files(tmp_path):
+    # the demo is its recipe (run_batch): texprep replaces only the files it proves its own
+    # (run.json, the glb stamp), swaps report/ and sample-pack/ whole, and leaves a user's alone
     from texprep.demo import run_demo
 
     out = tmp_path / "demo"
-    run_demo(out, methods=("box",), models=("capsule",))
-    assert read_record(out)["command"] == "demo"
-    stale = out / "glb" / "capsule_box.glb"
-    assert stale.is_file()
-    run_demo(out, methods=("spherical",), models=("capsule",))
-    assert not stale.exists() and (out / "glb" / "capsule_spherical.glb").is_file()
+    assert run_demo(out, methods=("box",), models=("capsule",))["exit_code"] == 0
+    assert read_record(out / "report")["command"] == "report"
+    assert read_record(out / "sample-pack")["command"] == "ingest"
     (out / "mine.txt").write_text("x")
+    assert run_demo(out, methods=("spherical",), models=("capsule",))["exit_code"] == 0
+    assert (out / "glb" / "capsule_spherical.glb").is_file() and (out / "mine.txt").read_text() == "x"
+    (out / "report" / "notes.txt").write_text("mine")  # a user's file in a folder texprep swaps whole
     with pytest.raises(InputError, match="did not write"):
         run_demo(out, methods=("box",), models=("capsule",), overwrite=True)
-    assert (out / "mine.txt").read_text() == "x"
+    assert (out / "report" / "notes.txt").read_text() == "mine"
 
 
 def test_folder_outputs_get_normal_permissions(raw, tmp_path):

@@ -41,16 +41,17 @@ def ingest(
 ) -> None:
     from rich.markup import escape
 
-    from texprep.ingest import DEFAULT_MAX_PIXELS, ingest_pack  # heavy: load on use
+    from texprep import registry
+    from texprep.context import RunContext
     from texprep.ingest.budget import parse_size
     from texprep.ingest.imageio import DEFAULT_MAX_MEMORY
+    from texprep.stages.material import IngestOptions
 
-    with flag_errors(FLAGS):
-        result = ingest_pack(
-            pack, out, res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
-            max_pixels=DEFAULT_MAX_PIXELS if max_pixels is None else max_pixels, force=force, overwrite=overwrite,
-            max_memory=parse_size(max_memory, DEFAULT_MAX_MEMORY),
-        )
+    with flag_errors(FLAGS):  # the options' own checks, named as this command's flags
+        stage = registry.make("material.ingest", IngestOptions(
+            pack=pack, out=str(out), res=res, normal_convention=normal_convention, tile_size_m=tile_size_m,
+            max_pixels=max_pixels, force=force, max_memory=parse_size(max_memory, DEFAULT_MAX_MEMORY)))
+        result = registry.run([stage], None, RunContext(overwrite=overwrite)).material
     manifest = dict(result.manifest)
     status = manifest.pop("status", "written")
     if as_json:

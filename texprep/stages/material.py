@@ -36,11 +36,23 @@ class IngestOptions:
     res: str | None = None  # which resolution to take from a pack that has several: 1k, 2048
     normal_convention: str | None = None  # the source normal map's: "gl" or "dx" (None: detect)
     tile_size_m: float | None = None  # metres one tile covers (None: the pack's own, if any)
+    # an output folder of its own (what `texprep ingest -o` writes) instead of the run's cache;
+    # a str, not a path: it is written, so it is no input of the run
+    out: str | None = None
+    max_pixels: int | None = None  # refuse images with more pixels (None: ingest's default)
+    max_memory: int | None = None  # bytes the ingest may use at its peak (None: ingest's default)
+    force: bool = False  # rewrite ``out`` even when it is up to date
 
     def __post_init__(self) -> None:
         from texprep.ingest.pack import parse_res
 
         as_path(self, "pack")
+        if self.out is not None and (not isinstance(self.out, str) or not self.out):
+            object.__setattr__(self, "out", str(self.out))
+        if self.out is not None and self.sample is not None:
+            raise InputError("out: give a pack to ingest into a folder, not a sample")
+        if not isinstance(self.force, bool):
+            raise InputError(f"force must be true or false, got {self.force!r}")
         exactly_one(pack=self.pack, sample=self.sample)
         if self.sample is not None:
             one_of("sample", self.sample, SAMPLES)
@@ -127,11 +139,27 @@ def resolve(options: IngestOptions, ctx: RunContext) -> MaterialPack:
     return cached_ingest(src, src.stem if src.is_file() else src.name, options, cache)
 
 
+def ingest_into(options: IngestOptions, ctx: RunContext) -> MaterialPack:
+    """The pack ingested into ``options.out`` (texprep.ingest.ingest_pack: its own folder checks
+    and atomic swap; ``ctx.overwrite`` as its overwrite)."""
+    from texprep.ingest import DEFAULT_MAX_PIXELS, ingest_pack
+    from texprep.ingest.imageio import DEFAULT_MAX_MEMORY
+
+    return ingest_pack(
+        options.pack, Path(options.out), res=options.res, normal_convention=options.normal_convention,
+        tile_size_m=options.tile_size_m, force=options.force, overwrite=ctx.overwrite,
+        max_pixels=DEFAULT_MAX_PIXELS if options.max_pixels is None else options.max_pixels,
+        max_memory=DEFAULT_MAX_MEMORY if options.max_memory is None else options.max_memory,
+    )
+
+
 @register("material.ingest", IngestOptions)
 def ingest(asset: Asset | None, options: IngestOptions, ctx: RunContext) -> Asset:
-    """Attach a texture pack as the material (raw packs are ingested into the run's cache)."""
-    need_mesh(asset, "material.ingest")
-    pack = resolve(options, ctx)
+    """Attach a texture pack as the material (raw packs are ingested into the run's cache, or
+    into ``out``); with no model before it, the asset is the pack alone (`texprep ingest`)."""
+    pack = ingest_into(options, ctx) if options.out is not None else resolve(options, ctx)
+    if asset is None:  # no mesh: the pack is what this stage list makes
+        return Asset(mesh=None, material=pack, meta={"pack": pack.name})
     return asset.replace(material=pack, meta={"pack": pack.name})
 
 
