@@ -173,7 +173,7 @@ def test_the_cli_maps_parameters_to_its_flags(data_dir, tmp_path):
         (("unwrap", model, "--uv-space", "atlas", "-o", tmp_path / "a.glb"), "--uv-space 'atlas' needs a chart method"),
         (("report", model, "--methods", ",", "-o", tmp_path / "r"), "--methods is empty"),
         (("ingest", data_dir / "textures" / "metal_plate", "-o", tmp_path / "i", "--res", "3q"), "--res must look like 1k"),
-        (("ingest", data_dir / "textures" / "metal_plate", "-o", tmp_path / "i", "--tile-size-m", "0"), "--tile-size-m must be positive"),
+        (("ingest", data_dir / "textures" / "metal_plate", "-o", tmp_path / "i", "--tile-size-m", "0"), "--tile-size-m must be a positive number"),
     ]
     for args, text in cases:
         res = _run(*args)
