@@ -193,3 +193,19 @@ def test_missing_inputs_are_exit_2(tmp_path, bad):
     res = _run("run", str(PIPELINES / "models.toml"), "-o", str(tmp_path / "o"), "--set", bad)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_the_report_recipe_aggregates_its_cells_into_one_report(tmp_path, data_dir):
+    out = tmp_path / "r"
+    res = _run("run", str(PIPELINES / "report.toml"), "-o", str(out), "--workers", "1",
+               "--set", 'inputs.model=["' + str(data_dir / "models" / "suzanne.obj") + '"]',
+               "--set", 'matrix.method=["box","spherical"]')
+    assert res.returncode == 0, res.stderr
+    report = json.loads((out / "report" / "report.json").read_text())
+    assert report["methods"] == ["box", "spherical"] and report["summary"]["ok"] == 2
+    for cell in report["models"][0]["cells"]:
+        written = json.loads((out / "metrics" / f"suzanne_{cell['method']}.json").read_text())
+        assert cell["metrics"] == written["metrics"]  # the cells' own numbers, not measured again
+    assert report["models"][0]["recommendation"]["method"] == "box"
+    assert _run_json(out)["batch"]["report.write"]["json"] == str(out / "report" / "report.json")
