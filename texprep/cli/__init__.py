@@ -5,7 +5,16 @@ from __future__ import annotations
 import sys
 
 from texprep.cli import (  # noqa: F401  (registers commands)
-    bake_cmd, demo_cmd, ingest_cmd, optimize_cmd, render_cmd, report_cmd, run_cmd, transfer_cmd, unwrap_cmd, view_cmd,
+    bake_cmd,
+    demo_cmd,
+    ingest_cmd,
+    optimize_cmd,
+    render_cmd,
+    report_cmd,
+    run_cmd,
+    transfer_cmd,
+    unwrap_cmd,
+    view_cmd,
 )
 from texprep.cli.app import app
 

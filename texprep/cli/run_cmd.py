@@ -6,7 +6,11 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, err_console, handle_errors
+
+OVERWRITE = flags.overwrite(help="Replace files at the cells' output paths that texprep cannot prove it wrote "
+                         "(never an input, never through a symlink; docs/safety.md).")
 
 EXAMPLES = """
 Examples:
@@ -16,6 +20,8 @@ Examples:
   texprep run pipelines/models.toml --set 'inputs.model="scans/*.ply"' --set 'matrix.method=["box"]'
 
   texprep run pipelines/packs.toml --dry-run
+
+  texprep run pipelines/demo.toml -o out/demo --overwrite
 
   texprep run pipelines/models.toml --executor dask --scheduler tcp://10.0.0.5:8786 --json
 
@@ -28,21 +34,26 @@ which and why), 2 bad input (recipe, inputs, output folder), 130 interrupted.
 @handle_errors
 def run(
     recipe: Path = typer.Argument(..., help="Recipe file (TOML): inputs, matrix and [[stage]] list; see docs/recipes.md."),
-    output: Path | None = typer.Option(None, "--output", "-o", help="Output folder (overrides the recipe's output)."),
+    output: Path | None = flags.output(None, help="Output folder (overrides the recipe's output)."),
     overrides: list[str] = typer.Option(
         [], "--set", help="Override a recipe value: KEY=VALUE, dotted keys, TOML values (matrix.method=[\"box\"], stage.3.tile_size=0.5). Repeatable."
     ),
     dry_run: bool = typer.Option(False, "--dry-run", help="Print the plan (cells, their stages and outputs); run nothing."),
-    as_json: bool = typer.Option(False, "--json", help="Print the run summary (or, with --dry-run, the plan) as JSON."),
+    as_json: bool = flags.as_json(help="Print the run summary (or, with --dry-run, the plan) as JSON."),
     executor: str = typer.Option("local", "--executor", help="local (a process pool) or dask (dask.distributed)."),
     workers: int | None = typer.Option(None, "--workers", help="Worker processes (default: the number of cores; 1 runs the cells in a plain loop)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786 (default: a local cluster)."),
     fresh: bool = typer.Option(False, "--no-resume", help="Run every cell again, even those a previous run finished."),
+    overwrite: bool = OVERWRITE,
 ) -> None:
     """Run a recipe: every cell of its matrix (models x methods x packs ...) through its stage list."""
     from texprep.recipe import describe, load_recipe, plan_dict
 
     plan = load_recipe(recipe, overrides, out_dir=output)
+    if overwrite:
+        from dataclasses import replace
+
+        plan = replace(plan, ctx=replace(plan.ctx, overwrite=True))
     if dry_run:
         if as_json:
             emit_json(plan_dict(plan))

@@ -111,9 +111,9 @@ class DisplaceOptions:
 
     def __post_init__(self) -> None:
         one_of("weld", self.weld, ("position", "source"))
-        finite("scale", self.scale)
         finite("midlevel", self.midlevel)
-        if self.scale is not None and not abs(self.scale) < MAX_SCALE:
+        if self.scale is not None and (isinstance(self.scale, bool) or not (
+                isinstance(self.scale, (int, float)) and np.isfinite(self.scale) and abs(self.scale) < MAX_SCALE)):
             raise InputError(f"scale must be a finite number of model units below {MAX_SCALE:g} "
                              f"(a glb holds float32 positions), got {self.scale!r}")
         if self.midlevel is not None and not 0.0 <= self.midlevel <= 1.0:

@@ -11,6 +11,10 @@ METHODS = ("atlas", "xatlas", "box", "cylindrical", "spherical")
 MAX_SIZE = 4096  # 4 half-float targets + their float32 copies: about 1.5 GB at 4096²
 
 
+def _whole(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)  # True == 1, but a flag is not a count
+
+
 @dataclass(frozen=True)
 class TransferOptions:
     """``size`` (texels, a power of two) or ``texel_density`` (texels per model unit) or, with
@@ -35,7 +39,7 @@ class TransferOptions:
             raise InputError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         for key in ("size", "max_size"):
             v = getattr(self, key)
-            if v is not None and (not isinstance(v, int) or v < 16 or v > MAX_SIZE or v & (v - 1)):
+            if v is not None and (not _whole(v) or v < 16 or v > MAX_SIZE or v & (v - 1)):
                 raise InputError(f"{key} must be a power of two in [16, {MAX_SIZE}], got {v!r}")
         if self.size is not None and self.texel_density is not None:
             raise InputError("give size or texel_density, not both")
@@ -43,11 +47,11 @@ class TransferOptions:
             v = getattr(self, key)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < float("inf")):
                 raise InputError(f"{key} must be a positive number, got {v!r}")
-        if not isinstance(self.padding, int) or not 0 <= self.padding <= 64:
+        if not _whole(self.padding) or not 0 <= self.padding <= 64:
             raise InputError(f"padding must be a whole number of texels in [0, 64], got {self.padding!r}")
-        if not isinstance(self.ao_rays, int) or not 4 <= self.ao_rays <= 1024:
+        if not _whole(self.ao_rays) or not 4 <= self.ao_rays <= 1024:
             raise InputError(f"ao_rays must be a whole number in [4, 1024], got {self.ao_rays!r}")
-        if not isinstance(self.measure_size, int) or not 64 <= self.measure_size <= 2048:
+        if not _whole(self.measure_size) or not 64 <= self.measure_size <= 2048:
             raise InputError(f"measure_size must be a whole number of pixels in [64, 2048], got {self.measure_size!r}")
         if self.name is not None:
             template_fields(self.name)
