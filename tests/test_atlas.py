@@ -134,7 +134,7 @@ def test_bad_input_is_one_clear_error():
 
 
 def test_cli_unwrap_atlas_writes_a_valid_glb(data_dir, tmp_path):
-    from test_unwrap_findings import cli  # the suite's way to run the command line
+    from test_unwrap_materials_and_axes import cli  # the suite's way to run the command line
 
     out = tmp_path / "suz.glb"
     res = cli("unwrap", data_dir / "models" / "suzanne.obj", "--method", "atlas", "-o", out, "--json")

@@ -1,4 +1,4 @@
-"""Regression tests for bugs found in review of the geometry / unwrap code."""
+"""Readers' index and transform checks (PLY, OFF, glTF nodes, STL welding) and xatlas's scale options."""
 
 from __future__ import annotations
 

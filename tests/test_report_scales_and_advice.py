@@ -1,5 +1,5 @@
-"""Issue #7, report part: shared colour scales, defects are never "best", overlap measured and
-shown, box layouts readable, no colliding titles or colour bars (all on real models)."""
+"""The report's figures and advice: shared colour scales, defects are never "best", overlap measured
+and shown, box layouts readable, no colliding titles or colour bars (all on real models)."""
 
 from __future__ import annotations
 

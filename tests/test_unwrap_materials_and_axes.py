@@ -1,4 +1,4 @@
-"""Issue #7, geometry and unwrap part: one regression test per finding (docs/unwrap.md)."""
+"""Unwrap: the measured mesh is the written one, materials kept or dropped with a reason, projection axes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Regression tests for review findings in ingest, gltf, report and demo (all small and fast)."""
+"""Commands' outputs and inputs in ingest, gltf, report and demo: refusals in one line, folders kept."""
 
 from __future__ import annotations
 
