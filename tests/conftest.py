@@ -18,15 +18,24 @@ os.environ["XDG_CACHE_HOME"] = _CACHE
 atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
 
-def data_root() -> Path:
-    return Path(os.environ.get("TEXPREP_DATA", REPO.parent / "shared" / "data")).resolve()
+def data_root() -> Path | None:
+    """The real test data: only where TEXPREP_DATA says (no path beside the checkout is assumed)."""
+    value = os.environ.get("TEXPREP_DATA")
+    return Path(value).resolve() if value else None
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    # a test on real data is slow by definition: `pytest -m "not slow"` runs on embedded assets only
+    for item in items:
+        if "data_dir" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
     root = data_root()
-    if not (root / "SOURCES.md").exists():
-        msg = f"test data not found at {root} (set TEXPREP_DATA)"
+    if root is None or not (root / "SOURCES.md").exists():
+        msg = f"test data not found at {root} (set TEXPREP_DATA)" if root else "TEXPREP_DATA is not set"
         if os.environ.get("CI"):
             pytest.fail(msg)
         pytest.skip(msg)
