@@ -216,21 +216,6 @@ def test_height_sampling_in_blocks_gives_the_whole_arrays_bits(monkeypatch):
         assert blocked.dtype == whole.dtype and blocked.tobytes() == whole.tobytes()
 
 
-def test_rows_grouped_by_hash_are_the_bit_identical_groups_of_np_unique():
-    from texprep.geometry.subdivide import same_rows
-
-    rng = np.random.default_rng(7)
-    base = rng.random((500, 12)).astype(np.float32)
-    rows = base[rng.integers(0, 500, 3000)]
-    rows[:5, 0], rows[5:10, 0] = -0.0, 0.0  # equal as floats, not as bits: kept apart
-    rows[10:15, 1] = np.float32("nan")
-    rows = np.ascontiguousarray(rows)
-    first, inverse = same_rows(rows)
-    _, f0, i0 = np.unique(rows.view(np.dtype((np.void, 48))).ravel(), return_index=True, return_inverse=True)
-    assert np.array_equal(first[inverse], f0[i0.ravel()])  # same partition, same first copy
-    assert np.array_equal(rows[first[inverse]].view(np.uint32), rows.view(np.uint32))
-
-
 @pytest.mark.parametrize("model", ["max-planck.obj", "suzanne.obj", "xatlas-edge-cases"])
 def test_edges_are_np_uniques_edges_and_slots(data_dir, model):
     """The packed-sort edge list is np.unique's: same sorted edges, same slot -> edge ids."""

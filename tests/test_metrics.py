@@ -11,6 +11,7 @@ import pytest
 from scipy import integrate, optimize
 
 from texprep.errors import InputError
+from texprep.geometry import rows as packed
 from texprep.metrics import charts, jacobian
 from texprep.metrics.distortion import (
     face_distortion,
@@ -440,29 +441,6 @@ def test_non_manifold_edge():
     assert r2["charts"] == 2 and close(r2["seam_length"], 1.0)  # counted once
 
 
-def test_group_ids_survives_a_hash_collision(monkeypatch):
-    monkeypatch.setattr(charts, "_MIX", np.uint64(0))  # every row hashes to zero
-    ids, n = charts.group_ids(np.array([3, 1, 3, 2]), np.array([0, 0, 0, 0]))
-    assert n == 3 and ids[0] == ids[2] and len({ids[0], ids[1], ids[3]}) == 3
-
-
-def test_group_ids_restores_full_hash_order_within_equal_top_bits(monkeypatch):
-    # with _MIX = 1 a small value hashes to itself, so all of 4..7 share the top hash bits
-    # (8 rows: the low 3 bits hold the row index) and only the full hash tells them apart
-    monkeypatch.setattr(charts, "_MIX", np.uint64(1))
-    ids, n = charts.group_ids(np.array([5, 4, 5, 4, 6, 7, 6, 9]))
-    assert n == 5 and ids.tolist() == [1, 0, 1, 0, 2, 3, 2, 4]  # rank of the hash
-
-
-def test_packed_sort_is_a_stable_argsort():
-    rng = np.random.default_rng(7)
-    key = rng.integers(0, 50, 10_000)  # many ties
-    order, ks = charts._sort_with_index(key.copy(), 6)
-    np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
-    np.testing.assert_array_equal(ks, np.sort(key))
-    assert charts._sort_with_index(key, 63 - 13) is None  # key and index need 64 bits
-
-
 def topology_cases():
     rng = np.random.default_rng(0)
     pos = rng.integers(0, 5, (300, 3)).astype(float)  # coincident points weld
@@ -477,7 +455,7 @@ def test_uv_topology_without_packed_sort_is_identical(monkeypatch):
     for pos, idx, uv in topology_cases():
         pid = charts.weld_positions(pos)
         fast = charts.uv_topology(idx, pid, uv)
-        monkeypatch.setattr(charts, "_sort_with_index", lambda key, bits, consume=False: None)
+        monkeypatch.setattr(packed, "sort_with_index", lambda key, key_bits, consume=False: None)
         slow = charts.uv_topology(idx, pid, uv)
         monkeypatch.undo()
         assert fast.n_charts == slow.n_charts and len(fast.seam_a) > 0
@@ -522,8 +500,8 @@ def reference_topology(idx, pid, uv):
     """
     idx = np.asarray(idx)
     n_faces, n_pos = len(idx), int(pid.max()) + 1
-    ub = charts._bits(uv)
-    uv_id = charts.group_ids(pid, ub[:, 0], ub[:, 1])[0]
+    ub = packed.bits(uv)
+    uv_id = packed.group_rows(pid, ub[:, 0], ub[:, 1]).ids
     parent = list(range(n_faces))
 
     def root(f):

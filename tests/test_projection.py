@@ -399,8 +399,9 @@ def _collided(mesh: Mesh) -> Mesh:
 
 def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
     from texprep.geometry.layout import as_written
+    from texprep.geometry.rows import bits
     from texprep.geometry.unwrap import UnwrapOptions, project, written_points
-    from texprep.metrics.charts import _bits, seam_vertex_count, weld_positions
+    from texprep.metrics.charts import seam_vertex_count, weld_positions
 
     cases = [real[n] for n in REAL[:8]] + [_collided(real["spot/spot_triangulated.obj"]), _collided(real["sphere.ply"])]
     kinds = set()
@@ -422,7 +423,7 @@ def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
             assert lay.stats["seam_vertices"] == seam_vertex_count(pos, uv, lay.indices), (mesh.name, method)
     assert kinds == {True, False}  # both the sort's shortcut and the grouping ran
     assert written_points(np.array([[0.0, 1, 2], [-0.0, 1, 2]]))[1] == 1  # -0 and +0: one point
-    assert _bits(np.array([-0.0]))[0] == 0  # as seam_vertex_count has it
+    assert bits(np.array([-0.0]))[0] == 0  # as seam_vertex_count has it
 
 
 BLAS_PROBE = """

@@ -10,42 +10,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from texprep.geometry.rows import all_distinct, group_rows
+
 FLT_MIN = np.float32(np.finfo(np.float32).tiny)  # MikkTSpace's NotZero(x) is |x| > FLT_MIN
 
 
 def weld_ids(cols: np.ndarray) -> np.ndarray:
     """Id per vertex of float32 attribute rows cols (k, N), equal iff all k values compare
-    equal (as C's ==).
-
-    The id is the index of the first vertex with the same values. Vertices are grouped by a
-    64-bit hash (one sort), and the result is checked exactly against the values.
-    """
+    equal (as C's ==): the index of the first vertex with the same values."""
     cols = np.asarray(cols, dtype=np.float32) + np.float32(0.0)  # -0.0 becomes +0.0
-    n = cols.shape[1]
-    if n == 0:
-        return np.zeros(0, np.int64)
-    bits = cols.view(np.uint32)
-    h = np.zeros(n, np.uint64)
-    for c in range(len(bits)):  # a cheap 64-bit hash, checked exactly below
-        h ^= bits[c]
-        h *= np.uint64(0x100000001B3)
-        h += np.uint64(c + 1)
-    hs = np.sort(h)  # a plain sort (several times argsort's speed) settles the usual case
-    if not (hs[1:] == hs[:-1]).any():  # every hash distinct: every vertex is its own id
-        return np.arange(n, dtype=np.int64)
-    order = np.argsort(h)
-    hs = h[order]
-    starts = np.flatnonzero(np.r_[True, hs[1:] != hs[:-1]])
-    first = np.minimum.reduceat(order, starts)  # the lowest index of each hash
-    ids = np.empty(n, np.int64)
-    ids[order] = np.repeat(first, np.diff(np.r_[starts, n]))
-    if np.array_equal(bits, bits[:, ids]):
-        return ids
-    # a hash collision (never seen in practice): exact but slower row-unique
-    rows = np.ascontiguousarray(cols.T)
-    void = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
-    _, first, inv = np.unique(void, return_index=True, return_inverse=True)
-    return first[inv]
+    words = cols.view(np.uint32)
+    if all_distinct(*words):  # the usual case: every vertex is its own id
+        return np.arange(cols.shape[1], dtype=np.int64)
+    groups = group_rows(*words)
+    return groups.first[groups.ids]
 
 
 def dot32(a: np.ndarray, b: np.ndarray) -> np.ndarray:

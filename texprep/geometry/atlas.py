@@ -167,13 +167,13 @@ def _check_atlas_side(mesh: Mesh, texels_per_unit: float) -> None:
 
 def _split(mesh: Mesh, chart: np.ndarray, cuv: np.ndarray, tile_size: float) -> UVLayout:
     """One output vertex per (chart, source vertex, UV) of the corners."""
-    from texprep.metrics.charts import _bits, group_ids
+    from texprep.geometry.rows import bits, group_rows
 
     src = mesh.indices.reshape(-1)
     flat = cuv.reshape(-1, 2)
-    bits = _bits(flat)
+    uv_bits = bits(flat)
     corner_chart = np.repeat(chart, 3)
-    ids, n = group_ids(corner_chart, src, bits[:, 0], bits[:, 1])
+    ids, n, _ = group_rows(corner_chart, src, uv_bits[:, 0], uv_bits[:, 1])
     first = np.full(n, len(src), dtype=np.int64)
     np.minimum.at(first, ids, np.arange(len(src)))
     order = np.argsort(first)  # output vertices in order of first use (first corners are distinct)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError
+from texprep.geometry.rows import unique
 
 _WS = bytes.maketrans(b"\t\r\v\f", b"    ")  # all whitespace becomes one kind of space
 _CONTINUATION = re.compile(rb"\\ *\n")
@@ -612,8 +613,9 @@ def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     span = key.max(axis=0) + 1
     if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
         flat = (key[:, 0] * span[1] + key[:, 1]) * span[2] + key[:, 2]
-        uniq, inverse = np.unique(flat, return_inverse=True)
+        del key
+        uniq, _, inverse = unique(flat, consume=True)
         rows = np.stack([uniq // (span[1] * span[2]), uniq // span[2] % span[1], uniq % span[2]], 1)
-        return rows, inverse.reshape(-1)
+        return rows, inverse
     rows, inverse = np.unique(key, axis=0, return_inverse=True)
     return rows, inverse.reshape(-1)

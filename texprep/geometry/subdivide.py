@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from texprep.errors import InputError
+from texprep.geometry.rows import group_rows, unique
 from texprep.types import Mesh
 
 SCHEMES = ("midpoint", "loop")
@@ -67,29 +68,10 @@ def dense_groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] |
 
 
 def _edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unique undirected edges (E, 2) and, per face slot (F, 3), its edge id; slot k = (k, k+1).
-
-    np.unique(key, return_inverse=True)'s result, by sorting (key, slot) packed in one int64:
-    a value sort is about 1.5x faster than np.unique's argsort (tests/test_bake.py compares).
-    """
+    """Unique undirected edges (E, 2) and, per face slot (F, 3), its edge id; slot k = (k, k+1)."""
     a, b = faces, faces[:, [1, 2, 0]]
     key = (np.minimum(a, b).astype(np.int64) * n + np.maximum(a, b)).ravel()
-    m = len(key)
-    shift = max(1, (m - 1).bit_length())
-    if m == 0 or max(n * n - 1, 1).bit_length() + shift > 63:
-        uniq, inv = np.unique(key, return_inverse=True)
-        return np.column_stack([uniq // n, uniq % n]), inv.reshape(-1, 3)
-    packed = key << shift
-    packed |= np.arange(m, dtype=np.int64)
-    packed.sort()
-    slot = packed & ((1 << shift) - 1)
-    packed >>= shift
-    new = np.empty(m, bool)
-    new[0] = True
-    np.not_equal(packed[1:], packed[:-1], out=new[1:])
-    inv = np.empty(m, np.int64)
-    inv[slot] = np.cumsum(new) - 1
-    uniq = packed[new]
+    uniq, _, inv = unique(key, max(n * n - 1, 1).bit_length(), consume=True)
     return np.column_stack([uniq // n, uniq % n]), inv.reshape(-1, 3)
 
 
@@ -212,50 +194,18 @@ def boundary_edges(faces: np.ndarray, n: int) -> int:
     return int((np.bincount(slot_edge.ravel()) == 1).sum())
 
 
-def same_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(first index of each group, group of each row) of bit-identical rows of a contiguous
-    4-byte (n, k) array: np.unique's index and inverse up to the groups' order. Rows are grouped
-    by a 64-bit hash of their words (a sort of integers, not of byte strings), then checked
-    bit for bit; any collision (of the hash's top bits) takes np.unique on the bytes."""
-    words = rows.view(np.uint32)
-    h = np.full(len(rows), 0xCBF29CE484222325, np.uint64)  # FNV-1a over the row's words
-    prime = np.uint64(0x100000001B3)
-    for j in range(words.shape[1]):
-        h ^= words[:, j]
-        h *= prime
-    # sort (top hash bits, index) packed in one word: a value sort, no argsort; each run of equal
-    # top bits is a group, its first (smallest) index leading
-    n = len(rows)
-    nb = max(1, (n - 1).bit_length())
-    packed = (h >> np.uint64(nb)) << np.uint64(nb)
-    packed |= np.arange(n, dtype=np.uint64)
-    packed.sort()
-    order = (packed & np.uint64((1 << nb) - 1)).astype(np.intp)
-    packed >>= np.uint64(nb)
-    new = np.empty(n, bool)
-    new[:1] = True
-    np.not_equal(packed[1:], packed[:-1], out=new[1:])
-    first = order[new]
-    inverse = np.empty(n, np.intp)
-    inverse[order] = np.cumsum(new) - 1
-    if not np.array_equal(words[first[inverse]], words):  # a collision: group by the bytes
-        view = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
-        _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
-        inverse = inverse.ravel()
-    return first, inverse
-
-
 def weld_vertices(mesh: Mesh) -> Mesh:
     """Merge vertices whose written (float32) position, normal, UVs and tangent all agree."""
     cols = [mesh.positions, mesh.normals, mesh.uvs, mesh.uvs1, mesh.tangents]
     rows = np.ascontiguousarray(np.column_stack([c.astype(np.float32) for c in cols if c is not None]))
-    first, inverse = same_rows(rows)
+    words = rows.view(np.uint32)  # bit-identical rows: -0.0 and NaNs as written
+    inverse, _, first = group_rows(*(words[:, j] for j in range(words.shape[1])))
     if len(first) == mesh.n_vertices:
         return mesh
     kept = np.sort(first)  # first copies in their original order: deterministic output
     remap = np.empty(mesh.n_vertices, np.int64)
     remap[kept] = np.arange(len(kept))
-    canon = remap[first[inverse.ravel()]]  # each vertex -> its group's first copy, renumbered
+    canon = remap[first[inverse]]  # each vertex -> its group's first copy, renumbered
     first = kept
 
     def pick(a: np.ndarray | None) -> np.ndarray | None:

@@ -151,20 +151,17 @@ def written_points(positions: np.ndarray) -> tuple[np.ndarray | None, int]:
     vertices share a point, shown by one sort of a 64-bit mix of the three (distinct mixes are
     distinct points; any equal pair, collision or not, takes the grouping).
     """
-    from texprep.metrics.charts import group_ids
+    from texprep.geometry.rows import all_distinct, group_rows
 
     p = np.asarray(positions, np.float64).astype(np.float32)
     p += np.float32(0.0)  # -0.0 + 0.0 = +0.0
     w = p.view(np.uint32)
     xy = w[:, 0].astype(np.uint64) << np.uint64(32)
     xy |= w[:, 1]
-    mix = w[:, 2].astype(np.uint64)
-    mix *= np.uint64(0x9E3779B97F4A7C15)  # odd: z's bits spread over the word
-    mix ^= xy
-    mix.sort()
-    if not (mix[1:] == mix[:-1]).any():
+    z = w[:, 2].astype(np.int64)
+    if all_distinct(z, xy):
         return None, len(xy)
-    return group_ids(xy.view(np.int64), w[:, 2].astype(np.int64))
+    return group_rows(xy.view(np.int64), z)[:2]
 
 
 def seam_vertices(layout: UVLayout, points: tuple[np.ndarray | None, int], all_used: bool = False) -> int:
@@ -175,7 +172,8 @@ def seam_vertices(layout: UVLayout, points: tuple[np.ndarray | None, int], all_u
     ``all_used``: every layout vertex is referenced (else the unreferenced ones are skipped).
     """
     from texprep.geometry.layout import as_written
-    from texprep.metrics.charts import _bits, group_ids, used_vertices
+    from texprep.geometry.rows import bits, group_rows
+    from texprep.metrics.charts import used_vertices
 
     pid, n_pid = points
     vm, uv = layout.vmapping, layout.uv
@@ -188,8 +186,8 @@ def seam_vertices(layout: UVLayout, points: tuple[np.ndarray | None, int], all_u
     shared = np.flatnonzero(per_point[p] > 1)
     n_uv = len(p) - len(shared)
     if len(shared):
-        ub = _bits(as_written(np.zeros((0, 3)), uv[shared])[1])  # the UVs alone: no positions
-        n_uv += group_ids(p[shared], np.ascontiguousarray(ub[:, 0]), np.ascontiguousarray(ub[:, 1]))[1]
+        ub = bits(as_written(np.zeros((0, 3)), uv[shared])[1])  # the UVs alone: no positions
+        n_uv += group_rows(p[shared], np.ascontiguousarray(ub[:, 0]), np.ascontiguousarray(ub[:, 1])).count
     return int(n_uv - np.count_nonzero(per_point))
 
 
@@ -220,14 +218,14 @@ def _unweld(mesh: Mesh, layout: UVLayout) -> UVLayout:
     One output vertex per (layout vertex, position + normal of the source vertex): the file's
     UV splits vanish, its hard normal edges stay.
     """
-    from texprep.metrics.charts import _bits, group_ids
+    from texprep.geometry.rows import bits, group_rows, unique
 
-    cols = _bits(mesh.positions).T if mesh.normals is None else np.hstack([_bits(mesh.positions), _bits(mesh.normals)]).T
-    normal_id, n_normal = group_ids(*(np.ascontiguousarray(c) for c in cols))
+    cols = bits(mesh.positions).T if mesh.normals is None else np.hstack([bits(mesh.positions), bits(mesh.normals)]).T
+    normal_id, n_normal, _ = group_rows(*(np.ascontiguousarray(c) for c in cols))
     corner_src = mesh.indices.ravel()
     corner_lay = layout.indices.ravel()
     key = corner_lay * n_normal + normal_id[corner_src]
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    _, first, inverse = unique(key, consume=True)
     uv = layout.uv[corner_lay[first]]
     vmapping = corner_src[first]
     stats = {**layout.stats, "n_split_vertices": int(len(uv) - len(np.unique(corner_src))),

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-_MIX = np.uint64(0x9E3779B97F4A7C15)  # golden-ratio odd constant for a cheap multiplicative hash
+from texprep.geometry.rows import bits, group_rows, stable_order
 
 
 class UVTopology(NamedTuple):
@@ -24,82 +24,10 @@ class UVTopology(NamedTuple):
     seam_b: np.ndarray
 
 
-def _bits(x: np.ndarray) -> np.ndarray:
-    """Float64 bit patterns as int64, with -0.0 folded onto +0.0 so equal values match."""
-    return np.ascontiguousarray(x + 0.0, dtype=np.float64).view(np.int64)
-
-
-def _sort_with_index(key: np.ndarray, bits: int, consume: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
-    """Stable argsort of non-negative int64 ``key`` (< 2**bits) as (order, key[order]).
-
-    Packs each key with its index into one int64 and sorts the values (SIMD np.sort is several
-    times faster than argsort); None when the pair does not fit in 63 bits. ``consume``: pack
-    in ``key`` itself (one array less to allocate; the caller's key is gone).
-    """
-    nb = max(1, (len(key) - 1).bit_length())
-    if bits + nb > 63:
-        return None
-    if consume:
-        packed = key
-        packed <<= nb
-    else:
-        packed = key << nb
-    packed |= np.arange(len(key), dtype=np.int64)
-    packed.sort()
-    order = packed & ((1 << nb) - 1)
-    packed >>= nb
-    return order, packed
-
-
-def group_ids(*cols: np.ndarray) -> tuple[np.ndarray, int]:
-    """Dense ids of equal rows over int64 columns: sort a hash, verify only the duplicates.
-
-    Ids are the rank of each row's hash among the distinct hashes (exact grouping on a
-    collision).
-    """
-    n = len(cols[0])
-    h = np.zeros(n, dtype=np.uint64)
-    with np.errstate(over="ignore"):
-        for c in cols:
-            h ^= c.view(np.uint64)
-            h *= _MIX
-            h ^= h >> np.uint64(31)
-    # sort (top hash bits, index) packed in one word, then restore full-hash order where
-    # two rows share the top bits (rare: about n^2 / 2^(65 - log2 n) pairs)
-    nb = max(1, (n - 1).bit_length())
-    packed = (h >> np.uint64(nb)) << np.uint64(nb)
-    packed |= np.arange(n, dtype=np.uint64)
-    packed.sort()
-    order = (packed & np.uint64((1 << nb) - 1)).astype(np.int64)
-    hs = h[order]
-    top = packed >> np.uint64(nb)
-    tie = np.nonzero(top[1:] == top[:-1])[0]
-    if len(tie) and (hs[tie + 1] < hs[tie]).any():
-        m = np.unique(np.concatenate([tie, tie + 1]))  # whole runs of equal top bits
-        order[m] = order[m][np.lexsort((hs[m], top[m]))]
-        hs[m] = h[order[m]]
-    del packed, top
-    dup = np.nonzero(hs[1:] == hs[:-1])[0]
-    a, b = order[dup], order[dup + 1]
-    if all(np.array_equal(c[a], c[b]) for c in cols):
-        new = np.ones(n, dtype=np.int64)
-        new[0] = 0
-        new[dup + 1] = 0
-        ids = np.empty(n, dtype=np.int64)
-        ids[order] = np.cumsum(new)
-        return ids, int(ids.max()) + 1 if n else 0
-    order = np.lexsort(cols[::-1])  # hash collision: exact (slower) grouping
-    stacked = np.stack([c[order] for c in cols], axis=1)
-    new = np.r_[True, np.any(stacked[1:] != stacked[:-1], axis=1)]
-    ids = np.empty(n, dtype=np.int64)
-    ids[order] = np.cumsum(new) - 1
-    return ids, int(new.sum())
-
-
 def weld_positions(positions: np.ndarray) -> np.ndarray:
     """Position id per vertex: vertices with bit-equal coordinates share an id."""
-    b = _bits(positions)
-    return group_ids(b[:, 0], b[:, 1], b[:, 2])[0]
+    b = bits(positions)
+    return group_rows(b[:, 0], b[:, 1], b[:, 2]).ids
 
 
 def _next_corner(h: np.ndarray) -> np.ndarray:
@@ -125,16 +53,6 @@ def _pair_keys(a: np.ndarray, n_ids: int) -> tuple[np.ndarray, np.ndarray]:
     return key, same
 
 
-def _stable_order(key: np.ndarray, bits: int) -> tuple[np.ndarray, np.ndarray]:
-    """(order, key[order]) of a stable sort of non-negative ``key`` < 2**bits; ``key`` is
-    consumed."""
-    sorted_ = _sort_with_index(key, bits, consume=True)
-    if sorted_ is None:
-        order = np.argsort(key, kind="stable")
-        return order, key[order]
-    return sorted_
-
-
 def _seam_sides(h: np.ndarray, a: np.ndarray, b: np.ndarray, n_pos: int, uv_key: np.ndarray) -> np.ndarray:
     """The seam edges among half-edges ``h`` (every side of their edges), one half-edge each.
 
@@ -149,7 +67,7 @@ def _seam_sides(h: np.ndarray, a: np.ndarray, b: np.ndarray, n_pos: int, uv_key:
     collapsed = np.flatnonzero(a == b)
     if len(collapsed):  # an edge collapsed in 3D joins nothing: give each a unique key
         key[collapsed] = n_pos * n_pos + np.arange(len(collapsed))
-    order, ks = _stable_order(key, (n_pos * n_pos + len(collapsed)).bit_length())
+    order, ks = stable_order(key, (n_pos * n_pos + len(collapsed)).bit_length())
     same_key = ks[1:] == ks[:-1]
     triple = np.nonzero(same_key[1:] & same_key[:-1])[0]
     if len(triple):  # non-manifold: sort the sides of those edges by UV pair
@@ -201,8 +119,8 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     """
     n_faces = len(indices)
     n_half = 3 * n_faces
-    ub = _bits(uv)
-    uv_id, n_uv = group_ids(pos_id, ub[:, 0], ub[:, 1])
+    ub = bits(uv)
+    uv_id, n_uv, _ = group_rows(pos_id, ub[:, 0], ub[:, 1])
     del ub
     small = np.int32 if max(len(pos_id), n_uv, n_half) < 2**31 else np.int64  # halves traffic
     pos_id = pos_id.astype(small, copy=False)
@@ -226,7 +144,7 @@ def uv_topology(indices: np.ndarray, pos_id: np.ndarray, uv: np.ndarray) -> UVTo
     if len(collapsed):  # an edge collapsed in 3D joins nothing: give each a unique key
         key[collapsed] = n_uv * n_uv + np.arange(len(collapsed))
     # equal UV sides in half-edge order: consecutive ones are the same edge of two faces
-    order, ks = _stable_order(key, (n_uv * n_uv + len(collapsed)).bit_length())
+    order, ks = stable_order(key, (n_uv * n_uv + len(collapsed)).bit_length())
     del key
     same = ks[1:] == ks[:-1]
     del ks
@@ -273,8 +191,8 @@ def seam_vertex_count(positions: np.ndarray, uv: np.ndarray, indices: np.ndarray
         return 0
     if len(used) == len(positions):  # every vertex is used (the usual case): no copies
         used = slice(None)
-    pb, ub = _bits(np.asarray(positions)[used]), _bits(np.asarray(uv)[used])
-    point, n_points = group_ids(*(np.ascontiguousarray(c) for c in pb.T))
+    pb, ub = bits(np.asarray(positions)[used]), bits(np.asarray(uv)[used])
+    point, n_points, _ = group_rows(*(np.ascontiguousarray(c) for c in pb.T))
     # (point id, u, v) is distinct exactly where (position, u, v) is: 3 hashed columns, not 5
-    n_uv = group_ids(point, *(np.ascontiguousarray(c) for c in ub.T))[1]
+    n_uv = group_rows(point, *(np.ascontiguousarray(c) for c in ub.T)).count
     return int(n_uv - n_points)
