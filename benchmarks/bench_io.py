@@ -79,7 +79,8 @@ def build_big(folder: str | Path) -> dict[str, Path]:
     """The 1.1M-triangle bunny (subdivided twice, spherical UVs, smooth normals) as OBJ, PLY, glb."""
     import trimesh
 
-    from texprep.geometry.io import load_mesh, smooth_normals
+    from texprep.geometry.io import load_mesh
+    from texprep.geometry.normals import smooth_normals
     from texprep.gltf import write_glb
     from texprep.types import Asset, Mesh
 

@@ -269,24 +269,6 @@ def test_the_displaced_surface_measures_as_the_baked_one(baked, data_dir, tmp_pa
     assert changed  # in one case at least the stages split or merged vertices
 
 
-@pytest.mark.parametrize("block", [7, 1 << 14])
-def test_face_normals_in_blocks_are_the_cross_products(data_dir, monkeypatch, block):
-    """face_normals runs in blocks of faces: every block size gives np.cross's bits, float64 and
-    float32, on a mesh of more faces than one block holds."""
-    from texprep.geometry import subdivide as sub
-    from texprep.geometry.io import load_mesh
-
-    monkeypatch.setattr(sub, "NORMAL_BLOCK", block)
-    m = load_mesh(data_dir / "models/max-planck.obj")
-    assert m.n_faces > 1 << 14
-    for dt in (np.float64, np.float32):
-        p = m.positions.astype(dt)
-        t = p[m.indices]
-        want = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        got = sub.face_normals(p, m.indices)
-        assert got.dtype == dt and got.tobytes() == np.ascontiguousarray(want.T).tobytes()
-
-
 def test_dense_source_ids_group_as_np_unique_does():
     """weld by source_vertex skips np.unique's sort when the ids are 0..m-1, all present (as
     a subdivided mesh's are): the same unique values, first indices and inverse."""

@@ -7,7 +7,8 @@ import pytest
 import trimesh
 
 from texprep.errors import InputError
-from texprep.geometry.io import load_mesh, smooth_normals
+from texprep.geometry.io import load_mesh
+from texprep.geometry.normals import smooth_normals
 from texprep.geometry.validate import mesh_report
 
 

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry.subdivide import Subdivided, _edges, smooth_normals
+from texprep.geometry.normals import smooth_normals
+from texprep.geometry.subdivide import Subdivided, _edges
 
 DEFAULT_TEXELS_PER_VERTEX = 4.0  # auto level: about one vertex per 2x2 texels of the map
 

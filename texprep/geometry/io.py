@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError, TexprepError
-from texprep.geometry.validate import check_file_size, check_geometry, check_indices, face_cross
+from texprep.geometry.normals import smooth_normals
+from texprep.geometry.validate import check_file_size, check_geometry, check_indices
 from texprep.types import Mesh
 
 SUPPORTED = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -24,20 +25,6 @@ class _Part:
     faces: np.ndarray
     normals: np.ndarray | None
     uvs: np.ndarray | None
-
-
-def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (sum of face cross products); +Z where none is defined."""
-    top = float(np.abs(positions).max()) if len(positions) else 0.0
-    if top > 1e100 or 0 < top < 1e-100:  # normals ignore scale: keep the cross products finite
-        positions = positions / top
-    cross = face_cross(positions, faces)
-    n = len(positions)
-    acc = np.stack(
-        [np.bincount(faces.ravel(), np.repeat(cross[:, k], 3), minlength=n) for k in range(3)],
-        axis=1,
-    )
-    return _unit(acc, np.array([0.0, 0.0, 1.0]))
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:

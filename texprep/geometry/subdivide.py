@@ -149,45 +149,6 @@ def subdivide(s: Subdivided, levels: int, scheme: str = "midpoint") -> Subdivide
     return s
 
 
-NORMAL_BLOCK = 1 << 14  # faces per block of face_normals (elementwise: the same bits in any block)
-
-
-def face_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted (unnormalised: length = 2 x area) face normals, (3, F) component-major.
-
-    Gathering one coordinate at a time from contiguous columns is about twice as fast as
-    ``np.cross`` on (F, 3) rows for the million-face meshes a bake makes.
-    """
-    pt = np.ascontiguousarray(pos.T)
-    ft = np.ascontiguousarray(faces.T)
-    out = np.empty((3, len(ft[0])), dtype=np.result_type(pt.dtype, np.float32))
-    for lo in range(0, len(ft[0]), NORMAL_BLOCK):  # blocks: the temporaries stay in cache (1.5-2x)
-        f = ft[:, lo : lo + NORMAL_BLOCK]
-        p0 = [pt[c].take(f[0]) for c in range(3)]
-        e1 = [pt[c].take(f[1]) - p0[c] for c in range(3)]
-        e2 = [pt[c].take(f[2]) - p0[c] for c in range(3)]
-        o = out[:, lo : lo + NORMAL_BLOCK]
-        np.subtract(e1[1] * e2[2], e1[2] * e2[1], out=o[0])
-        np.subtract(e1[2] * e2[0], e1[0] * e2[2], out=o[1])
-        np.subtract(e1[0] * e2[1], e1[1] * e2[0], out=o[2])
-    return out
-
-
-def smooth_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Unit area-weighted vertex normals on welded topology (a lone vertex gets +z)."""
-    fn = face_normals(pos, faces)
-    corners = np.ascontiguousarray(faces.T).ravel()  # corner-major: corner k of every face
-    out = np.empty((len(pos), 3))
-    for c in range(3):
-        out[:, c] = np.bincount(corners, np.tile(fn[c], 3), minlength=len(pos))
-    length = np.sqrt(np.einsum("ij,ij->i", out, out))
-    bad = length < 1e-300
-    out[bad] = (0.0, 0.0, 1.0)
-    length[bad] = 1.0
-    out /= length[:, None]
-    return out
-
-
 def boundary_edges(faces: np.ndarray, n: int) -> int:
     """Edges used by exactly one face (0 on a closed surface)."""
     _, slot_edge = _edges(faces, n)

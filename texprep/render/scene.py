@@ -83,7 +83,7 @@ class Prepared:
 
 def prepare(mesh: Mesh) -> Prepared:
     """Centre and scale ``mesh`` into the unit sphere; fill missing normals (smooth)."""
-    from texprep.geometry.io import smooth_normals
+    from texprep.geometry.normals import smooth_normals
 
     if mesh.n_faces == 0:
         raise InputError("the model has no triangles to draw", mesh.name)
@@ -303,7 +303,7 @@ def with_tangents(asset: Asset) -> Asset:
         return asset
 
     def build():
-        from texprep.geometry.io import smooth_normals
+        from texprep.geometry.normals import smooth_normals
         from texprep.geometry.tangents import compute_tangents
 
         normals = mesh.normals if mesh.normals is not None else smooth_normals(mesh.positions, mesh.indices)

@@ -29,7 +29,7 @@ def _png(image: np.ndarray) -> bytes:
 
 def _mesh(measured, name: str):
     """The cell's unwrapped mesh, with normals welded across UV seams (no shading creases)."""
-    from texprep.geometry.io import smooth_normals
+    from texprep.geometry.normals import smooth_normals
     from texprep.types import Mesh
 
     ids = measured.position_ids

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from texprep.geometry.io import smooth_normals
+from texprep.geometry.normals import smooth_normals
 from texprep.types import Mesh
 
 # trimesh.creation builds along +Z; this turns +Z into +Y (glTF up)

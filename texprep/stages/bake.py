@@ -60,6 +60,7 @@ def subdivide(asset: Asset | None, options: SubdivideOptions, ctx: RunContext) -
     """Split each face into 4 per level (Loop or midpoint) on welded positions, UVs per corner."""
     from texprep.geometry import displace as disp
     from texprep.geometry import subdivide as sub
+    from texprep.geometry.normals import smooth_normals
 
     need_mesh(asset, "subdivide")
     if asset.mesh.uvs is None:
@@ -90,7 +91,7 @@ def subdivide(asset: Asset | None, options: SubdivideOptions, ctx: RunContext) -
     except InputError as exc:
         raise InputError(exc.message, _label(asset)) from None
     info.update(level=level, faces=len(out.faces), welded_vertices=len(out.positions))
-    mesh = out.mesh(asset.mesh.name, normals=sub.smooth_normals(out.positions, out.faces) if options.normals else None)
+    mesh = out.mesh(asset.mesh.name, normals=smooth_normals(out.positions, out.faces) if options.normals else None)
     return asset.replace(mesh=mesh, uv_layout=None, meta={"subdivide": info, "source_vertex": mesh.source_vertex})
 
 
@@ -157,6 +158,7 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
     """Move welded vertices along smooth normals by (h - midlevel) * scale; new normals."""
     from texprep.geometry import displace as disp
     from texprep.geometry import subdivide as sub
+    from texprep.geometry.normals import smooth_normals
 
     need_mesh(asset, "displace")
     welded = sub.weld(asset.mesh, options.weld)
@@ -165,7 +167,7 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
     if dmap is None or dmap.path is None:
         name = asset.material.name if asset.material is not None else "the model"
         notes.append(f"note: {name} has no displacement map: baked without displacing")
-        normals = sub.smooth_normals(welded.positions, welded.faces)
+        normals = smooth_normals(welded.positions, welded.faces)
         mesh = welded.mesh(asset.mesh.name, normals=normals)
         return asset.replace(mesh=mesh, meta={"notes": tuple(notes), "displacement": None, "bake_error": None,
                                               "source_vertex": mesh.source_vertex})
@@ -200,13 +202,14 @@ def bake_reference(before: Asset, weld: str = "source"):
     so a job can compute it while displace runs; None without a displacement map."""
     from texprep.geometry import displace as disp
     from texprep.geometry import subdivide as sub
+    from texprep.geometry.normals import smooth_normals
 
     dmap = before.material.get("displacement") if before.material is not None else None
     if dmap is None or dmap.path is None:
         return None
     welded = sub.weld(before.mesh, weld)
     height = disp.load_height(dmap.path)
-    normals = sub.smooth_normals(welded.positions, welded.faces)
+    normals = smooth_normals(welded.positions, welded.faces)
     return welded, height, weld, disp.error_reference(welded, normals, height)
 
 
