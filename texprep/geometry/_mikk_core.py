@@ -37,7 +37,7 @@ def _project32(v: np.ndarray, n: np.ndarray, negate: bool = False) -> np.ndarray
 def _safe_normalize(v: np.ndarray) -> np.ndarray:
     """Rows of (G, 3) normalised where C's VNotZero holds, else left as they are."""
     big = np.abs(v) > FLT_MIN
-    nz = big[:, 0] | big[:, 1] | big[:, 2]  # any(1) over 3 columns is 3x slower
+    nz = big[:, 0] | big[:, 1] | big[:, 2]  # any(1) over 3 columns is slower
     length = np.sqrt(np.einsum("ij,ij->i", v, v))
     return v / np.where(nz, length, 1.0)[:, None]  # v / 1.0 is v, bit for bit (NaN kept too)
 
@@ -63,7 +63,7 @@ def _face_pass(comps: np.ndarray, idx: np.ndarray):
         ic = idx_t[:, lo:hi]
         g = buf[:, :, : hi - lo]
         for k in range(8):
-            np.take(comps[k], ic, out=g[k], mode="clip")  # in range (checked): 1.5x "raise"'s speed
+            np.take(comps[k], ic, out=g[k], mode="clip")  # in range (checked): faster than "raise"
         p, n = g[0:3], g[3:6]  # (xyz, corner, face)
         info = tri_info(p, g[6:8])
         good[lo:hi], any_[lo:hi], orient[lo:hi] = info.good, info.any, info.orient

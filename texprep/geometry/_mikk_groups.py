@@ -76,10 +76,10 @@ def _packed_links(cw: np.ndarray, n_v: int, bits: int) -> tuple[np.ndarray, np.n
     """corner_links of all-good faces by one sort of (edge, slot, winding) packed in an int64.
 
     The keys are built a chunk of faces at a time and slots and windings are unpacked only at
-    the pairs: each full-size temporary costs its page faults (a few ms per 26 MB).
+    the pairs: each full-size temporary costs its page faults.
     """
     key = np.empty(cw.size, np.int64)
-    for lo in range(0, len(cw), EDGE_CHUNK):  # in cache: twice the speed of whole-array passes
+    for lo in range(0, len(cw), EDGE_CHUNK):  # in cache: faster than whole-array passes
         hi = min(lo + EDGE_CHUNK, len(cw))
         a, b = cw[lo:hi].ravel(), cw[lo:hi, [1, 2, 0]].ravel()
         k = key[3 * lo : 3 * hi]

@@ -101,7 +101,7 @@ class ChartMesh:
 
 
 def stable_argsort(key: np.ndarray) -> np.ndarray:
-    """``np.argsort(key, kind="stable")`` of integer keys >= 0, about 5x faster: each key made
+    """``np.argsort(key, kind="stable")`` of integer keys >= 0, faster: each key made
     unique by its index (key * n + i), so numpy's quicksort (SIMD sorting where the CPU has it)
     gives the same order. Keys too large for that fall back to the stable sort."""
     n = len(key)
@@ -111,7 +111,7 @@ def stable_argsort(key: np.ndarray) -> np.ndarray:
 
 
 def sorted_unique(x: np.ndarray) -> np.ndarray:
-    """``np.unique(x)`` of integers by a sort: numpy 2's hashing unique is 8-18x slower here."""
+    """``np.unique(x)`` of integers by a sort: numpy 2's hashing unique is slower here (docs/performance.md)."""
     s = np.sort(x)
     return s[np.r_[True, s[1:] != s[:-1]]] if len(s) else s
 

@@ -86,11 +86,11 @@ def _components(nbr: np.ndarray, symmetric: bool) -> tuple[int, np.ndarray]:
     """Connected components of the graph with three neighbour slots per node (``nbr``).
 
     A symmetric graph is its own transpose: scipy's undirected search then runs on it alone
-    (half the time of connected_components, which validates and transposes first). That
+    (faster than connected_components, which validates and transposes first). That
     routine is private, so the public call stays the fallback; the strong components of a
     symmetric graph would be the same but scipy 1.17's search for them hangs on parallel arcs.
     """
-    # scipy.sparse costs ~0.13 s to import: only here, not in the uv stage's seam count
+    # scipy.sparse is slow to import: only here, not in the uv stage's seam count
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 

@@ -213,7 +213,7 @@ def _singulars(pos: np.ndarray, idx: np.ndarray, tex: np.ndarray, texel_aspect: 
     in_unit = bool(tex.min() >= 0.0 and tex.max() <= 1.0)
     block = _Block(pos, tex, texel_aspect, value_range=not in_unit)
     area3d, area_raw, s1 = np.empty(n), np.empty(n), np.empty(n)
-    for lo in range(0, n, BLOCK):  # in blocks: 2x faster than whole arrays, and few fresh pages
+    for lo in range(0, n, BLOCK):  # in blocks: the temporaries stay in cache, and few fresh pages
         part = slice(lo, lo + BLOCK)
         area3d[part], area_raw[part], jac = block(corner[:, part])
         s1[part] = sigma1(jac)
