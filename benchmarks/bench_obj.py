@@ -3,8 +3,8 @@
 Grids of ~1.1M triangles as OBJ text in memory (disk speed does not count): ``f a b c``
 (positions only) and ``f a/a/a b/b/b c/c/c`` (with vt and vn), numbers written ``%.6f`` (what
 exporters write: the chunked path reads them as ints, exactly) or ``%.9g`` (np.fromstring). For
-each: ``read_obj`` (the chunked path, obj_stream.py), the general path on the same bytes
-(obj.py's whole-file parser, the peer) and trimesh's OBJ loader, best of ``--repeat``, run
+each: ``read_obj`` (the chunked path, obj/stream.py), the general path on the same bytes
+(obj/general.py's whole-file parser, the peer) and trimesh's OBJ loader, best of ``--repeat``, run
 alternately so both see the same load. Whole-file figures with memory: benchmarks/bench_io.py.
 
     .venv/bin/python benchmarks/bench_obj.py [--side 742] [--repeat 3]
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from timing import best_of
 
-from texprep.geometry import obj as objmod
+from texprep.geometry.obj import general as objmod
 from texprep.geometry.obj import read_obj
 
 
@@ -54,7 +54,7 @@ def main() -> None:
     path = Path("grid.obj")
     for attributes, fmt in ((False, "%.6f"), (True, "%.6f"), (True, "%.9g")):
         data = grid_obj(args.side, attributes, fmt)
-        chunked = objmod.read_obj(path, data)
+        chunked = read_obj(path, data)
         general = objmod._Parser(path, data).run()
         for name in ("positions", "faces", "uvs", "normals"):  # the same arrays, bit for bit
             a, b = getattr(chunked, name), getattr(general, name)

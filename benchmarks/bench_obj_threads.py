@@ -1,7 +1,7 @@
 """Benchmark: the chunked OBJ reader with two threads against itself with one (the peer).
 
 The file (default: the 1.1M-triangle bunny that benchmarks/bench_io.py builds, ``--keep DIR``
-there) is read with ``obj_stream.read_regular(path, threads=t)`` for t = 1 and 2, alternating,
+there) is read with ``obj.stream.read_regular(path, threads=t)`` for t = 1 and 2, alternating,
 best of ``--repeat`` each, with the command's small_pages; the arrays are compared bit for bit.
 Besides wall time it prints CPU time over wall time: 2.0 would be both cores busy all along,
 1.0 no overlap. The cores are shared with other work: only same-run ratios mean anything, and
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from texprep.cli import small_pages
-from texprep.geometry import obj_stream
+from texprep.geometry.obj import stream as obj_stream
 
 FIELDS = ("positions", "faces", "uvs", "normals", "face_line", "face_material", "face_group")
 

@@ -15,7 +15,7 @@ import pytest
 import trimesh
 
 from texprep.errors import InputError
-from texprep.geometry import obj as objmod
+from texprep.geometry.obj import general as objmod
 from texprep.geometry.obj import read_obj
 
 FIELDS = ("positions", "faces", "uvs", "normals", "face_line", "face_material", "face_group")

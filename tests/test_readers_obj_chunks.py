@@ -1,4 +1,4 @@
-"""The OBJ reader's chunked path (obj_stream.py) against its general path (obj.py).
+"""The OBJ reader's chunked path (obj/stream.py) against its general path (obj/general.py).
 
 Every feature, malformed and real file is read in chunks of many sizes (one line a chunk up to
 the default), so chunk edges fall inside every block, at kind changes, inside names lines and
@@ -21,10 +21,10 @@ import pytest
 from test_readers_obj import FEATURES, FIELDS, GRID, MALFORMED, NORMALS, QUADS, UVS, _faces
 
 from texprep.errors import InputError
-from texprep.geometry import obj as objmod
-from texprep.geometry import obj_stream
+from texprep.geometry.obj import general as objmod
 from texprep.geometry.obj import read_obj
-from texprep.geometry.obj_stream import read_regular
+from texprep.geometry.obj import stream as obj_stream
+from texprep.geometry.obj.stream import read_regular
 
 CHUNKS = (1, 7, 40, 333, obj_stream.CHUNK)  # 1: every line its own chunk
 THREADS = (1, 2)  # chunks parsed in this thread, and in two workers

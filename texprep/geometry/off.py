@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry.obj import _token_starts
+from texprep.geometry.obj.grammar import token_starts
 
 
 def read_off(path: str | Path, data: bytes | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -82,7 +82,7 @@ def _ragged(rows: list[tuple[int, bytes]], path: Path) -> tuple[np.ndarray, np.n
     """All numbers of ``rows`` (flat) and how many each row has."""
     text = b"\n".join(r[1] for r in rows) + b"\n"
     a = np.frombuffer(text, np.uint8)
-    counts = np.diff(np.searchsorted(_token_starts(a), np.flatnonzero(a == 10), side="right"), prepend=0)
+    counts = np.diff(np.searchsorted(token_starts(a), np.flatnonzero(a == 10), side="right"), prepend=0)
     try:
         values = np.fromstring(text, sep=" ")
     except ValueError:

@@ -8,7 +8,7 @@ end in one space. A chunk that is one run is proved so by its shape check alone 
 without its numbers' characters is the keyword and one space per number on every line); only
 a chunk where the kind changes has its lines classified. Anything else (a backslash, an
 indented statement, a line of another shape, an index out of range) returns None and read_obj
-reads the file with the general path (obj.py), which words every error: both give the same
+reads the file with the general path (general.py), which words every error: both give the same
 arrays (tests/test_readers_obj*.py).
 
 Numbers of one fixed decimal count (``%.6f``: what exporters write) are read as ints with the
@@ -34,28 +34,16 @@ from typing import NamedTuple
 import numpy as np
 
 from texprep.errors import InputError
-from texprep.geometry.obj import (
-    ObjMesh,
-    assemble,
-    corner_form,
-    name_entry,
-    names_per_triangle,
-    polygon_sizes,
-)
+from texprep.geometry.obj import grammar
+from texprep.geometry.obj.assemble import assemble
 
-CHUNK = 1 << 20  # bytes read at a time: bounds the text held; 1-2 MB measured fastest (cache)
-_NUMBER = b"0123456789.eE+-"  # the characters of a number as np.fromstring reads it
-_DIGITS = b"0123456789-"  # the characters of an index
+CHUNK = 1 << 20  # bytes read at a time: bounds the text held, and a chunk stays in cache
 _KEYWORDS_TO_SPACE = bytes.maketrans(b"vtn", b"   ")  # safe once the shape check passed
-_F_SLASH_TO_SPACE = bytes.maketrans(b"f/", b"  ")
-_WORDS = (b"v ", b"vt ", b"vn ", b"f ")
-_LEAST_KEEP = ((3, 3), (1, 2), (3, 3))  # numbers a v / vt / vn line needs, and keeps
-_WS = bytes.maketrans(b"\t\r\v\f", b"    ")
 _EXACT = 2**53  # ints below this are exact doubles
 THREADS = min(2, os.cpu_count() or 1)  # chunks parsed at once (numpy parses without the GIL)
 _AHEAD = 2  # chunks queued per worker: keeps it busy while this thread parses one
 _HELD = 8  # parsed chunks held at most before the oldest is waited for
-_MANY_RUNS = 256  # kind changes in one chunk past which a run's fixed cost (~14 us) dominates
+_MANY_RUNS = 256  # kind changes in one chunk past which a run's fixed cost dominates
 
 
 class _GiveUp(Exception):
@@ -68,7 +56,7 @@ def read_regular(
     size: int | None = None,
     chunk: int = CHUNK,
     threads: int | None = None,
-) -> ObjMesh | None:
+) -> grammar.ObjMesh | None:
     """The mesh of a regular OBJ file (or its bytes ``data``), read ``chunk`` bytes at a
     time; None when it is not regular. ``size``: the size the caller's check saw (a file that
     grows or shrinks while it is read is an InputError). ``threads`` parse chunks at once
@@ -145,14 +133,14 @@ def _pieces(path: Path, data: bytes | None, size: int | None, chunk: int):
 
 def _unsafe(text: bytes) -> bool:
     """A continuation (a backslash joins the next line) or a NUL (an error): the general path's.
-    Two memchr scans: a regular expression's character class took 7 ms a 1 MB chunk."""
+    Two memchr scans: faster than a regular expression's character class."""
     return b"\\" in text or b"\x00" in text
 
 
 def _first_kind(text: bytes) -> int:
     """Kind (0 v, 1 vt, 2 vn, 3 f) of the first line, -1 for any other line."""
-    for k, word in enumerate(_WORDS):
-        if text.startswith(word):
+    for k, word in enumerate(grammar.WORDS):
+        if text.startswith(word + b" "):
             return k
     return -1
 
@@ -198,7 +186,7 @@ def _parse(text: bytes, first: bool) -> _Parsed:
         raise _GiveUp
     if any(c in text for c in (b"\t", b"\r", b"\v", b"\f")):
         # as the general path: every such character a space; a CRLF's CR would only trail
-        text = text.replace(b"\r\n", b"\n").translate(_WS)
+        text = text.replace(b"\r\n", b"\n").translate(grammar.WS)
     k = _first_kind(text)
     run = _run(k, text, 0, 0, strict=False) if k >= 0 else None
     if run is not None:
@@ -221,16 +209,7 @@ def _classified(text: bytes) -> _Parsed:
     buf = np.frombuffer(text, np.uint8)
     ends = np.flatnonzero(buf == 10)
     starts = np.concatenate([[0], ends[:-1] + 1])
-    last = len(buf) - 1
-    c0 = buf[starts]
-    c1 = buf[np.minimum(starts + 1, last)]
-    c2 = buf[np.minimum(starts + 2, last)]
-    sep1, sep2 = c1 == 32, c2 == 32  # a statement without numbers is left to the general path
-    kind = np.full(len(starts), -1, np.int8)
-    kind[(c0 == 118) & sep1] = 0
-    kind[(c0 == 118) & (c1 == 116) & sep2] = 1
-    kind[(c0 == 118) & (c1 == 110) & sep2] = 2
-    kind[(c0 == 102) & sep1] = 3
+    kind, c0 = grammar.line_kinds(buf, starts, bare=False)  # a statement without numbers: the general path's
     brk = np.flatnonzero(np.diff(kind) != 0) + 1
     if len(brk) > _MANY_RUNS:
         raise _GiveUp  # many small objects: the general path reads each kind in one block
@@ -263,28 +242,24 @@ def _other(line: bytes):
         raise _GiveUp
     if line[:1] in (b"v", b"f") and line.split()[0] in (b"v", b"vt", b"vn", b"f"):
         raise _GiveUp  # a statement of no numbers ('v' alone): the general path words it
-    return name_entry(line)
+    return grammar.name_entry(line)
 
 
 def _floats(k: int, text: bytes, line: int, start: int) -> _Floats | None:
-    word = _WORDS[k][:-1]
-    least, keep = _LEAST_KEEP[k]
-    nl = text.find(b"\n")
+    word = grammar.WORDS[k]
+    least, keep = grammar.LEAST_KEEP[k]
+    shape = _shape(text)
+    if shape is None:
+        return None
+    nl, n, end = shape
     c = len(text[:nl].split()) - 1
     if c < least:
         return None
-    n = _lines(text)
-    end = _line_end(text, nl, n)
-    if end is None:
-        return None
     flat = _fixed_point(text, word, n, c, end)
     if flat is None:
-        if text.translate(None, _NUMBER) != (word + b" " * c + end) * n:
+        if text.translate(None, grammar.NUMBER) != (word + b" " * c + end) * n:
             return None
-        try:
-            flat = np.fromstring(text.translate(_KEYWORDS_TO_SPACE), sep=" ")
-        except ValueError:
-            raise _GiveUp from None
+        flat = grammar.tokens(text.translate(_KEYWORDS_TO_SPACE))
         if len(flat) != n * c:
             raise _GiveUp
     if c >= keep:
@@ -296,29 +271,14 @@ def _floats(k: int, text: bytes, line: int, start: int) -> _Floats | None:
 
 
 def _faces(text: bytes, line: int, start: int) -> _Faces | None:
-    nl = text.find(b"\n")
-    head = text[2:nl].split()
-    form = corner_form(head)
-    if form is None:
+    shape = _shape(text)
+    if shape is None:
         return None
-    n_slash, dbl, shape = form
-    n = _lines(text)
-    end = _line_end(text, nl, n)
-    if end is None:
+    nl, n, end = shape
+    got = grammar.regular_faces([text], text[2:nl].split(), n, end)
+    if got is None:
         return None
-    k = polygon_sizes(text.translate(None, _DIGITS), shape, len(head), n, end)
-    if k is None:
-        return None
-    total = int(k.sum())
-    if dbl and text.count(b"//") != total:
-        raise _GiveUp
-    per = 1 + n_slash - dbl
-    try:
-        ints = np.fromstring(text.translate(_F_SLASH_TO_SPACE), sep=" ", dtype=np.int64)
-    except ValueError:
-        raise _GiveUp from None
-    if len(ints) != total * per:
-        raise _GiveUp
+    k, ints, n_slash, dbl, per = got
     lo, hi = int(ints.min()), int(ints.max())
     if lo == 0 or hi >= 2**31 or lo <= -(2**31):
         raise _GiveUp  # index 0, or past any file the size limit allows (int32 would wrap it)
@@ -392,7 +352,7 @@ class _Reader:
         self.k.append(run.k)
         self.f_lines.append((self.line + run.line, len(run.k)))
 
-    def finish(self) -> ObjMesh | None:
+    def finish(self) -> grammar.ObjMesh | None:
         pos, vt, vn = (g.done(keep) for g, keep in zip(self.numbers, (3, 2, 3), strict=True))
         self.numbers.clear()
         if not len(pos) or not self.k:
@@ -416,7 +376,7 @@ class _Reader:
         return assemble(
             pos, vt, vn, idx, k,
             lambda: np.concatenate([np.arange(a, a + n) for a, n in runs]),
-            lambda tri_line: names_per_triangle(entries, tri_line), lambda line: line,
+            lambda tri_line: grammar.names_per_triangle(entries, tri_line), lambda line: line,
         )
 
 
@@ -454,8 +414,17 @@ class _Growing:
 
 
 def _lines(text: bytes) -> int:
-    """The newlines in ``text``: numpy counts 6x faster than bytes.count here, without the GIL."""
+    """The newlines in ``text``: numpy counts faster than bytes.count here, without the GIL."""
     return int(np.count_nonzero(np.frombuffer(text, np.uint8) == 10))
+
+
+def _shape(text: bytes) -> tuple[int, int, bytes] | None:
+    """(first newline, lines, how they end) of a run's ``text``; None if not every line ends
+    as the first (``_line_end``)."""
+    nl = text.find(b"\n")
+    n = _lines(text)
+    end = _line_end(text, nl, n)
+    return None if end is None else (nl, n, end)
 
 
 def _line_end(text: bytes, nl: int, n: int) -> bytes | None:
@@ -491,10 +460,7 @@ def _fixed_point(text: bytes, word: bytes, n: int, c: int, end: bytes = b"\n") -
         least = np.minimum(least[:-1], a[j + 1 :])
     if not ((least[dots] >= 48).all() and (a[dots + d + 1] <= 32).all()):
         return None
-    try:
-        ints = np.fromstring(text.translate(_KEYWORDS_TO_SPACE, b"."), sep=" ", dtype=np.int64)
-    except ValueError:  # a sign inside the digits before the point
-        return None
+    ints = grammar.tokens(text.translate(_KEYWORDS_TO_SPACE, b"."), np.int64)  # empty: a sign inside
     if len(ints) != n * c or ints.max() >= _EXACT or ints.min() <= -_EXACT:
         return None
     out = ints / float(10**d)
