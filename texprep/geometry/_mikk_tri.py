@@ -22,7 +22,7 @@ def weld_ids(cols: np.ndarray) -> np.ndarray:
     words = cols.view(np.uint32)
     if all_distinct(*words):  # the usual case: every vertex is its own id
         return np.arange(cols.shape[1], dtype=np.int64)
-    groups = group_rows(*words)
+    groups = group_rows(*words, first=True)
     return groups.first[groups.ids]
 
 

@@ -58,31 +58,32 @@ def stable_order(key: np.ndarray, key_bits: int) -> tuple[np.ndarray, np.ndarray
 
 class Unique(NamedTuple):
     """np.unique(key, return_index=True, return_inverse=True): sorted values, first index of
-    each, and each key's value id."""
+    each (None unless asked for), and each key's value id."""
 
     values: np.ndarray
-    first: np.ndarray
+    first: np.ndarray | None
     inverse: np.ndarray
 
 
-def unique(key: np.ndarray, key_bits: int | None = None, consume: bool = False) -> Unique:
+def unique(key: np.ndarray, key_bits: int | None = None, consume: bool = False, first: bool = False) -> Unique:
     """np.unique of non-negative int64 ``key`` (< 2**key_bits, default from its maximum) with
-    index and inverse, by one packed value sort; np.unique itself when the pair does not fit."""
+    inverse (and ``first`` index), by one packed value sort; np.unique itself when the pair does
+    not fit."""
     if key.dtype != np.int64:
         key, consume = key.astype(np.int64), True  # a copy of our own: the packing needs 64 bits
     if key_bits is None:
         key_bits = int(key.max()).bit_length() if len(key) else 0
     sorted_ = sort_with_index(key, key_bits, consume) if len(key) else None
     if sorted_ is None:
-        values, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-        return Unique(values, first, inverse.reshape(-1))
+        values, index, inverse = np.unique(key, return_index=True, return_inverse=True)
+        return Unique(values, index if first else None, inverse.reshape(-1))
     order, ks = sorted_
     new = np.empty(len(ks), bool)
     new[0] = True
     np.not_equal(ks[1:], ks[:-1], out=new[1:])
     inverse = np.empty(len(ks), np.int64)
     inverse[order] = np.cumsum(new) - 1
-    return Unique(ks[new], order[new], inverse)
+    return Unique(ks[new], order[new] if first else None, inverse)
 
 
 def row_hash(cols) -> np.ndarray:
@@ -98,19 +99,19 @@ def row_hash(cols) -> np.ndarray:
 
 class Groups(NamedTuple):
     """Equal rows: ``ids`` per row (dense, 0 .. count - 1, in the order of the rows' hashes),
-    ``count`` and the first (lowest) row of each group, by id."""
+    ``count`` and the first (lowest) row of each group, by id (None unless asked for)."""
 
     ids: np.ndarray
     count: int
-    first: np.ndarray
+    first: np.ndarray | None
 
 
-def group_rows(*cols: np.ndarray) -> Groups:
+def group_rows(*cols: np.ndarray, first: bool = False) -> Groups:
     """Groups of rows equal in every column (4- or 8-byte integers): sort a hash, verify only
     the duplicates; an exact lexsort grouping on a collision."""
     n = len(cols[0])
     if n == 0:
-        return Groups(np.zeros(0, np.int64), 0, np.zeros(0, np.int64))
+        return Groups(np.zeros(0, np.int64), 0, np.zeros(0, np.int64) if first else None)
     h = row_hash(cols)
     # sort (top hash bits, index) packed in one word, then restore full-hash order where
     # two rows share the top bits (rare: about n^2 / 2^(65 - log2 n) pairs)
@@ -129,17 +130,22 @@ def group_rows(*cols: np.ndarray) -> Groups:
     del packed, top
     dup = np.nonzero(hs[1:] == hs[:-1])[0]
     a, b = order[dup], order[dup + 1]
+    ids = np.empty(n, dtype=np.int64)
     if all(np.array_equal(c[a], c[b]) for c in cols):
-        new = np.ones(n, dtype=bool)
-        new[dup + 1] = False
+        step = np.ones(n, dtype=np.int64)  # 1 where a group starts, but 0 at row 0: ids from 0
+        step[0] = 0
+        step[dup + 1] = 0
+        ids[order] = np.cumsum(step)
+        count = n - len(dup)
+        starts = np.delete(np.arange(n), dup + 1) if first else None
     else:  # hash collision: exact (slower) grouping
         order = np.lexsort(cols[::-1])
         stacked = np.stack([c[order] for c in cols], axis=1)
         new = np.r_[True, np.any(stacked[1:] != stacked[:-1], axis=1)]
-    ids = np.empty(n, dtype=np.int64)
-    ids[order] = np.cumsum(new) - 1
-    first = order[new]
-    return Groups(ids, len(first), first)
+        ids[order] = np.cumsum(new) - 1
+        count = int(new.sum())
+        starts = np.flatnonzero(new) if first else None
+    return Groups(ids, count, None if starts is None else order[starts])
 
 
 def all_distinct(*cols: np.ndarray) -> bool:

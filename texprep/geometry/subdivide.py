@@ -160,7 +160,7 @@ def weld_vertices(mesh: Mesh) -> Mesh:
     cols = [mesh.positions, mesh.normals, mesh.uvs, mesh.uvs1, mesh.tangents]
     rows = np.ascontiguousarray(np.column_stack([c.astype(np.float32) for c in cols if c is not None]))
     words = rows.view(np.uint32)  # bit-identical rows: -0.0 and NaNs as written
-    inverse, _, first = group_rows(*(words[:, j] for j in range(words.shape[1])))
+    inverse, _, first = group_rows(*(words[:, j] for j in range(words.shape[1])), first=True)
     if len(first) == mesh.n_vertices:
         return mesh
     kept = np.sort(first)  # first copies in their original order: deterministic output

@@ -225,7 +225,7 @@ def _unweld(mesh: Mesh, layout: UVLayout) -> UVLayout:
     corner_src = mesh.indices.ravel()
     corner_lay = layout.indices.ravel()
     key = corner_lay * n_normal + normal_id[corner_src]
-    _, first, inverse = unique(key, consume=True)
+    _, first, inverse = unique(key, consume=True, first=True)
     uv = layout.uv[corner_lay[first]]
     vmapping = corner_src[first]
     stats = {**layout.stats, "n_split_vertices": int(len(uv) - len(np.unique(corner_src))),
