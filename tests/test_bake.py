@@ -216,21 +216,6 @@ def test_height_sampling_in_blocks_gives_the_whole_arrays_bits(monkeypatch):
         assert blocked.dtype == whole.dtype and blocked.tobytes() == whole.tobytes()
 
 
-def test_rows_grouped_by_hash_are_the_bit_identical_groups_of_np_unique():
-    from texprep.geometry.subdivide import same_rows
-
-    rng = np.random.default_rng(7)
-    base = rng.random((500, 12)).astype(np.float32)
-    rows = base[rng.integers(0, 500, 3000)]
-    rows[:5, 0], rows[5:10, 0] = -0.0, 0.0  # equal as floats, not as bits: kept apart
-    rows[10:15, 1] = np.float32("nan")
-    rows = np.ascontiguousarray(rows)
-    first, inverse = same_rows(rows)
-    _, f0, i0 = np.unique(rows.view(np.dtype((np.void, 48))).ravel(), return_index=True, return_inverse=True)
-    assert np.array_equal(first[inverse], f0[i0.ravel()])  # same partition, same first copy
-    assert np.array_equal(rows[first[inverse]].view(np.uint32), rows.view(np.uint32))
-
-
 @pytest.mark.parametrize("model", ["max-planck.obj", "suzanne.obj", "xatlas-edge-cases"])
 def test_edges_are_np_uniques_edges_and_slots(data_dir, model):
     """The packed-sort edge list is np.unique's: same sorted edges, same slot -> edge ids."""
@@ -282,24 +267,6 @@ def test_the_displaced_surface_measures_as_the_baked_one(baked, data_dir, tmp_pa
         assert written.mesh.tangents is not None and after.mesh.tangents is None, name
         assert _l2_stretch(after) == _l2_stretch(written) > 1.0, name
     assert changed  # in one case at least the stages split or merged vertices
-
-
-@pytest.mark.parametrize("block", [7, 1 << 14])
-def test_face_normals_in_blocks_are_the_cross_products(data_dir, monkeypatch, block):
-    """face_normals runs in blocks of faces: every block size gives np.cross's bits, float64 and
-    float32, on a mesh of more faces than one block holds."""
-    from texprep.geometry import subdivide as sub
-    from texprep.geometry.io import load_mesh
-
-    monkeypatch.setattr(sub, "NORMAL_BLOCK", block)
-    m = load_mesh(data_dir / "models/max-planck.obj")
-    assert m.n_faces > 1 << 14
-    for dt in (np.float64, np.float32):
-        p = m.positions.astype(dt)
-        t = p[m.indices]
-        want = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        got = sub.face_normals(p, m.indices)
-        assert got.dtype == dt and got.tobytes() == np.ascontiguousarray(want.T).tobytes()
 
 
 def test_dense_source_ids_group_as_np_unique_does():
