@@ -20,7 +20,6 @@ from texprep.errors import InputError
 
 DEFAULT_TEMPLATE = "{model}_{method}.glb"
 CACHE_NAME = ".texprep-cache"  # the default cache folder inside the output folder
-DEFAULT_TIMEOUT_S = 3600.0  # one native child (xatlas) may run an hour before it is killed
 
 
 def template_fields(template: str) -> tuple[str, ...]:
@@ -54,7 +53,7 @@ class RunContext:
     out_dir: Path | None = None
     name_template: str = DEFAULT_TEMPLATE
     isolate: bool = True
-    timeout: float | None = DEFAULT_TIMEOUT_S
+    timeout: float | None = None  # a native child's limit; None: isolate.child_timeout() (one default)
     cache_dir: Path | None = None
     overwrite: bool = False
     label: str | None = None  # names the job in errors, e.g. the model's file name
