@@ -22,6 +22,7 @@ from texprep import registry
 from texprep.batch.cell import Cell, RecipePlan
 from texprep.context import DEFAULT_TEMPLATE, RunContext
 from texprep.errors import InputError, kind_of
+from texprep.plain import plain
 
 TOP_KEYS = ("name", "description", "output", "template", "inputs", "matrix", "settings", "stage", "batch")
 INPUT_KINDS = ("model", "sample", "pack")  # files, embedded sample models, texture packs
@@ -438,7 +439,7 @@ def describe(plan: RecipePlan) -> str:
         for s in c.stages:
             defaults = registry.get(s.name).defaults()
             opts = ", ".join(f"{k}={v}" for k, v in s.as_dict().items()
-                             if v != registry.plain(defaults.get(k, object())))
+                             if v != plain(defaults.get(k, object())))
             lines.append(f"    {s.name}" + (f" ({opts})" if opts else ""))
         for p in c.outputs:
             lines.append(f"    -> {p}")

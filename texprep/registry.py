@@ -23,6 +23,7 @@ from typing import Any
 
 from texprep.context import RunContext
 from texprep.errors import InputError
+from texprep.plain import plain
 from texprep.types import Asset
 
 StageFn = Callable[[Any, Any, RunContext], Asset]  # (asset or None, options, ctx) -> Asset
@@ -133,17 +134,6 @@ class Stage:
         return f"{self.name}({opts})"
 
 
-def plain(value: Any) -> Any:
-    """Options (or any value) as JSON-ready data: dataclasses to dicts, tuples to lists, paths to str."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, Mapping):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if hasattr(value, "__fspath__"):
-        return str(value)
-    return value
 
 
 def make(name: str, options: Any = None, /, **kwargs: Any) -> Stage:

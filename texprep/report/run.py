@@ -23,6 +23,7 @@ import numpy as np
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.unwrap import METHODS, UnwrapOptions
+from texprep.plain import plain
 from texprep.report.best import (
     AS_IS,
     OVERLAP_RULES,
@@ -59,22 +60,6 @@ def parse_methods(methods: str | Sequence[str] | None) -> tuple[str, ...] | None
         raise InputError("methods is empty; give a comma list such as spherical,xatlas")
     return names
 
-
-def jsonable(value: Any) -> Any:
-    """Plain JSON types: numpy scalars become numbers, NaN and infinities become null."""
-    if isinstance(value, dict) or hasattr(value, "items"):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    if value is None or isinstance(value, str):
-        return value
-    return str(value)
 
 
 def _slug(name: str, taken: set[str]) -> str:
@@ -191,7 +176,7 @@ def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: flo
     try:
         base = UnwrapOptions(method="spherical" if method == AS_IS else method, tile_size=tile_size, texel_aspect=texel_aspect)
         measured = measure_method(mesh, method, base, ctx)
-        cell.update(status="ok", metrics=jsonable(measured.metrics))
+        cell.update(status="ok", metrics=plain(measured.metrics))
     except Exception as exc:  # an xatlas crash or a degenerate model fails this cell only
         cell["error"] = error_text(exc)
         cell["error_type"] = type(exc).__name__
@@ -239,7 +224,7 @@ def report_from_cells(
         out_cells, ok = [], {}
         for c in cells:
             cell: dict[str, Any] = {"method": c.method, "status": "ok" if c.metrics is not None else "error",
-                                    "metrics": None if c.metrics is None else jsonable(c.metrics),
+                                    "metrics": None if c.metrics is None else plain(c.metrics),
                                     "error": None if c.metrics is not None else (c.error or "not run"), "images": {}}
             out_cells.append(cell)
             if c.metrics is not None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from texprep.context import RunContext, template_fields
 from texprep.errors import InputError
+from texprep.plain import plain
 from texprep.registry import register
 from texprep.stages.checks import need_mesh, one_of
 from texprep.types import Asset
@@ -46,17 +47,6 @@ def _outputs(options: MetricsOptions, ctx: RunContext) -> tuple[Path, ...]:
     return () if options.file is None else (ctx.output_path(options.file),)
 
 
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None  # JSON has no inf / nan
-    return value
-
 
 @register("metrics", MetricsOptions, outputs=_outputs)
 def metrics(asset: Asset | None, options: MetricsOptions, ctx: RunContext) -> Asset:
@@ -78,7 +68,7 @@ def metrics(asset: Asset | None, options: MetricsOptions, ctx: RunContext) -> As
         from texprep.metrics.overlap import uv_overlap
 
         raw["uv_overlap"] = uv_overlap(mesh.uvs, mesh.indices)
-    result = _plain(raw)
+    result = plain(raw)
     meta: dict[str, Any] = {"metrics": result}
     if options.file is not None:
         from texprep.atomic import write_text

@@ -18,7 +18,8 @@ from texprep.errors import InputError
 from texprep.geometry.atlas import AtlasOptions
 from texprep.geometry.unwrap import AXES, METHODS
 from texprep.geometry.xatlas_unwrap import XatlasOptions
-from texprep.registry import plain, register
+from texprep.plain import plain
+from texprep.registry import register
 from texprep.stages.checks import need_mesh, one_of, positive
 from texprep.types import Asset, Mesh, UVLayout
 
