@@ -67,3 +67,16 @@ def require(module: str, extra: str):
         return importlib.import_module(module)
     except ImportError as exc:  # pragma: no cover - exercised only without the extra
         raise MissingExtra(module, extra) from exc
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as the one line texprep shows everywhere (the CLI, run.json, the viewer): a
+    TexprepError's own text (it names the file), an OSError's file and reason (the environment,
+    not a bug), else ``internal: Type: text``."""
+    if isinstance(exc, TexprepError):
+        return str(exc)
+    if isinstance(exc, OSError):
+        reason = exc.strerror or " ".join(str(exc).split())
+        return f"{exc.filename}: {reason}" if exc.filename else reason
+    text = " ".join(str(exc).split())  # one line even for a multi-line message
+    return f"internal: {type(exc).__name__}{': ' + text if text else ''}"

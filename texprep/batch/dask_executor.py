@@ -21,9 +21,9 @@ from texprep import __version__
 from texprep.batch.cell import Cell
 from texprep.batch.dask_handshake import CONNECT_TIMEOUT_S, bounded, check_address, probe
 from texprep.batch.executor import OnDone, default_workers, failed_record, input_bytes
-from texprep.batch.worker import one_line, run_cell_checked, shippable
+from texprep.batch.worker import run_cell_checked, shippable
 from texprep.context import RunContext
-from texprep.errors import InputError, require
+from texprep.errors import InputError, one_line, require
 from texprep.registry import Stage
 
 

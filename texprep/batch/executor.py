@@ -28,13 +28,12 @@ from texprep.batch.cell import Cell
 from texprep.batch.worker import (
     base_record,
     init_pool_worker,
-    one_line,
     pool_task,
     run_cell,
     shippable,
 )
 from texprep.context import RunContext
-from texprep.errors import TexprepError
+from texprep.errors import TexprepError, one_line
 
 OnDone = Callable[[int, dict[str, Any]], None]
 # what a forkserver imports once, so each worker forked from it starts warm (about 10 ms)

@@ -19,17 +19,10 @@ from texprep.batch.cell import Cell
 from texprep.batch.hashing import input_hashes
 from texprep.batch.records import describe_outputs, resume_key, stage_list
 from texprep.context import RunContext
-from texprep.errors import TexprepError
+from texprep.errors import TexprepError, one_line
 
 _PR_SET_PDEATHSIG = 1
 
-
-def one_line(exc: BaseException) -> str:
-    """An exception as the one line run.json and the CLI show."""
-    if isinstance(exc, TexprepError):
-        return str(exc)
-    text = " ".join(str(exc).split())
-    return f"internal: {type(exc).__name__}{': ' + text if text else ''}"
 
 
 def base_record(cell: Cell, out_dir: Any) -> dict[str, Any]:

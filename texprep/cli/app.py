@@ -12,7 +12,7 @@ import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
-from texprep.errors import TexprepError
+from texprep.errors import TexprepError, one_line
 
 _state = {"debug": False}
 
@@ -82,14 +82,12 @@ def handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         except OSError as exc:  # the environment (disk, permissions, names), not a bug: exit 2
             if _state["debug"]:
                 raise
-            where = f"{exc.filename}: " if exc.filename else ""
-            err_console.print(f"error: {where}{exc.strerror or exc}", markup=False)
+            err_console.print(f"error: {one_line(exc)}", markup=False)
             raise typer.Exit(2) from None
         except Exception as exc:  # an unexpected bug: still one line unless --debug
             if _state["debug"]:
                 raise
-            text = " ".join(str(exc).split())  # one line even for a multi-line message
-            err_console.print(f"error: internal: {type(exc).__name__}: {text} (rerun with --debug)", markup=False)
+            err_console.print(f"error: {one_line(exc)} (rerun with --debug)", markup=False)
             raise typer.Exit(1) from None
 
     return wrapper

@@ -14,6 +14,8 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
+from texprep.errors import one_line
+
 
 class Worker:
     """One daemon thread running submitted calls in order."""
@@ -49,18 +51,9 @@ class Job:
             return {"state": "running", "progress": self.progress[-1]}
         exc = self.future.exception()
         if exc is not None:
-            return {"state": "error", "error": error_line(exc)}
+            return {"state": "error", "error": one_line(exc)}
         return {"state": "ready", "result": self.future.result()}
 
-
-def error_line(exc: BaseException) -> str:
-    """One line: an InputError's own text (it names the file), else the exception's type and text."""
-    from texprep.errors import InputError
-
-    if isinstance(exc, InputError):
-        return str(exc).splitlines()[0] if str(exc) else "bad input"
-    text = str(exc).splitlines()[0] if str(exc) else ""
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _retry(job: Job) -> bool:

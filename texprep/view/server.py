@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, unquote, urlsplit
 
-from texprep.errors import InputError
+from texprep.errors import InputError, one_line
 from texprep.view.catalog import Catalog
-from texprep.view.jobs import Jobs, error_line
+from texprep.view.jobs import Jobs
 
 TYPES = {".js": "text/javascript", ".glsl": "text/plain", ".bin": "application/octet-stream",
          ".f32": "application/octet-stream", ".glb": "model/gltf-binary", ".json": "application/json"}
@@ -205,7 +205,7 @@ class Handler(BaseHTTPRequestHandler):
             if name == "screen":
                 return self._json(200, {"state": "ready", "result": self.app.screen(q)}, head)
         except (InputError, ValueError, TimeoutError) as exc:
-            return self._json(400, {"state": "error", "error": error_line(exc)}, head)
+            return self._json(400, {"state": "error", "error": one_line(exc)}, head)
         return self._not_found(head)
 
     def do_GET(self) -> None:  # noqa: N802  (the stdlib's names)
