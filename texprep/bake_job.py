@@ -11,7 +11,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from texprep import registry
 from texprep.context import RunContext
@@ -20,7 +20,10 @@ from texprep.geometry.unwrap import UnwrapOptions
 from texprep.select import uv_stage
 from texprep.stages.bake import bake_error_against, bake_reference
 from texprep.types import Asset, Mesh
-from texprep.unwrap_job import literal, model_stages
+
+if TYPE_CHECKING:
+    from texprep.web.options import WebOptions
+from texprep.unwrap_job import export_stage, literal, model_stages, web_clause
 
 
 def geometry_stages(subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
@@ -62,12 +65,14 @@ def bake(
 def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None = None, method: str = "atlas",
                 subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
                 max_texture: int | None = 2048, texture_format: str | None = None,
-                texture_quality: int = 90, quantize: bool = True) -> list[registry.Stage]:
-    """The stage list of ``texprep bake`` (options checked now, before any I/O)."""
+                texture_quality: int = 90, quantize: bool = True, web: WebOptions | None = None,
+                ) -> list[registry.Stage]:
+    """The stage list of ``texprep bake`` (options checked now, before any I/O); it ends in
+    export.web instead of export.glb with ``web``."""
     stages = model_stages(model, UnwrapOptions(method=method), pack=pack, tile_size_given=False)
     stages += geometry_stages(subdivide, displace)
     stages.append(registry.make("textures", max_size=max_texture, format=texture_format, quality=texture_quality))
-    stages.append(registry.make("export.glb", name=literal(Path(out).name), quantize=quantize))
+    stages.append(export_stage(out, web, quantize=quantize))
     return stages
 
 
@@ -119,10 +124,12 @@ def bake_file(
     overwrite: bool = False,
     progress: Callable[[str], None] | None = None,
     ctx: RunContext | None = None,
+    web: WebOptions | None = None,
 ) -> dict[str, Any]:
     """Run ``bake_stages`` and write ``out``; return a summary (line, bake error, both L2 figures,
     quantization errors, counts). ``quantize``: KHR_mesh_quantization (docs/gltf.md). A raw pack
-    is ingested into ``ctx.cache_dir``, else the user cache (``user_cache``)."""
+    is ingested into ``ctx.cache_dir``, else the user cache (``user_cache``). ``web``: ``out`` is
+    the web-ready glb (export.web, docs/web.md), its figures in ``summary["web"]``."""
     from texprep.ownership import check_output_file
 
     model, out = Path(model), Path(out)
@@ -130,8 +137,8 @@ def bake_file(
         raise InputError("output must be a .glb file", out)
     stages = bake_stages(model, out, pack=pack, method=method, subdivide=subdivide, displace=displace,
                          max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
-                         quantize=quantize)
-    check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
+                         quantize=quantize, web=web)
+    check_output_file(out, stages[-1].name, inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-bake-") as tmp:
         cache = base.cache_dir or user_cache() or Path(tmp)
@@ -167,6 +174,7 @@ def bake_file(
         "l2_stretch": {"unwrap": l2_unwrap, "displaced": l2_displaced},
         "stages": [s.name for s in stages], "warnings": notes,
         "quantization": asset.meta.get("quantization"),
+        "web": asset.meta.get("web"),  # export.web's figures (texprep.web.run.optimize's stats)
     }
     error_text = (f"bake error RMS {err['rms']:.3g} ({err['rms_fraction']:.1%} of the amplitude), "
                   f"max {err['max']:.3g} ({err['max_fraction']:.1%})") if err else "not displaced"
@@ -174,7 +182,7 @@ def bake_file(
     summary["line"] = (f"{model.name} ({sub['faces_before']:,} tris) -> {out.name} ({mb:.1f} MB), "
                        f"{summary['method']}, level {sub['level']} {sub['scheme']}: {asset.mesh.n_faces:,} tris, "
                        f"{asset.mesh.n_vertices:,} vertices; {error_text}; L2 stretch {_fmt(l2_unwrap)} "
-                       f"(unwrap), {_fmt(l2_displaced)} (displaced surface)" + "".join(f"\n{n}" for n in notes))
+                       f"(unwrap), {_fmt(l2_displaced)} (displaced surface)" + web_clause(summary["web"]) + "".join(f"\n{n}" for n in notes))
     return summary
 
 

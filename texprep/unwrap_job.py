@@ -7,12 +7,13 @@ tangents -> export.glb``, the same list a recipe cell with those stages runs (sa
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import tempfile
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from texprep.errors import InputError
 from texprep.geometry.unwrap import AS_IS, UnwrapOptions
 from texprep.select import uv_stage  # noqa: F401  (also part of this module's API)
 from texprep.types import Asset, MaterialPack, Mesh
+
+if TYPE_CHECKING:
+    from texprep.web.options import WebOptions
 
 
 def unwrap(
@@ -62,13 +66,23 @@ def unwrap_stages(
     pack: str | Path | None = None,
     tile_size_given: bool = True,
     tangents: bool = True,
+    web: WebOptions | None = None,
 ) -> list[registry.Stage]:
-    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, tangents, export.glb."""
+    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, tangents, export.glb
+    (export.web with ``web``)."""
     stages = model_stages(model, options, pack=pack, tile_size_given=tile_size_given)
     if tangents:
         stages.append(registry.make("tangents"))
-    stages.append(registry.make("export.glb", name=literal(Path(out).name)))
+    stages.append(export_stage(out, web))
     return stages
+
+
+def export_stage(out: str | Path, web: WebOptions | None = None, **glb: Any) -> registry.Stage:
+    """The stage that writes ``out``: export.glb with ``glb``'s options, or export.web with ``web``'s."""
+    name = literal(Path(out).name)
+    if web is None:
+        return registry.make("export.glb", name=name, **glb)
+    return registry.make("export.web", name=name, **dataclasses.asdict(web))
 
 
 def model_stages(model: str | Path, options: UnwrapOptions, *, pack: str | Path | None = None,
@@ -117,6 +131,7 @@ def unwrap_file(
     overwrite: bool = False,
     ctx: RunContext | None = None,
     measure: str = "full",
+    web: WebOptions | None = None,
 ) -> dict[str, Any]:
     """Run ``unwrap_stages`` (load, unwrap with ``options``, write ``out``); return a summary.
 
@@ -125,7 +140,8 @@ def unwrap_file(
 
     ``ctx`` holds the run settings (isolation, timeout); its output folder and template are set
     from ``out``. An existing ``out`` is replaced only if it is texprep's unedited output or
-    ``overwrite`` is set, and never if it is ``model`` or ``pack`` (docs/safety.md).
+    ``overwrite`` is set, and never if it is ``model`` or ``pack`` (docs/safety.md). ``web``:
+    ``out`` is the web-ready glb (export.web, docs/web.md); its figures in ``summary["web"]``.
     """
     from texprep.ownership import check_output_file
 
@@ -135,8 +151,8 @@ def unwrap_file(
     if out.suffix.lower() != ".glb":
         raise InputError("output must be a .glb file", out)
     # before the work: never over an input, a user's file or an unwritable place (docs/safety.md)
-    check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
-    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents)
+    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents, web=web)
+    check_output_file(out, stages[-1].name, inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-") as tmp:  # pack ingest and source maps
         run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
@@ -169,6 +185,7 @@ def unwrap_file(
         "metrics": metrics,
         "stages": [s.name for s in stages],
         "warnings": [w for w in (warning, *notes) if w],
+        "web": asset.meta.get("web"),  # export.web's figures (texprep.web.run.optimize's stats)
     }
     method_text = asset.meta["method"]
     if options.method == "auto":
@@ -177,9 +194,23 @@ def unwrap_file(
         f"{model.name} ({_tris(asset.mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
         f"{method_text}, {summary['seam_vertices']} seam vertices"
         + (f"; {warning}" if warning else "")
+        + web_clause(summary["web"])
         + "".join(f"\n{n}" for n in notes)
     )
     return summary
+
+
+def web_clause(web: dict[str, Any] | None) -> str:
+    """The summary line's web part: what the web glb holds and how big its geometry is."""
+    if not web:
+        return ""
+    g, gb = web["geometry"], web["geometry_bytes"]
+    levels: dict[float, int] = {}
+    for level in web["lod"]:  # one entry per mesh and ratio
+        levels[level["ratio"]] = levels.get(level["ratio"], 0) + level["triangles"]
+    lods = f", LODs {' / '.join(_tris(n) for n in levels.values())}" if levels else ""
+    return (f"; web: {_tris(g['triangles'])}, geometry {_size(gb['compressed'])}, "
+            f"{len(web['textures'])} textures re-encoded{lods} ({', '.join(web['extensions']) or 'no extensions'})")
 
 
 def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: RunContext, what: str = "full"):

@@ -24,6 +24,8 @@ Examples:
   texprep bake sphere.ply --pack textures/denim_fabric --method spherical --subdivide 2 --scheme loop -o sphere.glb
 
   texprep bake bust.obj --pack out/wood --max-faces 500000 --displacement-scale 0.01 --texture-format webp --json
+
+  texprep bake spot.obj --pack textures/denim_fabric --web --textures avif --lod 0.5 -o out/spot.web.glb
 """
 
 
@@ -49,10 +51,14 @@ def bake(
     scale: float | None = typer.Option(None, "--displacement-scale", help="Model units per unit of height (default: manifest, else 2 percent of a tile)."),
     midlevel: float | None = typer.Option(None, "--midlevel", help="Height that stays in place, 0..1 (default: manifest, else 0.5)."),
     scale_with_repeat: bool = typer.Option(False, "--scale-with-repeat", help="Divide the scale by the projection's --repeat."),
-    max_texture: int = typer.Option(2048, "--max-texture", help="Longest texture side in pixels (larger maps are resized)."),
+    max_texture: int = flags.max_texture(2048, help="Longest texture side in pixels (larger maps are resized; the web output's too)."),
     texture_format: str | None = typer.Option(None, "--texture-format", help="png | jpeg | webp (EXT_texture_webp); default: as ingested."),
     texture_quality: int = typer.Option(90, "--texture-quality", help="jpeg / webp quality 1..100."),
-    quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents (docs/gltf.md)."),
+    quantize: bool = flags.quantize(True, help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents (docs/gltf.md; the web output's too)."),
+    web: bool = flags.web(),
+    meshopt: bool | None = flags.meshopt(),
+    textures: str | None = flags.textures(),
+    lod: str | None = flags.lod(),
     output: Path | None = flags.output(None, help="Output .glb (default: MODEL.baked.glb)."),
     overwrite: bool = flags.overwrite(help="Replace an existing output that is not texprep's own (never an input)."),
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
@@ -66,10 +72,14 @@ def bake(
         sub = {"level": _level(subdivide), "scheme": scheme, "max_faces": max_faces,
                "texels_per_vertex": texels_per_vertex}
         disp = {"scale": scale, "midlevel": midlevel, "scale_with_repeat": scale_with_repeat}
+    with flag_errors({**flags.WEB_FLAGS, **FLAGS}):  # --quantize / --max-texture are the glb's own too
+        web_opts = flags.web_options(web, own=False, meshopt=meshopt, quantize=quantize, textures=textures,
+                                     max_texture=max_texture, lod=lod)
     with console.status("baking", spinner="dots") as status, flag_errors(FLAGS):
         summary = bake_file(model, out, pack=pack, method=method, subdivide=sub, displace=disp,
                             max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
-                            quantize=quantize, overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext())
+                            quantize=quantize, overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext(),
+                            web=web_opts)
     if as_json:
         emit_json(summary)
         return

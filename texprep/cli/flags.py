@@ -69,3 +69,56 @@ def tile_size(help: str = "World units one texture tile covers (default: pack's 
 def method(default: str, help: str):  # noqa: A002
     """``--method/-m``: the UV method (texprep.geometry.unwrap.METHOD_CHOICES)."""
     return typer.Option(default, "--method", "-m", help=help)
+
+
+# --- the web output's flags (docs/web.md), shared by `texprep optimize` and the --web of
+# unwrap / bake / transfer; None = not given (the WebOptions default)
+
+WEB_FLAGS = {"meshopt": "--meshopt", "quantize": "--quantize", "textures": "--textures",
+             "max_texture": "--max-texture", "lod": "--lod"}
+
+
+def web(help: str = "Write the web-ready glb (stage export.web: meshopt, KHR_mesh_quantization, WebP; docs/web.md) as the output."):  # noqa: A002
+    """``--web``: end the stage list in export.web (every web option at its default)."""
+    return typer.Option(False, "--web", help=help)
+
+
+def meshopt(help: str = "Web output: EXT_meshopt_compression streams (meshoptimizer); default on."):  # noqa: A002
+    """``--meshopt/--no-meshopt``."""
+    return typer.Option(None, "--meshopt/--no-meshopt", help=help)
+
+
+def quantize(default: bool | None = None, help: str = "Web output: KHR_mesh_quantization (16-bit positions and UVs, 8-bit normals and tangents); default on."):  # noqa: A002
+    """``--quantize/--no-quantize``."""
+    return typer.Option(default, "--quantize/--no-quantize", help=help)
+
+
+def textures(help: str = "Web output's textures: webp (EXT_texture_webp) | avif (EXT_texture_avif) | png | keep; default webp."):  # noqa: A002
+    """``--textures``."""
+    return typer.Option(None, "--textures", help=help)
+
+
+def max_texture(default: int | None = None, help: str = "Web output: longest texture side in pixels (resized in linear light, power-of-two sides)."):  # noqa: A002
+    """``--max-texture``."""
+    return typer.Option(default, "--max-texture", help=help)
+
+
+def lod(help: str = "Web output: simplified levels as ratios of the triangles, e.g. 0.5,0.25 (MSFT_lod)."):  # noqa: A002
+    """``--lod``."""
+    return typer.Option(None, "--lod", help=help)
+
+
+def web_options(web: bool, *, own: bool = True, meshopt: bool | None = None, quantize: bool | None = None,
+                textures: str | None = None, max_texture: int | None = None, lod: str | None = None,
+                **more):
+    """The WebOptions the flags ask for, or None for no web output. A web-only flag given
+    (``meshopt``, ``textures``, ``lod``) turns the web output on as ``web`` does, and so do
+    ``quantize`` / ``max_texture`` where they are the web output's own (``own``; bake's are the
+    plain glb's too). ``more``: other WebOptions fields, as they are (``texprep optimize``)."""
+    from texprep.web.options import WebOptions, parse_lod
+
+    given = {k: v for k, v in {"meshopt": meshopt, "textures": textures, "lod": parse_lod(lod) or None,
+                               "quantize": quantize, "max_texture": max_texture}.items() if v is not None}
+    if not (web or {"meshopt", "textures", "lod"} & set(given) or (own and given)):
+        return None
+    return WebOptions(**given, **more)

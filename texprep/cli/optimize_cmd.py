@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 
@@ -29,29 +30,28 @@ Examples:
 def optimize(
     model: Path = typer.Argument(..., help="Input .glb or .gltf (its .bin and images next to it)."),
     output: Path = typer.Option(..., "--output", "-o", help="Output .glb (never the input)."),
-    meshopt: bool = typer.Option(True, "--meshopt/--no-meshopt", help="EXT_meshopt_compression streams (meshoptimizer)."),
+    meshopt: bool | None = flags.meshopt(help="EXT_meshopt_compression streams (meshoptimizer); default on."),
     fallback: bool = typer.Option(False, "--fallback", help="meshopt's fallback form: plain data kept, the extension only used."),
-    quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents."),
+    quantize: bool | None = flags.quantize(help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents; default on."),
     reorder: bool = typer.Option(True, "--reorder/--no-reorder", help="Vertex-cache and vertex-fetch order before encoding."),
     filters: bool = typer.Option(True, "--filters/--no-filters", help="Normals and tangents through meshopt's OCTAHEDRAL filter."),
     simplify_error: float = typer.Option(1e-4, "--simplify-error", help="Drop triangles while the surface moves less than this fraction of its extent; 0: keep all."),
-    textures: str = typer.Option("webp", "--textures", help="webp (EXT_texture_webp) | avif (EXT_texture_avif) | png | keep."),
+    textures: str | None = flags.textures(help="webp (EXT_texture_webp) | avif (EXT_texture_avif) | png | keep; default webp."),
     quality: int = typer.Option(80, "--quality", help="Lossy quality 1..100 of colour and data maps."),
     normal_quality: int = typer.Option(80, "--normal-quality", help="Quality 1..100 of normal maps; 0: lossless."),
-    max_texture: int | None = typer.Option(None, "--max-texture", help="Longest texture side in pixels (resized in linear light, power-of-two sides)."),
-    lod: str | None = typer.Option(None, "--lod", help="Simplified levels as ratios of the triangles, e.g. 0.5,0.25 (MSFT_lod)."),
+    max_texture: int | None = flags.max_texture(help="Longest texture side in pixels (resized in linear light, power-of-two sides)."),
+    lod: str | None = flags.lod(help="Simplified levels as ratios of the triangles, e.g. 0.5,0.25 (MSFT_lod)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output that is not texprep's own (never an input)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary (sizes, errors, LOD figures) as JSON."),
 ) -> None:
     """Rewrite MODEL as a web-ready .glb and print its size before and after."""
-    from texprep.web.options import WebOptions, parse_lod
     from texprep.web.run import optimize_file
 
-    with flag_errors(FLAGS):
-        options = WebOptions(meshopt=meshopt, fallback=fallback, quantize=quantize, reorder=reorder,
-                             filters=filters, simplify_error=simplify_error or None,
-                             textures=textures, quality=quality, normal_quality=normal_quality or None,
-                             max_texture=max_texture, lod=parse_lod(lod))
+    with flag_errors(FLAGS):  # the flags shared with unwrap / bake / transfer --web: texprep/cli/flags.py
+        options = flags.web_options(True, meshopt=meshopt, quantize=quantize, textures=textures,
+                                    max_texture=max_texture, lod=lod, fallback=fallback, reorder=reorder,
+                                    filters=filters, simplify_error=simplify_error or None, quality=quality,
+                                    normal_quality=normal_quality or None)
         summary = optimize_file(model, output, options, overwrite=overwrite)
     if as_json:
         emit_json(summary)

@@ -34,6 +34,8 @@ Examples:
   texprep unwrap bust.obj --method cylindrical --caps --tile-size 0.25 -o bust.glb
 
   texprep unwrap sphere.ply --method spherical --repeat 4 --pack out/metal_plate --json
+
+  texprep unwrap bust.obj --method atlas --pack out/metal_plate --web --lod 0.5,0.25 -o bust.web.glb
 """
 
 
@@ -86,15 +88,25 @@ def unwrap(
     uv_space: str = typer.Option("tiles", "--uv-space", help="atlas/xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
     no_tangents: bool = typer.Option(False, "--no-tangents", help="Skip MikkTSpace tangents."),
     report: bool = typer.Option(False, "--report", help="Also print the headline distortion numbers."),
+    web: bool = flags.web(),
+    meshopt: bool | None = flags.meshopt(),
+    quantize: bool | None = flags.quantize(),
+    textures: str | None = flags.textures(),
+    max_texture: int | None = flags.max_texture(),
+    lod: str | None = flags.lod(),
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
 ) -> None:
-    """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb."""
+    """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb
+    (with --web or any web flag: the web-ready .glb, docs/web.md)."""
     from texprep.context import RunContext
     from texprep.unwrap_job import unwrap_file
 
     with flag_errors(FLAGS):
         opts = _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
                         max_chart_area, xatlas_opt, uv_space, atlas_opt)
+    with flag_errors(flags.WEB_FLAGS):
+        web_opts = flags.web_options(web, meshopt=meshopt, quantize=quantize, textures=textures,
+                                     max_texture=max_texture, lod=lod)
     from texprep.unwrap_job import default_output
 
     out = output or default_output(model)
@@ -103,6 +115,7 @@ def unwrap(
             model, out, opts, pack=pack, tile_size_given=tile_size is not None, tangents=not no_tangents,
             progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
             measure="full" if as_json or report else "line",  # the plain line prints L2 and flips only
+            web=web_opts,
         )
     if as_json:
         emit_json(summary)

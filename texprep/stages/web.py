@@ -14,11 +14,17 @@ from texprep.types import Asset
 from texprep.web.options import WebOptions
 
 
+SOURCES = ("asset", "written")
+
+
 @dataclass(frozen=True)
 class WebExportOptions(WebOptions):
-    """WebOptions (docs/web.md) plus ``name``: a file-name template ending in .glb (None: the run's)."""
+    """WebOptions (docs/web.md) plus ``name``: a file-name template ending in .glb (None: the run's),
+    and ``source``: "asset" gathers the asset, "written" optimizes the .glb the stage before wrote
+    (``meta["glb"]``: bake.transfer's several materials are in its file, not in the Asset)."""
 
     name: str | None = None
+    source: str = "asset"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -26,6 +32,8 @@ class WebExportOptions(WebOptions):
             template_fields(self.name)
             if not self.name.lower().endswith(".glb"):
                 raise InputError(f"name must end in .glb, got {self.name!r}")
+        if self.source not in SOURCES:
+            raise InputError(f"source must be one of {', '.join(SOURCES)}, got {self.source!r}")
 
     def web(self) -> WebOptions:
         return WebOptions(**{f.name: getattr(self, f.name) for f in dataclasses.fields(WebOptions)})
@@ -47,11 +55,20 @@ def export_web(asset: Asset | None, options: WebExportOptions, ctx: RunContext) 
 
     need_mesh(asset, "export.web")
     (path,) = _outputs(options, ctx)
-    check_output_file(path, "export.web", overwrite=ctx.overwrite)
-    model = gather(asset, options.quantize)
+    written = asset.meta.get("glb") if options.source == "written" else None
+    if options.source == "written" and written is None:
+        raise InputError("export.web with source = \"written\" needs a stage before it that wrote a .glb")
+    check_output_file(path, "export.web", inputs=[written] if written else [], overwrite=ctx.overwrite)
+    if written:
+        from texprep.web.source import load_model
+
+        model = load_model(Path(written))
+    else:
+        model = gather(asset, options.quantize)
     web, stats = optimize(model, options.web())
     write_model(web, path, command="export.web")  # the stamp: texprep may replace it later, nothing else
-    if options.quantize:
+    stats["bytes"] = path.stat().st_size
+    if options.quantize and not written:
         stats["quantization"] = model.stats.get("quantization")
     meta = {"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path), "web": stats}
     return asset.replace(meta=meta)
