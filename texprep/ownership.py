@@ -300,7 +300,7 @@ def check_output_dir(
 # --- a stage list's outputs (the batch road and the Python API) ---------------------------------
 
 CACHE_MARK = ".texprep-cache.json"  # in a cache folder texprep made: proves it texprep's own
-GLB_WRITERS = ("export.glb",)  # stamps a recipe's .glb may carry and still be replaced
+GLB_WRITERS = ("export.glb", "export.web", "bake.transfer")  # stamps of the stages that write a .glb: a rerun may replace them
 FOREIGN = "exists and was not written by texprep; pass --overwrite"
 
 
