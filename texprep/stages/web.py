@@ -13,7 +13,6 @@ from texprep.stages.checks import need_mesh
 from texprep.types import Asset
 from texprep.web.options import WebOptions
 
-
 SOURCES = ("asset", "written")
 
 
@@ -51,7 +50,7 @@ def export_web(asset: Asset | None, options: WebExportOptions, ctx: RunContext) 
     """Gather the asset (quantized as texprep measures it), optimize it for the web and write it."""
     from texprep.gltf import gather, write_model
     from texprep.ownership import check_output_file
-    from texprep.web.run import optimize
+    from texprep.web.run import run_optimize, worker
 
     need_mesh(asset, "export.web")
     (path,) = _outputs(options, ctx)
@@ -59,13 +58,14 @@ def export_web(asset: Asset | None, options: WebExportOptions, ctx: RunContext) 
     if options.source == "written" and written is None:
         raise InputError("export.web with source = \"written\" needs a stage before it that wrote a .glb")
     check_output_file(path, "export.web", inputs=[written] if written else [], overwrite=ctx.overwrite)
-    if written:
-        from texprep.web.source import load_model
+    with worker(ctx.isolate, ctx.timeout) as child:  # meshoptimizer and the codecs in a child (docs/web.md)
+        if written:
+            from texprep.web.source import load_model
 
-        model = load_model(Path(written))
-    else:
-        model = gather(asset, options.quantize)
-    web, stats = optimize(model, options.web())
+            model = load_model(Path(written))
+        else:
+            model = gather(asset, options.quantize)
+        web, stats = run_optimize(child, model, options.web(), ctx.label or path.name)
     write_model(web, path, command="export.web")  # the stamp: texprep may replace it later, nothing else
     stats["bytes"] = path.stat().st_size
     if options.quantize and not written:

@@ -11,9 +11,11 @@ meshopt and lay the file out (texprep/web/layout.py).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -84,9 +86,36 @@ def optimize(model: GltfModel, options: WebOptions | None = None) -> tuple[GltfM
     return laid, stats
 
 
+WORKER_MODULE = "texprep.web.worker"  # what an isolated child imports while the parent reads
+
+
+@contextlib.contextmanager
+def worker(isolate: bool = True, timeout: float | None = None) -> Iterator[Any]:
+    """A texprep.isolate.Child started now (its start-up beside the caller's reading or
+    gathering), None when ``isolate`` is off; ``run_optimize`` makes its one call."""
+    if not isolate:
+        yield None
+        return
+    from texprep.isolate import Child
+
+    with Child(WORKER_MODULE, timeout=timeout) as child:
+        yield child
+
+
+def run_optimize(child: Any, model: GltfModel, options: WebOptions, label: str) -> tuple[GltfModel, dict[str, Any]]:
+    """``optimize`` in ``child`` (meshoptimizer's encoders and simplifier, Pillow's codecs: a
+    crash or hang there is one NativeCrash naming ``label``), or here when ``child`` is None."""
+    if child is None:
+        return optimize(model, options)
+    return child.call(optimize, model, options, label=f"web output of {label!r}")
+
+
 def optimize_file(src: str | Path, out: str | Path, options: WebOptions | None = None, *,
-                  overwrite: bool = False) -> dict[str, Any]:
-    """Read ``src`` (any .glb/.gltf), write its web version to ``out`` (.glb); return the summary."""
+                  overwrite: bool = False, isolate: bool = True, timeout: float | None = None) -> dict[str, Any]:
+    """Read ``src`` (any .glb/.gltf), write its web version to ``out`` (.glb); return the summary.
+
+    ``isolate``: the optimizing runs in a child process (texprep.isolate) bounded by ``timeout``
+    seconds (None: texprep.isolate.child_timeout())."""
     from texprep.errors import InputError
     from texprep.gltf import write_model
     from texprep.ownership import check_output_file
@@ -97,7 +126,8 @@ def optimize_file(src: str | Path, out: str | Path, options: WebOptions | None =
         raise InputError("output must be a .glb file", out)
     check_output_file(out, "optimize", inputs=[src], overwrite=overwrite)
     t = time.perf_counter()
-    web, stats = optimize(load_model(src), options)
+    with worker(isolate, timeout) as child:
+        web, stats = run_optimize(child, load_model(src), options or WebOptions(), src.name)
     write_model(web, out, command="optimize")
     stats["seconds"]["total"] = time.perf_counter() - t
     size_in, size_out = src.stat().st_size, out.stat().st_size
