@@ -22,7 +22,7 @@ from texprep.errors import InputError
 from texprep.ingest.channels import ARM_LAYOUT
 from texprep.ingest.imageio import ImageInfo
 
-OVERHEAD = 32 << 20  # plugins and thread pools loaded on first use: ~3 MiB measured, plus slack
+OVERHEAD = 32 << 20  # plugins and thread pools loaded on first use, plus allocator slack
 GUESS = "normal convention guess"  # decodes in plan_pack, before and apart from the writes
 _CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 WORKERS = min(2, _CORES)  # maps written at once (OIIO codes without the GIL): 2 cores' worth

@@ -12,7 +12,7 @@ ARM_LAYOUT = ("ao", "roughness", "metalness")  # R, G, B (glTF occlusion + metal
 ARM_DEFAULTS = {"ao": 1.0, "roughness": 1.0, "metalness": 0.0}  # glTF defaults when missing
 
 
-# round(v*255/65535) for every 16-bit v: a lookup holds no uint32 temporaries and is ~2x faster
+# round(v*255/65535) for every 16-bit v: a lookup holds no uint32 temporaries
 _U16_TO_U8 = ((np.arange(65536, dtype=np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
 
 
@@ -49,7 +49,7 @@ def resample(arr: np.ndarray, width: int, height: int) -> np.ndarray:
     buf.set_pixels(oiio.ROI(), src)
     roi = oiio.ROI(0, width, 0, height, 0, 1, 0, src.shape[2])
     if width * height > src.shape[1] * src.shape[0]:  # enlarging: the tent is plain bilinear
-        out = oiio.ImageBufAlgo.resample(buf, True, roi=roi)  # same result, 4x faster than resize
+        out = oiio.ImageBufAlgo.resample(buf, True, roi=roi)  # same result as resize, for less work
     else:
         out = oiio.ImageBufAlgo.resize(buf, filtername=RESAMPLE_FILTER, roi=roi)
     res = np.asarray(out.get_pixels(fmt)).reshape(height, width, src.shape[2])

@@ -183,7 +183,7 @@ def read(
 
     ``channels`` reads only the first that many (an ARM source needs channel 0 only, which
     saves memory); ``info`` still describes the whole file. The header checked is the one
-    decoded: one open of the file (a JPEG's costs milliseconds).
+    decoded: one open of the file (opening is a real share of a small decode).
     """
     path = Path(path)
     inp, info = _open(path, max_pixels)
