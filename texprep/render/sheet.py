@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 LABEL = 18  # pixels of the label strips
-PNG_LEVEL = 1  # zlib level of written PNGs: ~3x faster to encode than Pillow's 6, ~17 % larger
+PNG_LEVEL = 1  # zlib level of written PNGs: much faster to encode than Pillow's 6, a little larger
 
 
 def contact_sheet(cells: Mapping[tuple[str, str], np.ndarray | str], rows: Sequence[str], cols: Sequence[str],
