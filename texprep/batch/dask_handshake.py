@@ -2,7 +2,7 @@
 the scheduler's greeting before distributed reads a byte (docs/batch.md, "Dask details").
 
 distributed's own connect timeout covers the TCP connect, not what follows: a stopped scheduler
-or a silent server held ``run`` 150-500 s, and a length prefix from a foreign server (an HTTP
+or a silent server held ``run`` for minutes, and a length prefix from a foreign server (an HTTP
 reply read as 8 bytes, 2^62) made it allocate exabytes. Hence this hand-written probe of the
 one message every Dask server sends first.
 """

@@ -36,7 +36,7 @@ from texprep.context import RunContext
 from texprep.errors import TexprepError, one_line
 
 OnDone = Callable[[int, dict[str, Any]], None]
-# what a forkserver imports once, so each worker forked from it starts warm (about 10 ms)
+# what a forkserver imports once, so each worker forked from it starts warm
 PRELOAD = [
     "texprep.batch.worker", "texprep.stages", "texprep.geometry.io", "texprep.geometry.tangents",
     "texprep.gltf", "texprep.ingest", "trimesh", "PIL.Image",
@@ -68,7 +68,6 @@ def main_hidden() -> Iterator[None]:
 
 
 # one worker per core: BLAS/OpenMP threads inside each worker only spin against the others
-# (measured: pool 1.54x -> 1.73x the loop on 2 cores; the loop itself gains nothing from them)
 SINGLE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
