@@ -18,8 +18,7 @@ def one_blas_thread() -> None:
     """OpenBLAS on one thread for this process and its children, unless the user chose.
 
     texprep's work has no big matrix products; OpenBLAS's pool only spins: at load and after
-    each call its threads busy-wait on the other core. On 2 cores that was 0.4 s of CPU in the
-    bake and in the 1.1M unwrap, beside the work (docs/loading.md).
+    each call its threads busy-wait on the other core (docs/performance.md, "Loading").
     """
     if not any(v in os.environ for v in BLAS_THREAD_VARS):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"

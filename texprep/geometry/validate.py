@@ -101,7 +101,7 @@ def _any_usable(pos: np.ndarray, idx: np.ndarray) -> bool:
 
 
 def _diag2(pos: np.ndarray) -> float:
-    """Squared bounding-box diagonal: np.ptp(pos, axis=0), on contiguous columns (7x faster)."""
+    """Squared bounding-box diagonal: np.ptp(pos, axis=0), on contiguous columns (faster)."""
     if not len(pos):
         return 0.0
     cols = np.ascontiguousarray(np.asarray(pos).T)
