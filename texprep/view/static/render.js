@@ -8,7 +8,8 @@ const HEAT = ["stretch", "angle", "area"];
 const LIGHT = { dir: [-0.5, -1.0, -0.4], color: [1.0, 0.97, 0.92], intensity: 2.0 }; // scene.Light
 const SAMPLES = 4; // RenderOptions.samples
 const CHECKER_CELLS = 4.0;
-const MOTION_SCALE = 0.5; // a frame drawn while the mouse moves: half the canvas size
+const MOTION_SCALE = [0.25, 0.5]; // a frame drawn while the mouse moves: this much of the canvas size
+const MOTION_MS = [25, 45]; // motion frames come faster than the first: sharper; slower than the second: coarser
 const sources = {};
 
 export async function shaderText(name) {
@@ -55,7 +56,9 @@ export class Renderer {
     if (!gl.getExtension("EXT_color_buffer_float")) throw new Error("WebGL2 without EXT_color_buffer_float: cannot draw the G-buffer");
     this.floatLinear = !!gl.getExtension("OES_texture_float_linear");
     this.aniso = gl.getExtension("EXT_texture_filter_anisotropic");
-    this.programs = new Map();
+    this.parallel = gl.getExtension("KHR_parallel_shader_compile");
+    this.programs = new Map(); // variant -> Promise of its program
+    this.compiled = new Set(); // the programs linked so far (their vertex arrays name the asset's buffers)
     this.targets = new Map(); // size|emits|samples -> the frame's targets
     this.quad = gl.createBuffer();
     gl.bindBuffer(gl.ARRAY_BUFFER, this.quad);
@@ -64,31 +67,54 @@ export class Renderer {
     this.env = null;
   }
 
-  async program(vert, frag, defines = [], primitive = false) {
+  // one promise per variant, shared by every caller; with KHR_parallel_shader_compile the page
+  // goes on fetching while the GPU process compiles (status is read only once it is complete)
+  program(vert, frag, defines = [], primitive = false) {
     const key = `${vert}|${frag}|${defines.join(",")}|${primitive}`;
-    if (this.programs.has(key)) return this.programs.get(key);
+    if (!this.programs.has(key)) {
+      const p = this.compile(vert, frag, defines, primitive);
+      this.programs.set(key, p);
+      p.catch(() => this.programs.delete(key));
+    }
+    return this.programs.get(key);
+  }
+
+  async compile(vert, frag, defines, primitive) {
     const gl = this.gl;
     const [vs, fs, common] = await Promise.all([shaderText(vert), shaderText(frag), shaderText("common")]);
-    const compile = (type, src, name) => {
+    const shader = (type, src) => {
       const s = gl.createShader(type);
       gl.shaderSource(s, src);
       gl.compileShader(s);
-      if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(`${name}: ${gl.getShaderInfoLog(s)}`);
       return s;
     };
     const p = gl.createProgram();
-    gl.attachShader(p, compile(gl.VERTEX_SHADER, esSource(vs, { vertex: true, primitive }), vert));
-    gl.attachShader(p, compile(gl.FRAGMENT_SHADER, esSource(fs, { common, defines, primitive }), frag));
+    const shaders = [[shader(gl.VERTEX_SHADER, esSource(vs, { vertex: true, primitive })), vert],
+      [shader(gl.FRAGMENT_SHADER, esSource(fs, { common, defines, primitive })), frag]];
+    for (const [s] of shaders) gl.attachShader(p, s);
     gl.linkProgram(p);
-    if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error(`${vert} + ${frag}: ${gl.getProgramInfoLog(p)}`);
+    if (this.parallel) while (!gl.getProgramParameter(p, this.parallel.COMPLETION_STATUS_KHR)) await new Promise((r) => setTimeout(r, 4));
+    if (!gl.getProgramParameter(p, gl.LINK_STATUS)) {
+      for (const [s, name] of shaders) if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(`${name}: ${gl.getShaderInfoLog(s)}`);
+      throw new Error(`${vert} + ${frag}: ${gl.getProgramInfoLog(p)}`);
+    }
     const uniforms = {};
     for (let i = 0; i < gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS); i++) {
       const u = gl.getActiveUniform(p, i);
       uniforms[u.name.replace(/\[0\]$/, "")] = { loc: gl.getUniformLocation(p, u.name), type: u.type };
     }
     const prog = { p, uniforms, vaos: new Map() };
-    this.programs.set(key, prog);
+    this.compiled.add(prog);
     return prog;
+  }
+
+  // the programs a frame of `mode` needs for `scene` (started early: view.js calls it on scene.json)
+  programsFor(scene, mode) {
+    const emits = scene.parts.some((p) => p.emissive_f.some((c) => c !== 0));
+    const em = emits ? ["EMISSION"] : [];
+    if (mode !== "pbr") return Promise.all([this.program("mesh.vert", "surface.frag", [], true)]);
+    return Promise.all([...scene.parts.map((p) => this.program("mesh.vert", "gbuffer.frag", [...p.defines, ...em])),
+      this.program("quad.vert", "shade.frag", [...em, "BACKGROUND"])]);
   }
 
   set(prog, name, v) {
@@ -149,7 +175,7 @@ export class Renderer {
     return tex;
   }
 
-  // scene.json, mesh.bin and the maps' bitmaps (prepare.write_buffers)
+  // scene.json, mesh.bin, lod.bin and the maps' bitmaps (prepare.write_buffers)
   setAsset(a) {
     const gl = this.gl, s = a.scene;
     const verts = new Float32Array(a.mesh, 0, s.vertices * 12);
@@ -162,17 +188,26 @@ export class Renderer {
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, idx, gl.STATIC_DRAW);
     const maps = {};
     for (const [file, { bitmap, srgb }] of Object.entries(a.bitmaps)) maps[file] = this.mapTexture(bitmap, srgb);
-    let seams = null;
-    if (a.seams && a.seams.byteLength) {
-      seams = { ibo: gl.createBuffer(), count: a.seams.byteLength / 4 };
-      gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, seams.ibo);
-      gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint32Array(a.seams), gl.STATIC_DRAW);
-    }
     let lod = null; // the coarser faces of motion frames (prepare.motion_faces)
     if (a.lod && a.lod.byteLength) {
       lod = { ibo: gl.createBuffer(), count: a.lod.byteLength / 4 };
       gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, lod.ibo);
       gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint32Array(a.lod), gl.STATIC_DRAW);
+    }
+    if (this.asset) this.dropAsset();
+    this.asset = { scene: s, verts, idx, vbo, ibo, maps, seams: null, lod, faces: {}, extras: false, flat: null, vaos: [] };
+    for (const prog of this.compiled) prog.vaos.clear();
+  }
+
+  // the seam edges and per-face heat colours, which only seams and the heat maps need (fetched later)
+  addExtras(a) {
+    const gl = this.gl;
+    if (this.asset.extras) return;
+    let seams = null;
+    if (a.seams && a.seams.byteLength) {
+      seams = { ibo: gl.createBuffer(), count: a.seams.byteLength / 4 };
+      gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, seams.ibo);
+      gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint32Array(a.seams), gl.STATIC_DRAW);
     }
     const faces = {};
     for (const [metric, buf] of Object.entries(a.faces || {})) {
@@ -181,9 +216,7 @@ export class Renderer {
       px.set(new Float32Array(buf));
       faces[metric] = this.floatTexture(px, w, rows, 3, { filter: false });
     }
-    if (this.asset) this.dropAsset();
-    this.asset = { scene: s, verts, idx, vbo, ibo, maps, seams, lod, faces, flat: null, vaos: [] };
-    for (const prog of this.programs.values()) prog.vaos.clear();
+    Object.assign(this.asset, { seams, faces, extras: true });
   }
 
   dropAsset() {
@@ -241,17 +274,6 @@ export class Renderer {
     const gl = this.gl;
     const formats = [gl.SRGB8_ALPHA8, gl.RGBA16F, gl.RGBA8, ...(emits ? [gl.SRGB8_ALPHA8] : [])];
     const n = Math.min(...formats.map((f) => this.samples(f, wanted)));
-    const ms = gl.createFramebuffer();
-    gl.bindFramebuffer(gl.FRAMEBUFFER, ms);
-    const rb = (fmt, att) => {
-      const r = gl.createRenderbuffer();
-      gl.bindRenderbuffer(gl.RENDERBUFFER, r);
-      gl.renderbufferStorageMultisample(gl.RENDERBUFFER, n, fmt, size, size);
-      gl.framebufferRenderbuffer(gl.FRAMEBUFFER, att, gl.RENDERBUFFER, r);
-    };
-    formats.forEach((f, i) => rb(f, gl.COLOR_ATTACHMENT0 + i));
-    rb(gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT);
-    gl.drawBuffers(formats.map((_, i) => gl.COLOR_ATTACHMENT0 + i));
     const resolved = formats.map((f) => {
       const t = gl.createTexture();
       gl.bindTexture(gl.TEXTURE_2D, t);
@@ -263,6 +285,20 @@ export class Renderer {
       gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, t, 0);
       return { t, fb };
     });
+    const ms = gl.createFramebuffer();
+    gl.bindFramebuffer(gl.FRAMEBUFFER, ms);
+    const rb = (fmt, att) => {
+      const r = gl.createRenderbuffer();
+      gl.bindRenderbuffer(gl.RENDERBUFFER, r);
+      gl.renderbufferStorageMultisample(gl.RENDERBUFFER, n, fmt, size, size);
+      gl.framebufferRenderbuffer(gl.FRAMEBUFFER, att, gl.RENDERBUFFER, r);
+    };
+    // without MSAA (motion frames) the pass draws straight into the textures: no resolve blits
+    const direct = n === 0;
+    formats.forEach((f, i) => direct ? gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0 + i, gl.TEXTURE_2D, resolved[i].t, 0)
+      : rb(f, gl.COLOR_ATTACHMENT0 + i));
+    rb(gl.DEPTH_COMPONENT24, gl.DEPTH_ATTACHMENT);
+    gl.drawBuffers(formats.map((_, i) => gl.COLOR_ATTACHMENT0 + i));
     // the surface views: one RGBA8 target at the same MSAA (scene._targets)
     const sv = gl.createFramebuffer();
     gl.bindFramebuffer(gl.FRAMEBUFFER, sv);
@@ -281,7 +317,7 @@ export class Renderer {
     gl.bindFramebuffer(gl.FRAMEBUFFER, sr);
     gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, st, 0);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    const t = { key, ms, resolved, count: formats.length, surface: sv, surfaceResolved: sr, samples: n };
+    const t = { key, ms, resolved, direct, count: formats.length, surface: sv, surfaceResolved: sr, samples: n };
     this.targets.set(key, t);
     return t;
   }
@@ -300,14 +336,11 @@ export class Renderer {
     const emits = this.emits();
     // a frame while the mouse moves is drawn at half the size without MSAA (SwiftShader shades
     // every sample) and scaled up; the settled frame, and every URL state's, is texprep render's
-    const rs = state.moving ? Math.max(1, Math.round(size * MOTION_SCALE)) : size;
+    const rs = state.moving ? this.motionSize(size) : size;
     this.coarse = !!(state.moving && a.lod && a.scene.parts.length <= 1); // and a coarser mesh
     const t = this.gbuffer(rs, emits, state.moving ? 0 : SAMPLES);
     // compile first: a draw never waits half-way
-    const progs = state.mode === "pbr"
-      ? await Promise.all([...a.scene.parts.map((p) => this.program("mesh.vert", "gbuffer.frag", [...p.defines, ...(emits ? ["EMISSION"] : [])])),
-        this.program("quad.vert", "shade.frag", [...(emits ? ["EMISSION"] : []), "BACKGROUND"])])
-      : [await this.program("mesh.vert", "surface.frag", [], true)];
+    const progs = await this.programsFor(a.scene, state.mode);
     if (this.onCompiled) this.onCompiled();
     gl.viewport(0, 0, rs, rs);
     gl.enable(gl.DEPTH_TEST);
@@ -325,6 +358,21 @@ export class Renderer {
     gl.bindVertexArray(null);
     gl.disable(gl.CULL_FACE);
     gl.disable(gl.DEPTH_TEST);
+  }
+
+  // the motion frame's size, adapted to the time between motion frames (their pace: a frame is
+  // drawn per animation frame while dragging); a multiple of 16 so a few targets serve every scale
+  motionSize(size) {
+    const now = performance.now(), dt = now - (this.motionT || -1e9);
+    this.motionT = now;
+    if (this.motionScale === undefined) this.motionScale = MOTION_SCALE[1];
+    if (dt < 250) {
+      this.motionMs = this.motionMs === undefined ? dt : 0.7 * this.motionMs + 0.3 * dt;
+      if (this.motionMs > MOTION_MS[1]) this.motionScale = Math.max(MOTION_SCALE[0], this.motionScale * 0.85);
+      else if (this.motionMs < MOTION_MS[0]) this.motionScale = Math.min(MOTION_SCALE[1], this.motionScale * 1.1);
+    }
+    if (this.fixedMotionScale) this.motionScale = this.fixedMotionScale;
+    return Math.max(16, Math.round((size * this.motionScale) / 16) * 16);
   }
 
   bindMaps(prog, part, unit) {
@@ -386,7 +434,7 @@ export class Renderer {
     gl.disable(gl.DEPTH_TEST);
     // the MSAA resolve of every target (copy_framebuffer in deferred.render_pbr)
     gl.bindFramebuffer(gl.READ_FRAMEBUFFER, t.ms);
-    for (let i = 0; i < t.count; i++) {
+    for (let i = 0; i < t.count && !t.direct; i++) {
       gl.readBuffer(gl.COLOR_ATTACHMENT0 + i);
       gl.bindFramebuffer(gl.DRAW_FRAMEBUFFER, t.resolved[i].fb);
       gl.blitFramebuffer(0, 0, size, size, 0, 0, size, size, gl.COLOR_BUFFER_BIT, gl.NEAREST);

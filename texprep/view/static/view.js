@@ -90,29 +90,45 @@ function assetQuery(s, method) {
   return `model=${encodeURIComponent(s.model)}&pack=${encodeURIComponent(s.pack)}&method=${encodeURIComponent(method)}`;
 }
 
-async function loadAsset(s, method) {
+// the frame's data: scene.json, then (in parallel) mesh.bin, lod.bin and the maps; `early(scene)`
+// runs as soon as scene.json is in (the page starts compiling the programs while the rest arrives)
+async function loadAsset(s, method, early = null) {
   const key = assetQuery(s, method);
   if (!assetCache.has(key)) assetCache.set(key, (async () => {
     const base = await job(`/api/asset?${key}`, `${s.model} x ${method}`);
     const scene = await getJson(`${base}scene.json`);
+    if (early) early(scene);
     const files = {};
     for (const p of scene.parts) for (const m of Object.values(p.maps)) files[m.file] = m.srgb;
-    const [mesh, seams, lod, ...rest] = await Promise.all([getBuf(`${base}mesh.bin`), scene.seams ? getBuf(`${base}${scene.seams}`) : null,
-      scene.lod ? getBuf(`${base}${scene.lod.file}`) : null,
+    const [mesh, lod, ...maps] = await Promise.all([getBuf(`${base}mesh.bin`), scene.lod ? getBuf(`${base}${scene.lod.file}`) : null,
       ...Object.keys(files).map(async (f) => createImageBitmap(await (await fetch(`${base}${f}`)).blob(),
-        { imageOrientation: "flipY", premultiplyAlpha: "none", colorSpaceConversion: "none" })),
-      ...Object.values(scene.heat).map((h) => getBuf(`${base}${h.file}`))]);
+        { imageOrientation: "flipY", premultiplyAlpha: "none", colorSpaceConversion: "none" }))]);
     const bitmaps = {};
-    Object.keys(files).forEach((f, i) => { bitmaps[f] = { bitmap: rest[i], srgb: files[f] }; });
-    const faces = {};
-    Object.keys(scene.heat).forEach((m, i) => { faces[m] = rest[Object.keys(files).length + i]; });
+    Object.keys(files).forEach((f, i) => { bitmaps[f] = { bitmap: maps[i], srgb: files[f] }; });
     stamp("asset loaded");
-    return { base, scene, mesh, seams, lod, bitmaps, faces };
+    return { base, scene, mesh, lod, bitmaps, extras: null };
   })());
   const p = assetCache.get(key);
   p.catch(() => assetCache.delete(key));
   return p;
 }
+
+// seams.bin and the faces_*.bin heat colours: only the seams and heat-map modes draw them
+function loadExtras(asset) {
+  if (!asset.extras) {
+    const { base, scene } = asset, heat = Object.keys(scene.heat);
+    asset.extras = Promise.all([scene.seams ? getBuf(`${base}${scene.seams}`) : null,
+      ...heat.map((m) => getBuf(`${base}${scene.heat[m].file}`))]).then(([seams, ...bufs]) => {
+      const faces = {};
+      heat.forEach((m, i) => { faces[m] = bufs[i]; });
+      return { seams, faces };
+    });
+    asset.extras.catch(() => { asset.extras = null; });
+  }
+  return asset.extras;
+}
+
+const EXTRA_MODES = ["seams", "stretch", "angle", "area"];
 
 function finish() {
   for (const v of Object.values(views)) {
@@ -176,10 +192,13 @@ function screenFigures() {
 
 async function drawOne(id, method, gen) {
   const v = renderer(id);
-  const [asset, env] = await Promise.all([loadAsset(state, method), state.mode === "pbr" ? loadEnv(state.env) : null]);
+  const early = (scene) => v.renderer.programsFor(scene, state.mode).catch(() => {}); // draw reports a failure
+  const [asset, env] = await Promise.all([loadAsset(state, method, early), state.mode === "pbr" ? loadEnv(state.env) : null]);
+  const extras = EXTRA_MODES.includes(state.mode) ? await loadExtras(asset) : null;
   if (gen !== generation) return null;
   const key = assetQuery(state, method);
   if (v.assetKey !== key) { v.renderer.setAsset(asset); v.assetKey = key; }
+  if (extras) v.renderer.addExtras(extras);
   if (env && v.env !== state.env) { v.renderer.setEnv(env); v.env = state.env; }
   await v.renderer.draw(state);
   return asset;
@@ -260,6 +279,17 @@ function bindControls() {
   for (const id of ["view", "view2"]) bindOrbit($(id));
 }
 
+// pointer moves change the camera at once but draw at most once an animation frame (the latest state)
+let motionQueued = false;
+function motionFrame() {
+  if (motionQueued) return;
+  motionQueued = true;
+  requestAnimationFrame(() => {
+    motionQueued = false;
+    if (state.moving) redraw({ quick: true });
+  });
+}
+
 function bindOrbit(canvas) {
   let last = null;
   canvas.addEventListener("pointerdown", (e) => { last = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
@@ -280,7 +310,7 @@ function bindOrbit(canvas) {
       c.elevation = Math.max(-90, Math.min(90, c.elevation + dy * 0.5));
     }
     state.moving = true;
-    redraw({ quick: true });
+    motionFrame();
   });
   canvas.addEventListener("wheel", (e) => {
     e.preventDefault();
@@ -291,20 +321,28 @@ function bindOrbit(canvas) {
   }, { passive: false });
 }
 
-// the benchmark's orbit: n frames at stepped azimuths, each finished (readPixels) before the next;
-// moving: as while dragging (no MSAA)
-window.texprepOrbit = async (n = 60, moving = true) => {
-  const v = views.view, gl = v.renderer.gl, px = new Uint8Array(4);
+// the benchmark's orbit: n frames at stepped azimuths, one an animation frame as while dragging
+// (paced: false, each finished by a 1-pixel readPixels before the next); moving: false draws full
+// frames (MSAA, every face); scale: a fixed motion scale instead of the adaptive one.
+// Returns { fps, scale } (the motion scale at the end).
+window.texprepOrbit = async (n = 60, moving = true, { paced = true, scale = null } = {}) => {
+  const v = views.view, r = v.renderer, gl = r.gl, px = new Uint8Array(4);
   state.moving = moving;
-  await v.renderer.draw(state);
+  r.fixedMotionScale = scale;
+  await r.draw(state);
+  gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
   const t0 = performance.now();
   for (let i = 0; i < n; i++) {
+    if (paced) await new Promise((res) => requestAnimationFrame(res));
     state.camera.azimuth += 360 / n;
-    await v.renderer.draw(state);
-    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    await r.draw(state);
+    if (!paced) gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
   }
+  gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px); // the last frame is done, not only queued
+  const fps = (n * 1000) / (performance.now() - t0);
   state.moving = false;
-  return (n * 1000) / (performance.now() - t0);
+  r.fixedMotionScale = null;
+  return { fps, scale: r.motionScale };
 };
 
 window.texprepRenderer = () => views.view.renderer;
