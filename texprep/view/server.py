@@ -83,7 +83,7 @@ class App:
 
         def run(say):
             folder = prepare.prepare_asset(model, pack, method, self.root, say)
-            return {"url": f"/cache/assets/{folder.name}/", "folder": str(folder)}
+            return {"url": f"/cache/assets/{folder.name}/", "folder": str(folder), "doc": "scene.json"}
 
         return self.jobs.start(key, run)
 
@@ -94,7 +94,7 @@ class App:
 
         def run(say):
             folder = prepare.prepare_env(env, self.root, say)
-            return {"url": f"/cache/envs/{folder.name}/"}
+            return {"url": f"/cache/envs/{folder.name}/", "folder": str(folder), "doc": "env.json"}
 
         return self.jobs.start("env:" + prepare.env_key(env), run, gl=True)
 
@@ -227,9 +227,15 @@ class Handler(BaseHTTPRequestHandler):
 
 
 def _public(state: dict[str, Any]) -> dict[str, Any]:
-    """A job's state without server-side paths."""
+    """A job's state without server-side paths; a ready entry's scene.json / env.json rides along
+    (one round trip less before the page can fetch the buffers and compile its programs)."""
     if state.get("state") == "ready":
-        return {"state": "ready", "url": state["result"]["url"]}
+        result = state["result"]
+        try:
+            doc = json.loads((Path(result["folder"]) / result["doc"]).read_text())
+        except (OSError, ValueError):
+            doc = None
+        return {"state": "ready", "url": result["url"], "doc": doc}
     return state
 
 

@@ -66,18 +66,20 @@ async function getBuf(url) {
 async function job(url, what) {
   for (;;) {
     const doc = await getJson(`${url}&wait=2`);
-    if (doc.state === "ready") return doc.url;
+    if (doc.state === "ready") return doc;
     if (doc.state === "error") throw new Error(doc.error);
     $("status").textContent = `${what}: ${doc.progress}`;
   }
 }
 
-async function loadEnv(stem) {
+async function loadEnv(stem, issued = null) {
   if (!envCache.has(stem)) envCache.set(stem, (async () => {
-    const base = await job(`/api/env?env=${encodeURIComponent(stem)}`, `environment ${stem}`);
-    const doc = await getJson(`${base}env.json`);
-    const [bg, lut, ...spec] = await Promise.all([getBuf(`${base}bg.f32`), getBuf(`${base}lut.f32`),
+    const ready = await job(`/api/env?env=${encodeURIComponent(stem)}`, `environment ${stem}`), base = ready.url;
+    const doc = ready.doc || await getJson(`${base}env.json`);
+    const all = Promise.all([getBuf(`${base}bg.f32`), getBuf(`${base}lut.f32`),
       ...doc.specular.map((_, i) => getBuf(`${base}spec${i}.f32`))]);
+    if (issued) issued();
+    const [bg, lut, ...spec] = await all;
     stamp("env loaded");
     return { doc, bg: new Float32Array(bg), lut: new Float32Array(lut), spec: spec.map((b) => new Float32Array(b)) };
   })());
@@ -90,19 +92,20 @@ function assetQuery(s, method) {
   return `model=${encodeURIComponent(s.model)}&pack=${encodeURIComponent(s.pack)}&method=${encodeURIComponent(method)}`;
 }
 
-// the frame's data: scene.json, then (in parallel) mesh.bin, lod.bin and the maps; `early(scene)`
-// runs as soon as scene.json is in (the page starts compiling the programs while the rest arrives)
-async function loadAsset(s, method, early = null) {
+// the frame's data: scene.json, then (in parallel) mesh.bin, lod.bin and the maps; `issued(scene)`
+// is called once their requests are out (the page compiles its programs while they arrive)
+async function loadAsset(s, method, issued = null) {
   const key = assetQuery(s, method);
   if (!assetCache.has(key)) assetCache.set(key, (async () => {
-    const base = await job(`/api/asset?${key}`, `${s.model} x ${method}`);
-    const scene = await getJson(`${base}scene.json`);
-    if (early) early(scene);
+    const ready = await job(`/api/asset?${key}`, `${s.model} x ${method}`), base = ready.url;
+    const scene = ready.doc || await getJson(`${base}scene.json`);
     const files = {};
     for (const p of scene.parts) for (const m of Object.values(p.maps)) files[m.file] = m.srgb;
-    const [mesh, lod, ...maps] = await Promise.all([getBuf(`${base}mesh.bin`), scene.lod ? getBuf(`${base}${scene.lod.file}`) : null,
+    const all = Promise.all([getBuf(`${base}mesh.bin`), scene.lod ? getBuf(`${base}${scene.lod.file}`) : null,
       ...Object.keys(files).map(async (f) => createImageBitmap(await (await fetch(`${base}${f}`)).blob(),
         { imageOrientation: "flipY", premultiplyAlpha: "none", colorSpaceConversion: "none" }))]);
+    if (issued) issued(scene);
+    const [mesh, lod, ...maps] = await all;
     const bitmaps = {};
     Object.keys(files).forEach((f, i) => { bitmaps[f] = { bitmap: maps[i], srgb: files[f] }; });
     stamp("asset loaded");
@@ -207,9 +210,11 @@ async function drawOne(id, method, gen) {
 // draw the current state into both canvases; data-ready / data-error say how it went
 async function redraw({ quick = false } = {}) {
   const gen = ++generation;
-  root.removeAttribute("data-ready");
-  root.removeAttribute("data-error");
-  if (!quick) writeUrl();
+  if (!quick) { // a drag's frames leave the attributes alone; its last (full) frame sets them
+    root.removeAttribute("data-ready");
+    root.removeAttribute("data-error");
+    writeUrl();
+  }
   try {
     if (!window.texprepFirstPaintMs) { // the page's first frame: a quick one (as while dragging) first
       state.moving = true;
@@ -224,6 +229,7 @@ async function redraw({ quick = false } = {}) {
     if (state.split) jobs.push(drawOne("view2", state.split, gen));
     const [asset, second] = await Promise.all(jobs);
     if (gen !== generation || !asset) return;
+    if (quick) return; // a frame while dragging: the page around the canvas stays as it is (no relayout)
     $("caption").textContent = `${state.model} · ${state.method} · ${state.mode}`;
     $("caption2").textContent = state.split ? `${state.model} · ${state.split} · ${state.mode}` : "";
     $("glb").href = `${asset.base}${asset.scene.glb}`;
@@ -353,6 +359,15 @@ async function main() {
     for (const name of ["common", "mesh.vert", "gbuffer.frag", "quad.vert", "shade.frag", "surface.frag"]) shaderText(name);
     catalog = await getJson("/api/catalog");
     state = readUrl();
+    // the data's requests go out before the WebGL context is made (that blocks this thread for a
+    // while on SwiftShader); the programs compile (also blocking: no KHR_parallel_shader_compile
+    // there) once every buffer request is out, so the downloads overlap both
+    const first = { ...state };
+    const out = [new Promise((r) => loadAsset(first, first.method, r).catch(() => {})),
+      first.mode === "pbr" ? new Promise((r) => loadEnv(first.env, r).catch(() => {})) : null];
+    Promise.all(out).then(([scene]) => renderer("view").renderer.programsFor(scene, first.mode)).catch(() => {});
+    renderer("view");
+    stamp("context");
     syncControls();
     bindControls();
     await redraw();
