@@ -62,10 +62,14 @@ def bake(
 def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None = None, method: str = "atlas",
                 subdivide: dict[str, Any] | None = None, displace: dict[str, Any] | None = None,
                 max_texture: int | None = 2048, texture_format: str | None = None,
-                texture_quality: int = 90, quantize: bool = True) -> list[registry.Stage]:
-    """The stage list of ``texprep bake`` (options checked now, before any I/O)."""
+                texture_quality: int = 90, quantize: bool = True,
+                ao: dict[str, Any] | None = None) -> list[registry.Stage]:
+    """The stage list of ``texprep bake`` (options checked now, before any I/O); ``ao``: bake.ao's
+    options, the stage put after displace (on the displaced surface, before tangents)."""
     stages = model_stages(model, UnwrapOptions(method=method), pack=pack, tile_size_given=False)
     stages += geometry_stages(subdivide, displace)
+    if ao is not None:
+        stages.insert(next(i for i, s in enumerate(stages) if s.name == "displace") + 1, registry.make("bake.ao", **ao))
     stages.append(registry.make("textures", max_size=max_texture, format=texture_format, quality=texture_quality))
     stages.append(registry.make("export.glb", name=literal(Path(out).name), quantize=quantize))
     return stages
@@ -119,6 +123,7 @@ def bake_file(
     overwrite: bool = False,
     progress: Callable[[str], None] | None = None,
     ctx: RunContext | None = None,
+    ao: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``bake_stages`` and write ``out``; return a summary (line, bake error, both L2 figures,
     quantization errors, counts). ``quantize``: KHR_mesh_quantization (docs/gltf.md). A raw pack
@@ -130,7 +135,7 @@ def bake_file(
         raise InputError("output must be a .glb file", out)
     stages = bake_stages(model, out, pack=pack, method=method, subdivide=subdivide, displace=displace,
                          max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
-                         quantize=quantize)
+                         quantize=quantize, ao=ao)
     check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-bake-") as tmp:
@@ -166,7 +171,7 @@ def bake_file(
         # the unwrap's L2 (midpoint subdivision keeps it); the displaced surface's adds the relief's area
         "l2_stretch": {"unwrap": l2_unwrap, "displaced": l2_displaced},
         "stages": [s.name for s in stages], "warnings": notes,
-        "quantization": asset.meta.get("quantization"),
+        "quantization": asset.meta.get("quantization"), "ao": asset.meta.get("ao"),
     }
     error_text = (f"bake error RMS {err['rms']:.3g} ({err['rms_fraction']:.1%} of the amplitude), "
                   f"max {err['max']:.3g} ({err['max_fraction']:.1%})") if err else "not displaced"
@@ -174,7 +179,9 @@ def bake_file(
     summary["line"] = (f"{model.name} ({sub['faces_before']:,} tris) -> {out.name} ({mb:.1f} MB), "
                        f"{summary['method']}, level {sub['level']} {sub['scheme']}: {asset.mesh.n_faces:,} tris, "
                        f"{asset.mesh.n_vertices:,} vertices; {error_text}; L2 stretch {_fmt(l2_unwrap)} "
-                       f"(unwrap), {_fmt(l2_displaced)} (displaced surface)" + "".join(f"\n{n}" for n in notes))
+                       f"(unwrap), {_fmt(l2_displaced)} (displaced surface)"
+                       + (f"; AO baked on TEXCOORD_1 (mean {summary['ao']['mean']:.2f})" if summary["ao"] else "")
+                       + "".join(f"\n{n}" for n in notes))
     return summary
 
 

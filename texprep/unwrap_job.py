@@ -62,9 +62,13 @@ def unwrap_stages(
     pack: str | Path | None = None,
     tile_size_given: bool = True,
     tangents: bool = True,
+    ao: dict[str, Any] | None = None,
 ) -> list[registry.Stage]:
-    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, tangents, export.glb."""
+    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, [bake.ao with ``ao``'s
+    options], tangents, export.glb."""
     stages = model_stages(model, options, pack=pack, tile_size_given=tile_size_given)
+    if ao is not None:
+        stages.append(registry.make("bake.ao", **ao))
     if tangents:
         stages.append(registry.make("tangents"))
     stages.append(registry.make("export.glb", name=literal(Path(out).name)))
@@ -117,6 +121,7 @@ def unwrap_file(
     overwrite: bool = False,
     ctx: RunContext | None = None,
     measure: str = "full",
+    ao: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``unwrap_stages`` (load, unwrap with ``options``, write ``out``); return a summary.
 
@@ -136,7 +141,7 @@ def unwrap_file(
         raise InputError("output must be a .glb file", out)
     # before the work: never over an input, a user's file or an unwritable place (docs/safety.md)
     check_output_file(out, "export.glb", inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
-    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents)
+    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents, ao=ao)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-") as tmp:  # pack ingest and source maps
         run_ctx = replace(base, out_dir=out.parent, name_template=literal(out.name), cache_dir=Path(tmp),
@@ -169,6 +174,7 @@ def unwrap_file(
         "metrics": metrics,
         "stages": [s.name for s in stages],
         "warnings": [w for w in (warning, *notes) if w],
+        "ao": asset.meta.get("ao"),
     }
     method_text = asset.meta["method"]
     if options.method == "auto":
@@ -177,6 +183,7 @@ def unwrap_file(
         f"{model.name} ({_tris(asset.mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
         f"{method_text}, {summary['seam_vertices']} seam vertices"
         + (f"; {warning}" if warning else "")
+        + (f"; AO baked on TEXCOORD_1 (mean {summary['ao']['mean']:.2f})" if summary["ao"] else "")
         + "".join(f"\n{n}" for n in notes)
     )
     return summary

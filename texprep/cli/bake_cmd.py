@@ -14,7 +14,8 @@ from texprep.errors import InputError
 # library parameter -> this command's flag (library errors name parameters; docs/stages.md)
 FLAGS = {"level": "--subdivide", "max_faces": "--max-faces", "scale": "--displacement-scale",
          "midlevel": "--midlevel", "texels_per_vertex": "--texels-per-vertex", "scheme": "--scheme",
-         "max_size": "--max-texture", "format": "--texture-format", "quality": "--texture-quality"}
+         "max_size": "--max-texture", "format": "--texture-format", "quality": "--texture-quality",
+         **flags.AO_FLAGS}
 
 EXAMPLES = """
 Examples:
@@ -22,6 +23,8 @@ Examples:
   texprep bake max-planck.obj --pack textures/metal_plate -o out/max-planck.glb
 
   texprep bake sphere.ply --pack textures/denim_fabric --method spherical --subdivide 2 --scheme loop -o sphere.glb
+
+  texprep bake bust.obj --pack textures/rusty_metal_05 --bake-ao --ao-rays 64 -o bust_ao.glb
 
   texprep bake bust.obj --pack out/wood --max-faces 500000 --displacement-scale 0.01 --texture-format webp --json
 """
@@ -53,6 +56,9 @@ def bake(
     texture_format: str | None = typer.Option(None, "--texture-format", help="png | jpeg | webp (EXT_texture_webp); default: as ingested."),
     texture_quality: int = typer.Option(90, "--texture-quality", help="jpeg / webp quality 1..100."),
     quantize: bool = typer.Option(True, "--quantize/--no-quantize", help="KHR_mesh_quantization: 16-bit positions and UVs, 8-bit normals and tangents (docs/gltf.md)."),
+    bake_ao: bool = flags.bake_ao(),
+    ao_rays: int = flags.ao_rays(),
+    ao_distance: float | None = flags.ao_distance(),
     output: Path | None = flags.output(None, help="Output .glb (default: MODEL.baked.glb)."),
     overwrite: bool = flags.overwrite(help="Replace an existing output that is not texprep's own (never an input)."),
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
@@ -66,10 +72,12 @@ def bake(
         sub = {"level": _level(subdivide), "scheme": scheme, "max_faces": max_faces,
                "texels_per_vertex": texels_per_vertex}
         disp = {"scale": scale, "midlevel": midlevel, "scale_with_repeat": scale_with_repeat}
+        ao = flags.ao_options(bake_ao, ao_rays, ao_distance)
     with console.status("baking", spinner="dots") as status, flag_errors(FLAGS):
         summary = bake_file(model, out, pack=pack, method=method, subdivide=sub, displace=disp,
                             max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
-                            quantize=quantize, overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext())
+                            quantize=quantize, overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext(),
+                            ao=ao)
     if as_json:
         emit_json(summary)
         return

@@ -69,3 +69,24 @@ def tile_size(help: str = "World units one texture tile covers (default: pack's 
 def method(default: str, help: str):  # noqa: A002
     """``--method/-m``: the UV method (texprep.geometry.unwrap.METHOD_CHOICES)."""
     return typer.Option(default, "--method", "-m", help=help)
+
+
+def bake_ao(help: str = "Bake the model's own ambient occlusion (contact shadows) onto a second, non-overlapping UV set (TEXCOORD_1) as its occlusion map (docs/bake.md)."):  # noqa: A002
+    """``--bake-ao``: stage bake.ao in the command's list (opt-in)."""
+    return typer.Option(False, "--bake-ao", help=help)
+
+
+def ao_rays(help: str = "--bake-ao: directions per hemisphere (twice as many depth maps over the sphere)."):  # noqa: A002
+    return typer.Option(64, "--ao-rays", help=help)
+
+
+def ao_distance(help: str = "--bake-ao: occluders farther than this (model units) cast no occlusion (default: all)."):  # noqa: A002
+    return typer.Option(None, "--ao-distance", help=help)
+
+
+AO_FLAGS = {"rays": "--ao-rays", "distance": "--ao-distance"}  # bake.ao's options as the commands' flags
+
+
+def ao_options(on: bool, rays: int, distance: float | None) -> dict | None:
+    """bake.ao's options from the three flags; None when ``--bake-ao`` is not given."""
+    return {"rays": rays, "distance": distance} if on else None

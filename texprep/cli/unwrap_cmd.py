@@ -18,7 +18,7 @@ FLAGS = {"tile_size": "--tile-size", "texels_per_unit": "--texels-per-unit", "re
          "atlas options": "atlas options (--resolution, --padding, --texels-per-unit, --atlas-opt)",
          "the atlas method": "--method atlas",
          "the xatlas method": "--method xatlas", "the cylindrical method": "--method cylindrical",
-         "the spherical and cylindrical methods": "--method spherical or cylindrical"}
+         "the spherical and cylindrical methods": "--method spherical or cylindrical", **flags.AO_FLAGS}
 
 EXAMPLES = """
 Examples:
@@ -34,6 +34,8 @@ Examples:
   texprep unwrap bust.obj --method cylindrical --caps --tile-size 0.25 -o bust.glb
 
   texprep unwrap sphere.ply --method spherical --repeat 4 --pack out/metal_plate --json
+
+  texprep unwrap chest.obj --method box --pack textures/rusty_metal_05 --bake-ao --ao-rays 32
 """
 
 
@@ -86,6 +88,9 @@ def unwrap(
     uv_space: str = typer.Option("tiles", "--uv-space", help="atlas/xatlas: 'tiles' (world scale, tiling textures) or 'atlas' (0..1, for baking)."),
     no_tangents: bool = typer.Option(False, "--no-tangents", help="Skip MikkTSpace tangents."),
     report: bool = typer.Option(False, "--report", help="Also print the headline distortion numbers."),
+    bake_ao: bool = flags.bake_ao(),
+    ao_rays: int = flags.ao_rays(),
+    ao_distance: float | None = flags.ao_distance(),
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
 ) -> None:
     """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb."""
@@ -95,6 +100,7 @@ def unwrap(
     with flag_errors(FLAGS):
         opts = _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
                         max_chart_area, xatlas_opt, uv_space, atlas_opt)
+        ao = flags.ao_options(bake_ao, ao_rays, ao_distance)
     from texprep.unwrap_job import default_output
 
     out = output or default_output(model)
@@ -103,6 +109,7 @@ def unwrap(
             model, out, opts, pack=pack, tile_size_given=tile_size is not None, tangents=not no_tangents,
             progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
             measure="full" if as_json or report else "line",  # the plain line prints L2 and flips only
+            ao=ao,
         )
     if as_json:
         emit_json(summary)

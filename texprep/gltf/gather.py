@@ -55,6 +55,7 @@ def gather(asset: Asset, quantize: bool = False) -> GltfModel:
     primitive = _gather_primitive(model, mesh, node if quantize else None)
     if asset.material is not None:
         primitive["material"] = _gather_material(model, asset.material, mesh.uvs is not None)
+        _baked_occlusion(model, model.doc["materials"][primitive["material"]], asset)
     if quantize and mesh.uvs is not None:
         material = model.doc["materials"][primitive["material"]] if "material" in primitive else {}
         _quantize_uvs(model, primitive, material, asset)
@@ -230,6 +231,16 @@ def _gather_material(model: GltfModel, pack: MaterialPack, has_uvs: bool) -> int
             )
         material["normalTexture"] = {"index": _texture(model, normal), "texCoord": 0, "scale": 1.0}
     return model.append("materials", material)
+
+
+def _baked_occlusion(model: GltfModel, material: dict[str, Any], asset: Asset) -> None:
+    """A geometry AO map baked on UV set 1 (stage bake.ao) as the occlusion, ``texCoord = 1``:
+    it replaces the pack's tiling AO (glTF has one occlusion slot; docs/bake.md)."""
+    from texprep.transfer.ao import AO_ROLE
+
+    tmap = asset.material.get(AO_ROLE)
+    if tmap is not None and asset.mesh.uvs1 is not None:
+        material["occlusionTexture"] = {"index": _texture(model, tmap), "texCoord": 1, "strength": 1.0}
 
 
 def _texture(model: GltfModel, tmap: TextureMap) -> int:

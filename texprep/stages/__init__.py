@@ -5,6 +5,7 @@ frozen options dataclass that checks its values (naming the parameter) before an
 """
 
 from texprep.stages import (  # noqa: F401  (registers)
+    ao,
     bake,
     export,
     load,
@@ -18,4 +19,4 @@ from texprep.stages import (  # noqa: F401  (registers)
     web,
 )
 
-__all__ = ["bake", "export", "load", "material", "metrics", "render", "report", "tangents", "transfer", "uv", "web"]
+__all__ = ["ao", "bake", "export", "load", "material", "metrics", "render", "report", "tangents", "transfer", "uv", "web"]

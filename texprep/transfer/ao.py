@@ -19,6 +19,7 @@ import numpy as np
 from texprep.types import Mesh
 
 DEPTH_SIZE = 1024  # texels across each depth map (the mesh's bounding sphere)
+AO_ROLE = "geometry_ao"  # MaterialPack role of a baked AO map on UV set 1 (stage bake.ao; glTF texCoord 1)
 
 
 def directions(n: int) -> np.ndarray:
@@ -52,6 +53,20 @@ def bake(mesh: Mesh, uvs: np.ndarray, size: int, rays: int = 64, distance: float
     """(AO per texel (size, size) float32 in [0, 1], row 0 = v = 1; figures). ``rays``: directions
     per hemisphere (2 x rays over the sphere); ``distance``: occluders farther than this (model
     units, measured to the first surface seen from outside along the direction) are ignored."""
+    ao, hit, stats = bake_texels(mesh, uvs, size, rays, distance, covered)
+    return ao, stats
+
+
+def filled(ao: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """``ao`` with every texel outside the charts given its nearest chart texel's value (gutters)."""
+    from texprep.transfer.gutter import fill, nearest_covered
+
+    return fill(ao[..., None], covered, nearest_covered(covered))[..., 0]
+
+
+def bake_texels(mesh: Mesh, uvs: np.ndarray, size: int, rays: int = 64, distance: float | None = None,
+                covered: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``bake`` plus the texels the charts cover (those some direction's cosine reached)."""
     import moderngl
 
     from texprep.render import gl
@@ -127,4 +142,4 @@ def bake(mesh: Mesh, uvs: np.ndarray, size: int, rays: int = 64, distance: float
     stats = {"model": "hemisphere depth maps", "directions": int(len(dirs)), "depth_map": DEPTH_SIZE,
              "distance": distance, "mean": float(ao[inside].mean()) if inside.any() else 1.0,
              "p5": float(np.percentile(ao[inside], 5)) if inside.any() else 1.0}
-    return ao, stats
+    return ao, inside, stats
