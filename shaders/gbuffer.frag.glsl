@@ -5,7 +5,8 @@
 // resolves in linear light); the normal as a half-float vector, so the resolve averages vectors
 // (an octahedral pair would bend edge pixels where two surfaces meet)
 // variants (texprep.render.gl.program defines): ALBEDO_MAP, NORMAL_MAP, ARM_MAP, EMISSIVE_MAP
-// read the maps the part has; EMISSION: the frame has the emissive target (some part emits)
+// read the maps the part has (OCCLUSION1_MAP: a baked AO on TEXCOORD_1, glTF occlusionTexture.texCoord = 1,
+// which then is the occlusion instead of the ARM's R); EMISSION: the frame has the emissive target (some part emits)
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
@@ -14,6 +15,10 @@ uniform sampler2D albedo_map;
 uniform sampler2D normal_map;
 uniform sampler2D arm_map;
 uniform sampler2D emissive_map;
+#ifdef OCCLUSION1_MAP
+in vec2 v_uv1;
+uniform sampler2D occlusion1_map;
+#endif
 uniform vec3 emissive_f;
 uniform vec4 base_color;
 uniform float metallic_f;
@@ -43,6 +48,9 @@ void main() {
 #endif
     g_albedo = vec4(albedo.rgb, 1.0);
     g_normal = vec4(n, 0.0);
+#ifdef OCCLUSION1_MAP
+    arm.r = texture(occlusion1_map, v_uv1).r;
+#endif
     g_material = vec4(clamp(arm.g * roughness_f, 0.0, 1.0), clamp(arm.b * metallic_f, 0.0, 1.0),
                       mix(1.0, arm.r, occlusion_f), 1.0);
 #ifdef EMISSION

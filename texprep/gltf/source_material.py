@@ -81,8 +81,8 @@ def _read(model: Path, doc: dict[str, Any], bin_chunk, workdir: Path, own_uvs: b
         return SourceMaterial(None, True, note)
     # one KHR_texture_transform shared by every slot is applied to the UVs by the reader (gltf/read.py)
     moves = {json.dumps((info.get("extensions") or {}).get("KHR_texture_transform"), sort_keys=True)
-             for info in slots.values()}
-    bad = [s for s, info in slots.items() if info.get("texCoord", 0) != 0
+             for slot, info in slots.items() if not _baked_ao(slot, info)}
+    bad = [s for s, info in slots.items() if (info.get("texCoord", 0) != 0 and not _baked_ao(s, info))
            or (len(moves) > 1 and "KHR_texture_transform" in (info.get("extensions") or {}))]
     if bad:
         note = f"material of {model.name} dropped: {', '.join(bad)} reads a second UV set or a texture transform"
@@ -98,6 +98,10 @@ def _read(model: Path, doc: dict[str, Any], bin_chunk, workdir: Path, own_uvs: b
     maps: dict[str, TextureMap] = {}
     for slot, info in slots.items():
         role, colorspace = SLOTS[slot]
+        if _baked_ao(slot, info):  # read on TEXCOORD_1 (stage bake.ao): its own role
+            from texprep.transfer.ao import AO_ROLE
+
+            role = AO_ROLE
         data, where, stem = _image(doc, info, bin_chunk, model)
         data = readable_image(data, where, model)  # AVIF -> PNG: the renderer's OpenImageIO has no AVIF
         (out / role).mkdir(exist_ok=True)  # one folder per role: two images may share a name
@@ -107,6 +111,12 @@ def _read(model: Path, doc: dict[str, Any], bin_chunk, workdir: Path, own_uvs: b
     resolution = (first.width, first.height) if first is not None else (0, 0)
     manifest = {MANIFEST_KEY: _fields(mat, slots), "source": str(model)}
     return SourceMaterial(MaterialPack(name, maps, resolution, None, manifest, out), bool(slots))
+
+
+def _baked_ao(slot: str, info: dict[str, Any]) -> bool:
+    """An occlusion map on TEXCOORD_1 without a transform: a bake atlas (stage bake.ao) kept apart."""
+    return slot == "occlusionTexture" and info.get("texCoord", 0) == 1 and "KHR_texture_transform" not in (
+        info.get("extensions") or {})
 
 
 def _slots(mat: dict[str, Any]) -> dict[str, dict[str, Any]]:

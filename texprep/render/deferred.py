@@ -93,7 +93,7 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
     import moderngl
 
     from texprep.render import gl
-    from texprep.render.scene import vertex_layout, vertex_names
+    from texprep.render.scene import vertex_content
 
     ctx = gl.context()
     clock = [time.perf_counter()]
@@ -127,7 +127,7 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
             gprog = gl.program("mesh.vert", "gbuffer.frag", map_defines(part) + (("EMISSION",) if emits else ()))
             if id(gprog) not in vaos:
                 gprog["mvp"].write(vp.T.tobytes())
-                vaos[id(gprog)] = ctx.vertex_array(gprog, [(vbo, vertex_layout(gprog), *vertex_names(gprog))],
+                vaos[id(gprog)] = ctx.vertex_array(gprog, vertex_content(gprog, vbo, part),
                                                index_buffer=ibo, index_element_size=4)
             bind_surface(ctx, gprog, part, options, None, [])
             vaos[id(gprog)].render(moderngl.TRIANGLES, vertices=count * 3, first=first * 3)

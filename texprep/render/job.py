@@ -29,7 +29,8 @@ def with_file_materials(asset: Asset, workdir: str | Path) -> Asset:
     (maps copied into ``workdir``, which must outlive the frames). Unchanged when the model is not
     a glTF, a material is attached already (a pack), or a projection replaced the file's UVs."""
     from texprep.gltf.source_material import read_source_material
-    from texprep.render.materials import PARTS_KEY, primitive_materials
+    from texprep.render.materials import PARTS_KEY, primitive_materials, with_uv1
+    from texprep.transfer.ao import AO_ROLE
 
     model = asset.meta.get("model")
     if model is None or Path(model).suffix.lower() not in (".gltf", ".glb") or not Path(model).is_file():
@@ -50,7 +51,9 @@ def with_file_materials(asset: Asset, workdir: str | Path) -> Asset:
         return asset.replace(mesh=mesh, material=first, meta={PARTS_KEY: parts})
     found = read_source_material(model, workdir, own_uvs=True)
     pack = found.pack if found is not None else None
-    return asset.replace(material=pack) if pack is not None else asset
+    if pack is not None and AO_ROLE in pack.maps:  # a baked AO reads TEXCOORD_1: the mesh needs it
+        mesh = with_uv1(mesh, model)
+    return asset.replace(mesh=mesh, material=pack) if pack is not None else asset
 
 
 def environment(env: str | Path | None) -> Environment:

@@ -56,3 +56,22 @@ def primitive_materials(model: str | Path, workdir: str | Path) -> tuple[list[Pa
         first += len(p.faces)
     uvs = np.concatenate([p.uvs if p.uvs is not None else np.zeros((len(p.positions), 2)) for p in prims])
     return parts, uvs
+
+
+def with_uv1(mesh, model: str | Path):
+    """``mesh`` with the file's TEXCOORD_1 as ``uvs1`` (v up) when ``model`` is a one-primitive glTF
+    that has it and the mesh still has that primitive's vertices; else ``mesh`` unchanged. The set
+    a baked occlusion map reads (``occlusionTexture.texCoord = 1``, stage bake.ao)."""
+    from texprep.gltf.read import Buffers, accessor, read_document
+
+    if mesh.uvs is None or mesh.uvs1 is not None or Path(model).suffix.lower() not in (".gltf", ".glb"):
+        return mesh
+    doc, bin_chunk = read_document(model)
+    prims = [p for m in doc.get("meshes", []) for p in m.get("primitives", [])]
+    attrs = prims[0].get("attributes", {}) if len(prims) == 1 and isinstance(prims[0], dict) else {}
+    if "TEXCOORD_1" not in attrs:
+        return mesh
+    uv = accessor(doc, attrs["TEXCOORD_1"], Buffers(doc, bin_chunk, Path(model)), Path(model), "TEXCOORD_1")
+    if uv.shape != (mesh.n_vertices, 2) or not np.isfinite(uv).all():
+        return mesh
+    return mesh.replace(uvs1=np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))

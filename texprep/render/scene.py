@@ -423,10 +423,42 @@ def emissive_factor(material: MaterialPack | None) -> tuple[float, float, float]
     return tuple(float(c) for c in gltf_fields(material).get("emissiveFactor", (0.0, 0.0, 0.0)))
 
 
+def occlusion1_texture(asset: Asset):
+    """(GL texture of the baked AO on UV set 1, vertex buffer of ``uvs1``) of ``asset``, or None.
+
+    Kept apart from ``material_textures``: only gbuffer.frag's OCCLUSION1_MAP variant reads them
+    (glTF ``occlusionTexture.texCoord = 1``; stage bake.ao)."""
+    from texprep.render import gl, resources
+    from texprep.transfer.ao import AO_ROLE
+
+    pack, mesh = asset.material, asset.mesh
+    tm = pack.get(AO_ROLE) if pack is not None else None
+    if tm is None or mesh.uvs1 is None:
+        return None
+
+    def build():
+        ctx = gl.context()
+        tex, vbo = _texture(ctx, _map_pixels(tm), False), ctx.buffer(mesh.uvs1.astype(np.float32).tobytes())
+        return (tex, vbo), [tex, vbo], tex.width * tex.height * 4 + vbo.size
+
+    return resources.cached("occlusion1", (pack, mesh), build)
+
+
+def vertex_content(prog, vbo, asset: Asset) -> list:
+    """The vertex array content of ``prog``: the mesh buffer, and ``uvs1`` where it reads them."""
+    content = [(vbo, vertex_layout(prog), *vertex_names(prog))]
+    occ1 = occlusion1_texture(asset) if "in_uv1" in prog else None
+    if occ1 is not None:
+        content.append((occ1[1], "2f", "in_uv1"))
+    return content
+
+
 def map_defines(asset: Asset) -> tuple[str, ...]:
     """The gbuffer.frag variant of ``asset``'s material: which maps it reads."""
     maps = material_textures(asset.material)
     out = [d for d, name in (("ALBEDO_MAP", "albedo_map"), ("ARM_MAP", "arm_map")) if name in maps]
+    if occlusion1_texture(asset) is not None:
+        out.append("OCCLUSION1_MAP")
     if "normal_map" in maps and asset.mesh.tangents is not None:
         out.append("NORMAL_MAP")
     if "emissive_map" in maps and any(emissive_factor(asset.material)):
@@ -446,6 +478,10 @@ def bind_surface(ctx, prog, asset: Asset, o: RenderOptions, face_colors, texture
             maps[name].use(unit)
             set_uniform(prog, name, unit)
             unit += 1
+    if "occlusion1_map" in prog and (occ1 := occlusion1_texture(asset)) is not None:
+        occ1[0].use(unit)
+        set_uniform(prog, "occlusion1_map", unit)
+        unit += 1
     if asset.mesh.tangents is None:
         set_uniform(prog, "has_normal", False)
     fields = gltf_fields(asset.material)
