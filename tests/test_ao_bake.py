@@ -144,3 +144,27 @@ def test_white_furnace_is_uniform_apart_from_the_baked_ao(torus_obj, tmp_path):
     assert radiance.std() / radiance.mean() > 0.05  # the hole is visibly darker ...
     ratio = radiance[occ_px > 0.3] / occ_px[occ_px > 0.3]
     assert abs(np.median(ratio) - 1.0) < 0.05 and ratio.std() < 0.05  # ... by exactly the baked AO
+
+
+@pytest.mark.slow
+def test_viewer_buffers_carry_texcoord_1_and_the_baked_ao(torus_obj, tmp_path):
+    import json
+
+    from texprep.types import Asset
+    from texprep.view.prepare import write_buffers
+
+    glb = tmp_path / "ao.glb"
+    done = _cli("unwrap", torus_obj, "--method", "box", "--bake-ao", "--ao-rays", "4", "-o", glb)
+    assert done.returncode == 0, done.stderr
+    folder = tmp_path / "view"
+    folder.mkdir()
+    write_buffers(folder, glb, tmp_path / "work", Asset(_mesh_with_uv1(glb)))
+    scene = json.loads((folder / "scene.json").read_text())
+    part = scene["parts"][0]
+    assert scene["uv1"] and "OCCLUSION1_MAP" in part["defines"] and "occlusion1_map" in part["maps"]
+    # vertices (12 floats), indices, then TEXCOORD_1 (2 floats a vertex): what render.js reads
+    n, i = scene["vertices"], scene["indices"]
+    raw = (folder / "mesh.bin").read_bytes()
+    assert len(raw) == n * 48 + i * 4 + n * 8
+    uv1 = np.frombuffer(raw, np.float32, n * 2, n * 48 + i * 4).reshape(-1, 2)
+    assert np.allclose(uv1, _mesh_with_uv1(glb).uvs1, atol=1e-6)

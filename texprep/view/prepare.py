@@ -162,14 +162,17 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
     """mesh.bin, maps, heat colours, seams and scene.json of ``glb`` into ``folder``."""
     from texprep.render.heatmap import SCALES, face_colors
     from texprep.render.scene import (
+        _map_pixels,
         _material_maps,
         closed_outward,
         draw_parts,
         emissive_factor,
         gltf_fields,
+        occlusion1_texture,
         prepare,
         seam_edges,
     )
+    from texprep.transfer.ao import AO_ROLE
 
     asset = load_for_render(glb, work)
     mesh = asset.mesh
@@ -177,11 +180,15 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
     with open(folder / "mesh.bin", "wb") as f:
         f.write(prep.vertices.tobytes())
         f.write(prep.indices.tobytes())
+        if mesh.uvs1 is not None:  # TEXCOORD_1 after the indices: a baked AO reads it (stage bake.ao)
+            f.write(mesh.uvs1.astype(np.float32).tobytes())
     names: dict[int, dict] = {}  # id(material) -> its maps' file names
     parts = []
     for i, (first, count, material) in enumerate(draw_parts(asset)):
         if id(material) not in names:
             maps = _material_maps(material)
+            if occlusion1_texture(asset.replace(material=material)) is not None:
+                maps["occlusion1_map"] = (_map_pixels(material.get(AO_ROLE)), False)
             names[id(material)] = {u: {"file": _png(folder / f"m{len(names)}_{u}.png", px), "srgb": srgb}
                                    for u, (px, srgb) in maps.items()}
         maps = names[id(material)]
@@ -192,6 +199,8 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
             defines.append("NORMAL_MAP")
         if "emissive_map" in maps and any(emissive):
             defines.append("EMISSIVE_MAP")
+        if "occlusion1_map" in maps:
+            defines.append("OCCLUSION1_MAP")
         parts.append({"index": i, "first": int(first), "count": int(count), "maps": maps, "defines": defines,
                       "base_color": [float(c) for c in pbr.get("baseColorFactor", (1, 1, 1, 1))],
                       "metallic_f": float(pbr.get("metallicFactor", 1.0)),
@@ -212,7 +221,7 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
     res = material.resolution[1] if material is not None and material.resolution[1] else 1024
     scene = {
         "vertices": int(len(prep.vertices)), "indices": int(len(prep.indices)), "faces": int(mesh.n_faces),
-        "has_uv": prep.has_uv, "has_tangent": prep.has_tangent, "cull": closed_outward(mesh),
+        "has_uv": prep.has_uv, "has_tangent": prep.has_tangent, "uv1": mesh.uvs1 is not None, "cull": closed_outward(mesh),
         "texture_res": float(res), "parts": parts, "normal_maps": parts[0]["maps"] if parts else {},
         "heat": heat, "seams": "seams.bin" if mesh.uvs is not None else None,
         "lod": {"file": "lod.bin", "indices": int(lod.size)} if lod is not None else None,

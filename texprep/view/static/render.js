@@ -160,6 +160,11 @@ export class Renderer {
     const ibo = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibo);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, idx, gl.STATIC_DRAW);
+    const uv1 = s.uv1 ? gl.createBuffer() : null; // TEXCOORD_1 after the indices (a baked AO reads it)
+    if (uv1) {
+      gl.bindBuffer(gl.ARRAY_BUFFER, uv1);
+      gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(a.mesh, s.vertices * 48 + s.indices * 4, s.vertices * 2), gl.STATIC_DRAW);
+    }
     const maps = {};
     for (const [file, { bitmap, srgb }] of Object.entries(a.bitmaps)) maps[file] = this.mapTexture(bitmap, srgb);
     let seams = null;
@@ -182,13 +187,13 @@ export class Renderer {
       faces[metric] = this.floatTexture(px, w, rows, 3, { filter: false });
     }
     if (this.asset) this.dropAsset();
-    this.asset = { scene: s, verts, idx, vbo, ibo, maps, seams, lod, faces, flat: null, vaos: [] };
+    this.asset = { scene: s, verts, idx, vbo, ibo, uv1, maps, seams, lod, faces, flat: null, vaos: [] };
     for (const prog of this.programs.values()) prog.vaos.clear();
   }
 
   dropAsset() {
     const gl = this.gl, a = this.asset;
-    for (const b of [a.vbo, a.ibo, a.seams && a.seams.ibo, a.lod && a.lod.ibo, a.flat && a.flat.vbo]) if (b) gl.deleteBuffer(b);
+    for (const b of [a.vbo, a.ibo, a.uv1, a.seams && a.seams.ibo, a.lod && a.lod.ibo, a.flat && a.flat.vbo]) if (b) gl.deleteBuffer(b);
     for (const t of [...Object.values(a.maps), ...Object.values(a.faces)]) gl.deleteTexture(t);
     for (const v of a.vaos) gl.deleteVertexArray(v);
     this.asset = null;
@@ -207,6 +212,12 @@ export class Renderer {
       gl.enableVertexAttribArray(loc);
       gl.vertexAttribPointer(loc, c, gl.FLOAT, false, 48, off);
     });
+    const loc1 = this.asset.uv1 && vbo === this.asset.vbo ? gl.getAttribLocation(prog.p, "in_uv1") : -1;
+    if (loc1 >= 0) {
+      gl.bindBuffer(gl.ARRAY_BUFFER, this.asset.uv1);
+      gl.enableVertexAttribArray(loc1);
+      gl.vertexAttribPointer(loc1, 2, gl.FLOAT, false, 8, 0);
+    }
     if (ibo) gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibo);
     gl.bindVertexArray(null);
     prog.vaos.set(tag, v);
@@ -329,7 +340,7 @@ export class Renderer {
 
   bindMaps(prog, part, unit) {
     const gl = this.gl;
-    for (const name of ["albedo_map", "normal_map", "arm_map", "emissive_map"]) {
+    for (const name of ["albedo_map", "normal_map", "arm_map", "emissive_map", "occlusion1_map"]) {
       const m = part.maps[name];
       this.set(prog, "has_" + name.slice(0, -4), !!m);
       if (m) {
