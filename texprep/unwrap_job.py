@@ -67,10 +67,13 @@ def unwrap_stages(
     tile_size_given: bool = True,
     tangents: bool = True,
     web: WebOptions | None = None,
+    ao: dict[str, Any] | None = None,
 ) -> list[registry.Stage]:
-    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, tangents, export.glb
-    (export.web with ``web``)."""
+    """The stage list of ``texprep unwrap``: load, material, uv.METHOD, [bake.ao with ``ao``'s
+    options], tangents, export.glb (export.web with ``web``)."""
     stages = model_stages(model, options, pack=pack, tile_size_given=tile_size_given)
+    if ao is not None:
+        stages.append(registry.make("bake.ao", **ao))
     if tangents:
         stages.append(registry.make("tangents"))
     stages.append(export_stage(out, web))
@@ -132,6 +135,7 @@ def unwrap_file(
     ctx: RunContext | None = None,
     measure: str = "full",
     web: WebOptions | None = None,
+    ao: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``unwrap_stages`` (load, unwrap with ``options``, write ``out``); return a summary.
 
@@ -151,7 +155,7 @@ def unwrap_file(
     if out.suffix.lower() != ".glb":
         raise InputError("output must be a .glb file", out)
     # before the work: never over an input, a user's file or an unwritable place (docs/safety.md)
-    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents, web=web)
+    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents, web=web, ao=ao)
     check_output_file(out, stages[-1].name, inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-") as tmp:  # pack ingest and source maps
@@ -186,6 +190,7 @@ def unwrap_file(
         "stages": [s.name for s in stages],
         "warnings": [w for w in (warning, *notes) if w],
         "web": asset.meta.get("web"),  # export.web's figures (texprep.web.run.optimize's stats)
+        "ao": asset.meta.get("ao"),
     }
     method_text = asset.meta["method"]
     if options.method == "auto":
@@ -194,6 +199,7 @@ def unwrap_file(
         f"{model.name} ({_tris(asset.mesh.n_faces)}) -> {out.name} ({_size(summary['bytes'])}), "
         f"{method_text}, {summary['seam_vertices']} seam vertices"
         + (f"; {warning}" if warning else "")
+        + (f"; AO baked on TEXCOORD_1 (mean {summary['ao']['mean']:.2f})" if summary["ao"] else "")
         + web_clause(summary["web"])
         + "".join(f"\n{n}" for n in notes)
     )

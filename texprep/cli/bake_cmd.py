@@ -14,7 +14,8 @@ from texprep.errors import InputError
 # library parameter -> this command's flag (library errors name parameters; docs/stages.md)
 FLAGS = {"level": "--subdivide", "max_faces": "--max-faces", "scale": "--displacement-scale",
          "midlevel": "--midlevel", "texels_per_vertex": "--texels-per-vertex", "scheme": "--scheme",
-         "max_size": "--max-texture", "format": "--texture-format", "quality": "--texture-quality"}
+         "max_size": "--max-texture", "format": "--texture-format", "quality": "--texture-quality",
+         **flags.AO_FLAGS}
 
 EXAMPLES = """
 Examples:
@@ -22,6 +23,8 @@ Examples:
   texprep bake max-planck.obj --pack textures/metal_plate -o out/max-planck.glb
 
   texprep bake sphere.ply --pack textures/denim_fabric --method spherical --subdivide 2 --scheme loop -o sphere.glb
+
+  texprep bake bust.obj --pack textures/rusty_metal_05 --bake-ao --ao-rays 64 -o bust_ao.glb
 
   texprep bake bust.obj --pack out/wood --max-faces 500000 --displacement-scale 0.01 --texture-format webp --json
 
@@ -59,6 +62,9 @@ def bake(
     meshopt: bool | None = flags.meshopt(),
     textures: str | None = flags.textures(),
     lod: str | None = flags.lod(),
+    bake_ao: bool = flags.bake_ao(),
+    ao_rays: int = flags.ao_rays(),
+    ao_distance: float | None = flags.ao_distance(),
     output: Path | None = flags.output(None, help="Output .glb (default: MODEL.baked.glb)."),
     overwrite: bool = flags.overwrite(help="Replace an existing output that is not texprep's own (never an input)."),
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
@@ -72,6 +78,7 @@ def bake(
         sub = {"level": _level(subdivide), "scheme": scheme, "max_faces": max_faces,
                "texels_per_vertex": texels_per_vertex}
         disp = {"scale": scale, "midlevel": midlevel, "scale_with_repeat": scale_with_repeat}
+        ao = flags.ao_options(bake_ao, ao_rays, ao_distance)
     with flag_errors({**flags.WEB_FLAGS, **FLAGS}):  # --quantize / --max-texture are the glb's own too
         web_opts = flags.web_options(web, own=False, meshopt=meshopt, quantize=quantize, textures=textures,
                                      max_texture=max_texture, lod=lod)
@@ -79,7 +86,7 @@ def bake(
         summary = bake_file(model, out, pack=pack, method=method, subdivide=sub, displace=disp,
                             max_texture=max_texture, texture_format=texture_format, texture_quality=texture_quality,
                             quantize=quantize, overwrite=overwrite, progress=lambda msg: status.update(msg), ctx=RunContext(),
-                            web=web_opts)
+                            web=web_opts, ao=ao)
     if as_json:
         emit_json(summary)
         return

@@ -18,7 +18,7 @@ FLAGS = {"tile_size": "--tile-size", "texels_per_unit": "--texels-per-unit", "re
          "atlas options": "atlas options (--resolution, --padding, --texels-per-unit, --atlas-opt)",
          "the atlas method": "--method atlas",
          "the xatlas method": "--method xatlas", "the cylindrical method": "--method cylindrical",
-         "the spherical and cylindrical methods": "--method spherical or cylindrical"}
+         "the spherical and cylindrical methods": "--method spherical or cylindrical", **flags.AO_FLAGS}
 
 EXAMPLES = """
 Examples:
@@ -36,6 +36,7 @@ Examples:
   texprep unwrap sphere.ply --method spherical --repeat 4 --pack out/metal_plate --json
 
   texprep unwrap bust.obj --method atlas --pack out/metal_plate --web --lod 0.5,0.25 -o bust.web.glb
+  texprep unwrap chest.obj --method box --pack textures/rusty_metal_05 --bake-ao --ao-rays 32
 """
 
 
@@ -94,6 +95,9 @@ def unwrap(
     textures: str | None = flags.textures(),
     max_texture: int | None = flags.max_texture(),
     lod: str | None = flags.lod(),
+    bake_ao: bool = flags.bake_ao(),
+    ao_rays: int = flags.ao_rays(),
+    ao_distance: float | None = flags.ao_distance(),
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
 ) -> None:
     """Give MODEL UVs (with seams split), MikkTSpace tangents and an optional material; write a .glb
@@ -104,6 +108,7 @@ def unwrap(
     with flag_errors(FLAGS):
         opts = _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
                         max_chart_area, xatlas_opt, uv_space, atlas_opt)
+        ao = flags.ao_options(bake_ao, ao_rays, ao_distance)
     with flag_errors(flags.WEB_FLAGS):
         web_opts = flags.web_options(web, meshopt=meshopt, quantize=quantize, textures=textures,
                                      max_texture=max_texture, lod=lod)
@@ -116,6 +121,7 @@ def unwrap(
             progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
             measure="full" if as_json or report else "line",  # the plain line prints L2 and flips only
             web=web_opts,
+            ao=ao,
         )
     if as_json:
         emit_json(summary)
