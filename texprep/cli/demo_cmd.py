@@ -17,8 +17,11 @@ Examples:
 
   texprep demo -o /tmp/texprep-demo --json
 
-Runs pipelines/demo.toml (shipped in the package): the same as
+Runs the recipes pipelines/demo.toml, demo-bake.toml, demo-transfer.toml and demo-web.toml
+(shipped in the package) through run_batch: the same as
   texprep run pipelines/demo.toml -o texprep-demo
+  texprep run pipelines/demo-bake.toml -o texprep-demo/bake      (and so on: docs/recipes.md)
+then writes texprep-demo/index.html linking every picture.
 Exit codes: 0 every cell ok, 4 some cells failed, 2 bad input (the output folder).
 """
 
@@ -30,7 +33,7 @@ def demo(
     as_json: bool = flags.as_json(help="Print the summary as JSON."),
     overwrite: bool = flags.overwrite(help="Replace files at the demo's output paths that texprep cannot prove it wrote (never through a symlink; docs/safety.md)."),
 ) -> None:
-    """Ingest a procedural pack, unwrap procedural models with every method, write .glb and a distortion report."""
+    """Ingest a procedural pack, unwrap procedural models with every method, bake, transfer, export for the web: .glb, pictures, a report."""
     from texprep.demo import run_demo
 
     with console.status("demo", spinner="dots") as status:
@@ -54,14 +57,30 @@ def demo(
             f"{r['linf_stretch']:.2f}", f"{r['angle_mean']:.3f}", str(r["flipped"]), str(r["charts"]),
         )
     console.print(table)
+    out = Path(summary["out_dir"])
     n_glb = sum(1 for r in summary["results"] if "glb" in r)
-    console.print(f"wrote {n_glb} .glb files to {Path(summary['out_dir']) / 'glb'}", markup=False)
+    console.print(f"wrote {n_glb} .glb files to {out / 'glb'}", markup=False)
+    if summary.get("sheets"):
+        console.print(f"contact sheets (methods x views, pbr and checker): {len(summary['sheets'])} in {out / 'sheets'}", markup=False)
+    for step in summary.get("steps", ()):
+        if "error" in step:
+            continue
+        what = ", ".join(Path(g).name for g in step["glbs"]) or "pictures"
+        console.print(f"{step['name']}: {what} and {len(step['pictures'])} pictures in {step['folder']}", markup=False)
     if summary.get("report"):
         console.print(f"distortion report: {summary['report']['html']}", markup=False)
+    if summary.get("index"):
+        console.print(f"every picture on one page: {summary['index']}", markup=False)
+    glb = next((r["glb"] for r in summary["results"] if "glb" in r), None)
+    if glb:
+        console.print(f"orbit a model in the browser: texprep view {glb}", markup=False)
     for note in summary.get("notes", ()):
         console.print(note, markup=False)
     for r in summary["results"]:
         if "error" in r:
             err_console.print(f"failed: {r['model']} {r['method']}: {r['error']}", markup=False, highlight=False)
+    for step in summary.get("steps", ()):
+        if "error" in step:
+            err_console.print(f"failed: {step['recipe']}: {step['error']}", markup=False, highlight=False)
     if summary["exit_code"]:
         raise typer.Exit(summary["exit_code"])  # 4: some cells failed (their rows say why)
