@@ -21,43 +21,95 @@ def test_demo_runs_end_to_end_and_every_glb_is_valid(tmp_path):
     assert {"albedo", "normal", "arm"} <= set(manifest["maps"])
     rows = summary["results"]
     assert len(rows) == 12 and not [r for r in rows if "error" in r]
-    reports = validate_many([r["glb"] for r in rows])
-    for r, rep in zip(rows, reports, strict=True):
-        assert problems(rep) == [], (r["glb"], problems(rep))
+    steps = {s["name"]: s for s in summary["steps"]}
+    assert set(steps) == {"demo-bake", "demo-transfer", "demo-web"} and not [s for s in steps.values() if "error" in s]
+    glbs = [r["glb"] for r in rows] + [g for s in steps.values() for g in s["glbs"]]
+    assert len(glbs) == 12 + 3  # the displaced bust, its web glb, the transfer
+    reports = validate_many(glbs)
+    for glb, rep in zip(glbs, reports, strict=True):
+        assert problems(rep) == [], (glb, problems(rep))
+    # pictures: a pbr and a checker sheet per model, every later recipe's frames, one page for all
+    assert sorted(summary["sheets"]) == sorted(f"{m}_{k}.png" for m in ("bust", "capsule", "torus") for k in ("pbr", "checker"))
+    assert all(len(s["pictures"]) >= 2 for s in steps.values())
+    _assert_index_links(out, [*summary["sheets"].values(), *(p for s in steps.values() for p in s["pictures"])])
+    assert "texprep view" in subprocess.run([sys.executable, "-m", "texprep", "demo", "-o", str(out)],
+                                            capture_output=True, text=True, timeout=300).stdout
     # the point of the tool: on the elongated bust, a real unwrap beats the naive sphere
     by = {(r["model"], r["method"]): r for r in rows}
     assert by[("bust", "atlas")]["l2_stretch"] < by[("bust", "cylindrical")]["l2_stretch"] < by[("bust", "spherical")]["l2_stretch"]
 
 
-@pytest.mark.slow
-def test_the_demo_is_its_recipe_byte_for_byte(tmp_path):
+def _assert_index_links(out, pictures):
+    """index.html links exactly the pictures that exist, each by a path inside the demo folder."""
+    import re
     from pathlib import Path
 
-    from texprep.demo import RECIPE
+    page = (out / "index.html").read_text()
+    links = set(re.findall(r'<img src="([^"]+)"', page))
+    assert links and all(not link.startswith(("/", "..")) and (out / link).is_file() for link in links)
+    assert links == {Path(p).relative_to(out).as_posix() for p in pictures}
+
+
+@pytest.mark.slow
+def test_the_demo_is_its_recipes_byte_for_byte(tmp_path):
+    from pathlib import Path
+
+    from PIL import Image
+
+    from texprep.demo import PIPELINES, RECIPE, STEPS
 
     repo = Path(__file__).resolve().parents[1]
-    assert RECIPE.read_bytes() == (repo / "pipelines" / "demo.toml").read_bytes()  # the package's is the file
-    args = ["--set", 'inputs.sample=["capsule","torus"]', "--set", 'matrix.method=["box","spherical"]']
+    for recipe in (RECIPE, *(s.path() for s in STEPS)):  # the package's recipes are the files
+        assert recipe.parent == PIPELINES and recipe.read_bytes() == (repo / "pipelines" / recipe.name).read_bytes()
+    args = ["--set", 'inputs.sample=["bust"]', "--set", 'matrix.method=["atlas","box"]']
     a, b = tmp_path / "a", tmp_path / "b"
     code = ("import sys; from texprep.demo import run_demo; "
-            "s = run_demo(sys.argv[1], models=('capsule', 'torus'), methods=('box', 'spherical')); "
+            "s = run_demo(sys.argv[1], models=('bust',), methods=('atlas', 'box')); "
             "sys.exit(s['exit_code'])")
     res = subprocess.run([sys.executable, "-c", code, str(a)], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
-    res = subprocess.run([sys.executable, "-m", "texprep", "run", str(RECIPE), "-o", str(b), *args],
-                         capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
+    runs = [[str(RECIPE), "-o", str(b), *args]]
+    for step in STEPS:  # docs/recipes.md: each later recipe into its folder, reading its source in b
+        sets = [] if step.source is None else ["--set", f'inputs.model="{(b / step.source).resolve()}"']
+        runs.append([str(step.path()), "-o", str(b / step.folder), *sets])
+    for run in runs:
+        res = subprocess.run([sys.executable, "-m", "texprep", "run", *run], capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
     files = sorted(p.relative_to(a) for p in a.rglob("*") if p.suffix == ".glb" or p.name == "report.json")
-    assert len(files) == 5
+    assert len(files) == 2 + 2 + 1 + 1  # cells, bake + web, transfer, report
     for rel in files:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+    pngs = sorted(p.relative_to(a) for p in a.rglob("*.png") if "report" not in p.parts)
+    assert len(pngs) == 2 * 4 + 2 + 4 + 3 + 2  # cell frames, sheets, bake, transfer, web
+    for rel in pngs:  # the same pictures (pixels: a PNG's stamp names its own path)
+        with Image.open(a / rel) as x, Image.open(b / rel) as y:
+            assert x.size == y.size and x.tobytes() == y.tobytes(), rel
     # the table's rows are the cells' own records: one run, each cell unwrapped once
     doc = json.loads((a / "run.json").read_text())
-    assert [c["status"] for c in doc["cells"]] == ["ok"] * 4
+    assert [c["status"] for c in doc["cells"]] == ["ok"] * 2
     report = json.loads((a / "report" / "report.json").read_text())
     cell = next(c for c in report["models"][0]["cells"] if c["method"] == "box")
-    metrics = json.loads((a / "metrics" / "capsule_box.json").read_text())["metrics"]
+    metrics = json.loads((a / "metrics" / "bust_box.json").read_text())["metrics"]
     assert cell["metrics"] == metrics
+
+
+def test_the_index_page_keeps_a_users_file_and_links_only_inside_the_folder(tmp_path):
+    from texprep.demo_index import write_index
+    from texprep.errors import InputError
+
+    (tmp_path / "sheets").mkdir()
+    (tmp_path / "sheets" / "bust_pbr.png").write_bytes(b"png")
+    outside = tmp_path.parent / "elsewhere.png"
+    sheets = {"bust_pbr.png": str(tmp_path / "sheets" / "bust_pbr.png"), "x.png": str(outside)}
+    page = write_index(tmp_path, sheets=sheets, steps=[], report={})
+    assert 'src="sheets/bust_pbr.png"' in page.read_text() and "elsewhere" not in page.read_text()
+    write_index(tmp_path, sheets={}, steps=[], report={})  # texprep's own page: replaced
+    page.write_text(page.read_text() + "<p>my notes</p>")  # changed since: the user's now
+    with pytest.raises(InputError, match="not written by texprep"):
+        write_index(tmp_path, sheets={}, steps=[], report={})
+    assert "my notes" in page.read_text()
+    write_index(tmp_path, sheets={}, steps=[], report={}, overwrite=True)
+    assert "my notes" not in page.read_text()
 
 
 @pytest.mark.slow

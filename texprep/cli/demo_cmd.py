@@ -71,7 +71,8 @@ def demo(
         console.print(f"distortion report: {summary['report']['html']}", markup=False)
     if summary.get("index"):
         console.print(f"every picture on one page: {summary['index']}", markup=False)
-    glb = next((r["glb"] for r in summary["results"] if "glb" in r), None)
+    baked = [g for s in summary.get("steps", ()) for g in s["glbs"] if g.endswith("_displaced.glb")]
+    glb = next(iter(baked), None) or next((r["glb"] for r in summary["results"] if "glb" in r), None)
     if glb:
         console.print(f"orbit a model in the browser: texprep view {glb}", markup=False)
     for note in summary.get("notes", ()):
