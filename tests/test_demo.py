@@ -32,8 +32,6 @@ def test_demo_runs_end_to_end_and_every_glb_is_valid(tmp_path):
     assert sorted(summary["sheets"]) == sorted(f"{m}_{k}.png" for m in ("bust", "capsule", "torus") for k in ("pbr", "checker"))
     assert all(len(s["pictures"]) >= 2 for s in steps.values())
     _assert_index_links(out, [*summary["sheets"].values(), *(p for s in steps.values() for p in s["pictures"])])
-    assert "texprep view" in subprocess.run([sys.executable, "-m", "texprep", "demo", "-o", str(out)],
-                                            capture_output=True, text=True, timeout=300).stdout
     # the point of the tool: on the elongated bust, a real unwrap beats the naive sphere
     by = {(r["model"], r["method"]): r for r in rows}
     assert by[("bust", "atlas")]["l2_stretch"] < by[("bust", "cylindrical")]["l2_stretch"] < by[("bust", "spherical")]["l2_stretch"]
@@ -115,12 +113,16 @@ def test_the_index_page_keeps_a_users_file_and_links_only_inside_the_folder(tmp_
 @pytest.mark.slow
 def test_a_second_demo_resumes_and_a_users_folder_is_refused(tmp_path):
     out = tmp_path / "d"
-    for expect in (0, 0):
-        res = subprocess.run([sys.executable, "-m", "texprep", "demo", "-o", str(out), "--json"],
+    for args in (["--json"], []):
+        res = subprocess.run([sys.executable, "-m", "texprep", "demo", "-o", str(out), *args],
                              capture_output=True, text=True, timeout=300)
-        assert res.returncode == expect, res.stderr
-    doc = json.loads((out / "run.json").read_text())
-    assert {c["status"] for c in doc["cells"]} == {"skipped"}
+        assert res.returncode == 0, res.stderr
+    for run in (out / "run.json", out / "bake" / "run.json", out / "transfer" / "run.json"):
+        assert {c["status"] for c in json.loads(run.read_text())["cells"]} == {"skipped"}
+    # the last lines name what was written, and how to orbit it
+    said = res.stdout.replace("\n", "")  # rich folds a long path over lines
+    for what in ("sheets", "bake", "transfer", "web", "index.html", "texprep view"):
+        assert what in said, what
     mine = tmp_path / "mine"
     (mine / "glb").mkdir(parents=True)
     (mine / "glb" / "bust_box.glb").write_bytes(b"my model")

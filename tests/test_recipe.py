@@ -178,14 +178,18 @@ def test_sample_inputs_and_a_sample_pack_need_no_files(tmp_path):
     assert len(plan.cells) == 12 and plan.cells[0].inputs == {}
     stages = plan.cells[0].stages
     assert stages[0].options.sample == "bust" and stages[1].options.sample == "tiles"
-    assert plan.cells[0].outputs == (tmp_path / "d" / "metrics" / "bust_spherical.json",
-                                     tmp_path / "d" / "glb" / "bust_spherical.glb")
+    assert plan.cells[0].outputs[:2] == (tmp_path / "d" / "metrics" / "bust_spherical.json",
+                                         tmp_path / "d" / "glb" / "bust_spherical.glb")
+    assert tmp_path / "d" / "renders" / "bust_spherical_front_checker.png" in plan.cells[0].outputs
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=[p.stem for p in PIPELINES])
 def test_every_shipped_recipe_loads_on_the_real_data(path, data_dir, monkeypatch, tmp_path):
     monkeypatch.setenv("TEXPREP_DATA", str(data_dir))
-    plan = load_recipe(path, out_dir=tmp_path / "out")
+    # the demo's later recipes read a glb the demo wrote (texprep.demo.STEPS): here a shared one
+    sets = [f'inputs.model="{data_dir / "gltf-reference" / "DamagedHelmet.glb"}"'] if path.stem in (
+        "demo-transfer", "demo-web") else []
+    plan = load_recipe(path, sets, out_dir=tmp_path / "out")
     assert plan.cells and not (tmp_path / "out").exists()
     for cell in plan.cells:
         for p in cell.inputs.values():
