@@ -1,6 +1,7 @@
 """`texprep demo` runs every stage on procedural assets; its .glb files pass the validator."""
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -29,7 +30,7 @@ def test_demo_runs_end_to_end_and_every_glb_is_valid(tmp_path):
     for glb, rep in zip(glbs, reports, strict=True):
         assert problems(rep) == [], (glb, problems(rep))
     # pictures: a pbr and a checker sheet per model, every later recipe's frames, one page for all
-    assert sorted(summary["sheets"]) == sorted(f"{m}_{k}.png" for m in ("bust", "capsule", "torus") for k in ("pbr", "checker"))
+    assert sorted(Path(p).name for p in summary["sheets"].values()) == sorted(f"{m}_{k}.png" for m in ("bust", "capsule", "torus") for k in ("pbr", "checker"))
     assert all(len(s["pictures"]) >= 2 for s in steps.values())
     _assert_index_links(out, [*summary["sheets"].values(), *(p for s in steps.values() for p in s["pictures"])])
     # the point of the tool: on the elongated bust, a real unwrap beats the naive sphere
@@ -40,7 +41,6 @@ def test_demo_runs_end_to_end_and_every_glb_is_valid(tmp_path):
 def _assert_index_links(out, pictures):
     """index.html links exactly the pictures that exist, each by a path inside the demo folder."""
     import re
-    from pathlib import Path
 
     page = (out / "index.html").read_text()
     links = set(re.findall(r'<img src="([^"]+)"', page))
@@ -50,7 +50,6 @@ def _assert_index_links(out, pictures):
 
 @pytest.mark.slow
 def test_the_demo_is_its_recipes_byte_for_byte(tmp_path):
-    from pathlib import Path
 
     from PIL import Image
 
