@@ -242,11 +242,11 @@ def test_the_jobs_bake_error_is_the_displace_stages(baked):
     from texprep.stages.bake import bake_error_of
 
     for pack, (before, after, _) in baked.items():
-        assert after.meta["bake_error"]["rms"] > 0, pack
-        assert bake_error_of(before, after) == after.meta["bake_error"], pack
+        assert after.bake.error["rms"] > 0, pack
+        assert bake_error_of(before, after) == after.bake.error, pack
     before = baked[PACKS[0]][0]  # displace welding by position: the reference welds the same way
     after = registry.run([registry.make("displace", scale=0.03, midlevel=0.4, weld="position")], before, RunContext())
-    assert bake_error_of(before, after) == after.meta["bake_error"]
+    assert bake_error_of(before, after) == after.bake.error
 
 
 def test_the_displaced_surface_measures_as_the_baked_one(baked, data_dir, tmp_path):
@@ -297,7 +297,7 @@ def test_subdivide_without_normals_bakes_the_same_glb(data_dir, tmp_path):
         assert (_run([*head, sub], tmp_path).mesh.normals is None) is not normals
         asset = _run([*head, sub, registry.make("displace"), registry.make("tangents"), registry.make("weld"),
                       registry.make("export.glb", name=f"n{normals}.glb")], tmp_path)
-        outs.append(asset.meta["glb"])
+        outs.append(asset.outputs.glb)
     from pathlib import Path
 
     assert Path(outs[0]).read_bytes() == Path(outs[1]).read_bytes()

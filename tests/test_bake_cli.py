@@ -79,9 +79,9 @@ def test_the_api_returns_a_baked_asset(data_dir):
     mesh = texprep.load_mesh(data_dir / "models/sphere.ply")
     asset = texprep.bake(mesh, data_dir / "textures/metal_plate", method="spherical", level=2, scheme="loop")
     assert asset.mesh.n_faces == 1280 * 16 and asset.mesh.tangents is not None
-    assert asset.meta["bake_error"]["rms"] > 0 and asset.meta["displacement"]["bit_depth"] == 16
+    assert asset.bake.error["rms"] > 0 and asset.bake.displacement["bit_depth"] == 16
     r = np.linalg.norm(asset.mesh.positions, axis=1)
-    amp = asset.meta["bake_error"]["amplitude"]
+    amp = asset.bake.error["amplitude"]
     assert 0.9 - amp < r.min() < r.max() < 1.0 + amp  # the unit sphere, smoothed and displaced
 
 

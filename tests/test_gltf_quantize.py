@@ -142,7 +142,7 @@ def test_export_stage_takes_a_quantize_option(tmp_path, tiled):
 
     asset = registry.run([registry.make("export.glb", name="s.glb", quantize=True)], tiled,
                          RunContext(out_dir=tmp_path))
-    assert asset.meta["quantization"]["texcoord"] == "unsigned short"
+    assert asset.outputs.quantization["texcoord"] == "unsigned short"
     assert glb_json(tmp_path / "s.glb")["extensionsRequired"][0] == "KHR_mesh_quantization"
     with pytest.raises(InputError, match="quantize"):
         registry.make("export.glb", quantize="yes")

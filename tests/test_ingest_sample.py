@@ -68,7 +68,7 @@ def test_ingest_stage_checks_options_up_front_and_attaches_the_pack(tmp_path):
     asset = registry.run(stages, None, RunContext(out_dir=tmp_path / "out"))
     assert asset.material is not None and {"albedo", "normal", "arm"} <= set(asset.material.maps)
     assert asset.material.tile_size_m == 0.5 and asset.mesh.tangents is not None
-    assert asset.meta["options"]["tile_size"] is None  # taken from the pack: 0.5 m per tile
+    assert asset.uv.options.tile_size is None  # taken from the pack: 0.5 m per tile
     half = registry.run([registry.make("load", sample="capsule"), registry.make("uv.box", tile_size=0.5)]).mesh
     assert np.allclose(asset.mesh.uvs[asset.mesh.indices], half.uvs[half.indices])
     assert list((tmp_path / "out" / ".texprep-cache" / "packs").glob("*/material.json"))

@@ -68,7 +68,7 @@ def test_unwrap_auto_survives_the_crash_and_records_it(models, tmp_path):
         "stages = [registry.make('load', path=sys.argv[1]),\n"
         "          registry.make('uv.auto', methods=('spherical', 'cylindrical', 'box', 'xatlas'))]\n"
         "asset = registry.run(stages)\n"
-        "print(json.dumps({'auto': asset.meta['uv_stats']['auto'], 'method': asset.meta['method']}))\n"
+        "print(json.dumps({'auto': asset.uv.stats['auto'], 'method': asset.uv.method}))\n"
     )
     res = subprocess.run([sys.executable, "-c", code, "ico6.obj"], capture_output=True, text=True,
                          cwd=models, timeout=300)

@@ -109,10 +109,9 @@ def test_stage_list_writes_the_same_bytes_as_the_plain_functions(tmp_path, metho
     split, tmap = compute_tangents_with_map(apply_layout(mesh, layout))
     ref = Asset(mesh=split)
     ours = tmp_path / f"bust_{method}.glb"
-    assert asset.meta["outputs"] == (str(ours),)
+    assert asset.outputs.files == (str(ours),)
     assert ours.read_bytes() == write_glb(ref, tmp_path / "ref.glb", command="export.glb").read_bytes()
     assert np.array_equal(asset.mesh.source_vertex, layout.vmapping[tmap])
-    assert np.array_equal(asset.meta["source_vertex"], asset.mesh.source_vertex)  # kept for old readers
 
 
 def test_metrics_stage_measures_what_measure_layout_measures():
@@ -120,10 +119,10 @@ def test_metrics_stage_measures_what_measure_layout_measures():
     stages = [registry.make("load", sample="torus"), registry.make("uv.spherical"), registry.make("metrics")]
     asset = registry.run(stages)
     layout = asset.uv_layout
-    _close(asset.meta["metrics"], dict(measure_layout(mesh, layout)))
+    _close(asset.metrics.uv, dict(measure_layout(mesh, layout)))
     after = registry.run([registry.make("tangents"), registry.make("metrics")], asset)
     assert after.mesh.n_vertices >= asset.mesh.n_vertices
-    _close(after.meta["metrics"], asset.meta["metrics"])  # tangent splits change no distortion
+    _close(after.metrics.uv, asset.metrics.uv)  # tangent splits change no distortion
 
 
 def test_source_vertex_maps_every_output_vertex_back_to_the_loaded_mesh():
@@ -159,7 +158,7 @@ def test_two_uv_sets_are_written_as_texcoord_0_and_1(tmp_path):
     lay = project(first.mesh, UnwrapOptions(method="cylindrical"))
     assert np.array_equal(mesh.uvs1[mesh.indices], lay.uv[lay.indices])
     assert not np.allclose(mesh.uvs1[mesh.indices], mesh.uvs[mesh.indices])
-    assert both.meta["uv1"]["method"] == "cylindrical" and both.meta["method"] == "box"
+    assert both.uv1.method == "cylindrical" and both.uv.method == "box"
     attrs = _glb_json(tmp_path / "two.glb")["meshes"][0]["primitives"][0]["attributes"]
     assert {"TEXCOORD_0", "TEXCOORD_1", "TANGENT"} <= set(attrs)
     assert_valid(tmp_path / "two.glb")
@@ -228,8 +227,8 @@ def test_auto_keeps_the_measured_winner_of_its_methods():
     methods = ("box", "spherical", "cylindrical")
     asset = registry.run([registry.make("load", sample="bust"), registry.make("uv.auto", methods=methods)])
     best = best_projection(MODELS["bust"](), methods)
-    auto = asset.meta["uv_stats"]["auto"]
-    assert asset.meta["method"] == best.method == auto["chosen"]
+    auto = asset.uv.stats["auto"]
+    assert asset.uv.method == best.method == auto["chosen"]
     assert auto["values"] == {m: r["l2_stretch"] for m, r in best.results.items()}
     alone = registry.run([registry.make("load", sample="bust"), registry.make(f"uv.{best.method}")])
     assert np.array_equal(asset.mesh.uvs, alone.mesh.uvs)
@@ -244,11 +243,11 @@ def test_as_is_keeps_the_files_uvs(data_dir):
     loaded = load_mesh(path)
     asset = registry.run([registry.make("load", path=path), registry.make("uv.as-is"), registry.make("metrics")])
     assert np.array_equal(asset.mesh.uvs[asset.mesh.indices], loaded.uvs[loaded.indices])
-    assert asset.meta["method"] == "as-is"
+    assert asset.uv.method == "as-is"
     from texprep.report.best import measure_method
 
     report = measure_method(loaded, "as-is").metrics  # the report adds a few keys of its own
-    _close(asset.meta["metrics"], {k: report[k] for k in asset.meta["metrics"]})
+    _close(asset.metrics.uv, {k: report[k] for k in asset.metrics.uv})
 
 
 def test_xatlas_atlas_as_uv_set_1_beside_a_tiling_set(tmp_path):
@@ -263,7 +262,7 @@ def test_xatlas_atlas_as_uv_set_1_beside_a_tiling_set(tmp_path):
     inline = registry.run(stages, None, RunContext(out_dir=tmp_path / "b", isolate=False))
     assert np.array_equal(isolated.mesh.uvs1, inline.mesh.uvs1)
     uv1 = isolated.mesh.uvs1
-    assert uv1.min() >= 0.0 and uv1.max() <= 1.0 and isolated.meta["uv1"]["method"] == "xatlas"
+    assert uv1.min() >= 0.0 and uv1.max() <= 1.0 and isolated.uv1.method == "xatlas"
     box_only = registry.run(stages[:2]).mesh  # the tiling set is kept corner for corner
     assert np.array_equal(isolated.mesh.uvs[isolated.mesh.indices], box_only.uvs[box_only.indices])
     assert_valid(tmp_path / "a" / "cube.glb")

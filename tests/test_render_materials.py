@@ -14,7 +14,7 @@ from texprep.gltf.read import read_primitives
 from texprep.render.camera import Camera
 from texprep.render.env import sky_environment
 from texprep.render.job import load_asset
-from texprep.render.materials import PARTS_KEY, primitive_materials
+from texprep.render.materials import primitive_materials
 from texprep.render.scene import RenderOptions, render
 
 
@@ -42,7 +42,7 @@ def test_parts_cover_the_loaded_mesh(truck, tmp_path):
     assert len(uvs) == asset.mesh.n_vertices and asset.mesh.uvs is not None
     textured = {p.material.name for p in parts if p.material is not None and p.material.get("albedo") is not None}
     assert textured == {"truck", "wheels"}
-    assert asset.meta[PARTS_KEY] == parts
+    assert asset.parts == tuple(parts)
 
 
 def test_one_material_file_has_no_parts(data_dir, tmp_path):
@@ -54,7 +54,7 @@ def test_each_primitive_is_drawn_with_its_material(truck, tmp_path):
     opts = RenderOptions(size=192, camera=Camera.view("three-quarter"), background=False)
     env = sky_environment(256)
     own = render(asset, env, opts).image
-    plain = render(asset.replace(material=None, meta={PARTS_KEY: None}), env, opts).image
+    plain = render(asset.replace(material=None, parts=()), env, opts).image
     assert _saturated(own) > 0.01  # the logo covers a good part of the truck's side
     assert _saturated(plain) < _saturated(own) / 4
 

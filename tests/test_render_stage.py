@@ -22,8 +22,8 @@ def test_render_stage_writes_the_planned_pngs_and_screen_metrics(tmp_path):
     for p in planned:
         img = np.asarray(Image.open(p))
         assert img.shape == (64, 64, 3) and img.std() > 5
-    assert set(asset.meta["screen_metrics"]) == {"front", "top"}
-    for figures in asset.meta["screen_metrics"].values():
+    assert set(asset.metrics.screen) == {"front", "top"}
+    for figures in asset.metrics.screen.values():
         assert figures["pixels"] > 300 and figures["l2_stretch"] >= 1.0 and figures["angle"]["mean"] >= 1.0
 
 
@@ -55,14 +55,14 @@ def test_render_stage_sheet_marks_a_failed_frame_and_completes(tmp_path):
     ctx = RunContext(out_dir=tmp_path, values={"model": "torus"}, cache_dir=tmp_path / "cache")
     (planned,) = stage.outputs(ctx)
     asset = registry.run([registry.make("load", sample="torus"), stage], None, ctx)
-    assert str(planned) in asset.meta["outputs"]
+    assert str(planned) in asset.outputs.files
     sheet = np.asarray(Image.open(planned)).astype(int)
     assert sheet.shape == (36 + 2 * 48, 90 + 2 * 48, 3)
     normals = sheet[36:36 + 48, 90:90 + 48]
     failed = sheet[36 + 48:36 + 96, 90:90 + 48]
     assert normals.std() > 10  # a picture
     assert ((failed[..., 0] - failed[..., 1]) > 100).any()  # the red cross of a failed cell
-    assert asset.meta["screen_metrics"] == {}  # no UVs: nothing measured
+    assert asset.metrics.screen == {}  # no UVs: nothing measured
 
 
 TRUCK_RECIPE = """

@@ -88,7 +88,7 @@ from texprep.unwrap_job import unwrap
 pos = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 faces = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
 out = unwrap(Mesh(pos, faces, normals=pos.copy()), "spherical", tangents=False)
-print(json.dumps({"seams": out.meta["seam_vertices"], "scipy": "scipy" in sys.modules}))
+print(json.dumps({"seams": out.uv.seam_vertices, "scipy": "scipy" in sys.modules}))
 """
 
 

@@ -1,5 +1,6 @@
 """Core data model: read-only arrays, shape checks, stages returning new Assets."""
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -8,7 +9,8 @@ import pytest
 from texprep import registry
 from texprep.errors import InputError
 from texprep.geometry.unwrap import UnwrapOptions
-from texprep.types import Asset, Mesh, UVLayout
+from texprep.plain import plain
+from texprep.types import Asset, Mesh, Outputs, Source, UVLayout
 
 TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
 
@@ -41,10 +43,14 @@ def test_uvlayout_checks_vmapping_length():
         UVLayout(np.zeros((3, 2)), [[0, 1, 2]], [0, 1], "x", [0])
 
 
-def test_asset_replace_merges_meta_and_keeps_original():
-    a = Asset(mesh=Mesh(TRI, [[0, 1, 2]]), meta={"a": 1})
-    b = a.replace(meta={"b": 2})
-    assert dict(a.meta) == {"a": 1} and dict(b.meta) == {"a": 1, "b": 2}
+def test_asset_records_are_frozen_and_replace_keeps_the_original():
+    a = Asset(mesh=Mesh(TRI, [[0, 1, 2]]), source=Source("a.obj", "a"))
+    b = a.replace(outputs=a.outputs.wrote("x.glb", glb=True, web={"bytes": 1}).wrote("x.json"))
+    assert a.outputs == Outputs() and b.source is a.source and b.mesh is a.mesh
+    assert b.outputs == Outputs(files=("x.glb", "x.json"), glb="x.glb", web={"bytes": 1})
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        b.outputs.glb = "y.glb"
+    assert plain(b)["outputs"]["files"] == ["x.glb", "x.json"] and a.texel_aspect == 1.0
 
 
 @dataclass(frozen=True)
@@ -54,7 +60,7 @@ class CountOptions:
 
 @registry.register("test.count", CountOptions)
 def _count(asset, options, ctx):
-    return asset.replace(meta={"n": asset.meta.get("n", 0) + options.step})
+    return asset.replace(notes=(*asset.notes, f"+{options.step}"))
 
 
 @registry.register("test.bad", CountOptions)
@@ -67,7 +73,7 @@ def test_the_runner_runs_stages_in_order_and_checks_result():
     stages = [registry.make("test.count"), registry.make("test.count", step=10)]
     asset = Asset(mesh=Mesh(TRI, [[0, 1, 2]]))
     out = registry.run(stages, asset, on_stage=lambda s: seen.append(s.options.step))
-    assert out.meta["n"] == 11 and seen == [1, 10] and "n" not in asset.meta  # a new Asset each time
+    assert out.notes == ("+1", "+10") and seen == [1, 10] and asset.notes == ()  # a new Asset each time
     with pytest.raises(TypeError, match="test.bad returned NoneType"):
         registry.make("test.bad")(out)
 

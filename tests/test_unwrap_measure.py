@@ -73,7 +73,7 @@ def stepped(data_dir, tmp_path_factory):
 def test_the_uv_stage_mesh_measures_as_the_written_one(stepped):
     split_somewhere = warned = 0
     for model, opts, projected, final, _ in stepped:
-        aspect = float(final.meta["texel_aspect"])
+        aspect = float(final.texel_aspect)
         ours = _measure_written(projected, opts, aspect)
         reference = _measure_written(final, opts, aspect)  # the mesh as the .glb stores it
         assert ours == reference, model

@@ -53,13 +53,13 @@ def test_export_web_optimizes_in_one_child_unless_the_run_says_not(tmp_path, chi
     started, _ = children
     asset = _run(tmp_path)
     assert started.count(WORKER_MODULE) == 1
-    assert asset.meta["web"]["bytes"] == (tmp_path / "w.glb").stat().st_size
-    assert "EXT_meshopt_compression" in asset.meta["web"]["extensions"]
+    assert asset.outputs.web["bytes"] == (tmp_path / "w.glb").stat().st_size
+    assert "EXT_meshopt_compression" in asset.outputs.web["extensions"]
     started.clear()
     in_process = _run(tmp_path / "b", isolate=False)
     assert WORKER_MODULE not in started
     assert (tmp_path / "b" / "w.glb").read_bytes() == (tmp_path / "w.glb").read_bytes()  # same work, same bytes
-    assert in_process.meta["web"]["geometry"] == asset.meta["web"]["geometry"]
+    assert in_process.outputs.web["geometry"] == asset.outputs.web["geometry"]
 
 
 @pytest.mark.slow

@@ -38,7 +38,7 @@ def bunny_lods(data_dir, tmp_path_factory):
     stages = [registry.make("load", path=data_dir / "models" / "stanford-bunny.obj"), registry.make("uv.box"),
               registry.make("export.web", name="bunny.glb", lod=RATIOS, textures="keep")]
     asset = registry.run(stages, None, RunContext(out_dir=tmp, isolate=False))
-    return asset.meta["glb"], asset.meta["web"]["lod"]
+    return asset.outputs.glb, asset.outputs.web["lod"]
 
 
 @pytest.mark.slow

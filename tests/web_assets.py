@@ -17,14 +17,14 @@ def textured_stages(tmp: Path, sample: str = "torus", size: int = 128) -> list:
 
 
 def write_web(tmp: Path, name: str = "web.glb", **options) -> tuple[Path, dict]:
-    """Run the textured stages + export.web with ``options``; (glb path, asset.meta['web'])."""
+    """Run the textured stages + export.web with ``options``; (glb path, asset.outputs.web)."""
     ctx = RunContext(out_dir=tmp, cache_dir=tmp / "cache", isolate=False)
     stages = [*textured_stages(tmp), registry.make("export.web", name=name, **options)]
     asset = registry.run(stages, None, ctx)
-    return Path(asset.meta["glb"]), asset.meta["web"]
+    return Path(asset.outputs.glb), asset.outputs.web
 
 
 def write_plain(tmp: Path, name: str = "plain.glb") -> Path:
     ctx = RunContext(out_dir=tmp, cache_dir=tmp / "cache", isolate=False)
     asset = registry.run([*textured_stages(tmp), registry.make("export.glb", name=name)], None, ctx)
-    return Path(asset.meta["glb"])
+    return Path(asset.outputs.glb)

@@ -101,7 +101,7 @@ def _l2_stretch(asset: Asset) -> float | None:
     from texprep.metrics.distortion import l2_stretch
 
     try:
-        return l2_stretch(asset.mesh, texel_aspect=float(asset.meta.get("texel_aspect", 1.0)))
+        return l2_stretch(asset.mesh, texel_aspect=asset.texel_aspect)
     except InputError:
         return None
 
@@ -165,10 +165,10 @@ def bake_file(
         stages = [*stages[:at], _unmeasured(stages[at]), *stages[at + 1:]]  # the error is the tap's
         asset = registry.run(stages, None, run_ctx, taps=taps, tapped=tapped, tap_threads=2)
         l2_unwrap, (err, l2_displaced) = tapped[uv_at], tapped[at]
-    sub, dinfo = asset.meta["subdivide"], asset.meta.get("displacement")
-    notes = list(asset.meta.get("notes", ()))
+    sub, dinfo = asset.bake.subdivide, asset.bake.displacement
+    notes = list(asset.notes)
     summary = {
-        "model": str(model), "output": str(out), "method": asset.meta["method"],
+        "model": str(model), "output": str(out), "method": asset.uv.method,
         "material": asset.material.name if asset.material is not None else None,
         "level": sub["level"], "scheme": sub["scheme"], "faces_before": sub["faces_before"],
         "triangles": asset.mesh.n_faces, "vertices": asset.mesh.n_vertices,
@@ -177,8 +177,8 @@ def bake_file(
         # the unwrap's L2 (midpoint subdivision keeps it); the displaced surface's adds the relief's area
         "l2_stretch": {"unwrap": l2_unwrap, "displaced": l2_displaced},
         "stages": [s.name for s in stages], "warnings": notes,
-        "quantization": asset.meta.get("quantization"), "ao": asset.meta.get("ao"),
-        "web": asset.meta.get("web"),  # export.web's figures (texprep.web.run.optimize's stats)
+        "quantization": asset.outputs.quantization, "ao": asset.bake.ao,
+        "web": asset.outputs.web,  # export.web's figures (texprep.web.run.optimize's stats)
     }
     error_text = (f"bake error RMS {err['rms']:.3g} ({err['rms_fraction']:.1%} of the amplitude), "
                   f"max {err['max']:.3g} ({err['max_fraction']:.1%})") if err else "not displaced"
@@ -207,8 +207,8 @@ def demo_bake(tmp: Path, out: Path, say: Callable[[str], None]) -> dict[str, Any
               registry.make("uv.cylindrical"), *geometry_stages({"max_faces": DEMO_BAKE_FACES}),
               registry.make("export.glb", name="glb/bust_baked.glb")]
     asset = registry.run(stages, None, RunContext(out_dir=tmp, cache_dir=tmp / ".bake-cache"))
-    glb = Path(asset.meta["glb"])
-    err = asset.meta.get("bake_error") or {}
+    glb = Path(asset.outputs.glb)
+    err = asset.bake.error or {}
     return {"model": DEMO_BAKE_MODEL, "glb": str(out / glb.relative_to(tmp)), "bytes": glb.stat().st_size,
-            "level": asset.meta["subdivide"]["level"], "triangles": asset.mesh.n_faces,
+            "level": asset.bake.subdivide["level"], "triangles": asset.mesh.n_faces,
             "bake_rms_fraction": err.get("rms_fraction"), "bake_max_fraction": err.get("max_fraction")}

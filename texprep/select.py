@@ -144,7 +144,7 @@ def measure_method(mesh: Mesh, method: str, options: UnwrapOptions | None = None
     out = asset.mesh
     _check_uv(out.uvs, mesh.name)
     layout = None if method == AS_IS else asset.uv_layout
-    return Measured(method, dict(asset.meta["metrics"]), out.positions, out.indices, out.uvs, layout)
+    return Measured(method, dict(asset.metrics.uv), out.positions, out.indices, out.uvs, layout)
 
 
 def _check_uv(uv: np.ndarray, name: str) -> None:

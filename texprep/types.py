@@ -1,4 +1,4 @@
-"""Core data model: frozen dataclasses whose numpy arrays are read-only.
+"""Core data model: frozen dataclasses whose numpy arrays are read-only, and the Asset's records.
 
 Conventions (all stages rely on them):
 - positions float64 (N, 3); indices int64 (F, 3), counter-clockwise front faces.
@@ -13,9 +13,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from texprep.render.materials import Part
 
 
 def _is_frozen(value: Any, dtype: Any) -> bool:
@@ -173,19 +176,87 @@ class MaterialPack:
         return self.maps.get(role)
 
 
+# --- what the stages record about an Asset: one small frozen record per concern --------------
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where the mesh came from: ``model`` a file path or sample name, ``label`` the job's name for
+    it (errors and xatlas's NativeCrash name it); both None for a mesh built in memory."""
+
+    model: str | None = None
+    label: str | None = None
+
+
+@dataclass(frozen=True)
+class UVInfo:
+    """One UV set as its uv stage made it: the method that ran (``requested_method`` may be auto),
+    the stage's options as given (None fields came from the material), the layout's stats."""
+
+    method: str
+    requested_method: str
+    options: Any
+    stats: Mapping[str, Any]
+    seam_vertices: int
+    texel_aspect: float = 1.0  # texture width / height the UVs keep texels square for
+    source_vertices: int = 0  # welded source vertices the new ones map back onto
+
+
+@dataclass(frozen=True)
+class BakeInfo:
+    """What subdivide, displace and bake.ao did (None: the stage did not run, or had no map)."""
+
+    subdivide: Mapping[str, Any] | None = None
+    displacement: Mapping[str, Any] | None = None
+    error: Mapping[str, Any] | None = None  # the bake error (texprep.geometry.displace)
+    ao: Mapping[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """The files the stages wrote, in order; ``glb`` the last .glb, with its export's figures."""
+
+    files: tuple[str, ...] = ()
+    glb: str | None = None
+    quantization: Mapping[str, Any] | None = None  # export.glb with quantize
+    web: Mapping[str, Any] | None = None  # export.web (texprep.web.run.optimize's stats)
+    transfer: Mapping[str, Any] | None = None  # bake.transfer's summary
+
+    def wrote(self, path: str | Path, **changes: Any) -> Outputs:
+        """These outputs plus ``path`` (``glb=True``: it is the glb now) and the given figures."""
+        if changes.pop("glb", False):
+            changes["glb"] = str(path)
+        return replace(self, files=(*self.files, str(path)), **changes)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """``uv``: the metrics stage's distortion of UV set 0; ``screen``: render's, per view."""
+
+    uv: Mapping[str, Any] | None = None
+    screen: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+
 @dataclass(frozen=True, eq=False)
 class Asset:
-    """What flows through a pipeline: a mesh, an optional material and free-form metadata."""
+    """What flows through a pipeline: a mesh, an optional material and the stages' records."""
 
     mesh: Mesh
     material: MaterialPack | None = None
     uv_layout: UVLayout | None = None
-    meta: Mapping[str, Any] = field(default_factory=dict)
+    source: Source = Source()
+    uv: UVInfo | None = None  # UV set 0
+    uv1: UVInfo | None = None  # UV set 1
+    bake: BakeInfo = BakeInfo()
+    outputs: Outputs = Outputs()
+    metrics: Metrics = Metrics()
+    notes: tuple[str, ...] = ()  # warnings and notes for the job's summary line
+    parts: tuple[Part, ...] = ()  # a multi-material glTF's primitives, as the renderer draws them
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "meta", _freeze_mapping(self.meta))
+    @property
+    def texel_aspect(self) -> float:
+        """UV set 0's texel aspect (1.0 before a uv stage)."""
+        return self.uv.texel_aspect if self.uv is not None else 1.0
 
     def replace(self, **changes: Any) -> Asset:
-        if "meta" in changes:
-            changes["meta"] = {**self.meta, **changes["meta"]}
         return replace(self, **changes)

@@ -164,20 +164,20 @@ def unwrap_file(
                           progress=progress or base.progress)
         asset, (metrics, warning) = _run_and_measure(stages, options, run_ctx, measure)
     material = asset.material
-    notes = list(asset.meta.get("notes", ()))
-    aspect = float(asset.meta.get("texel_aspect", 1.0))
+    notes, uv = list(asset.notes), asset.uv
+    aspect = uv.texel_aspect
     tile = options.tile_size
     if not tile_size_given:
         tile = float(material.tile_size_m) if material is not None and material.tile_size_m else 1.0
-    stats = dict(asset.meta["uv_stats"])
-    seams = int(asset.meta["seam_vertices"])  # counted once, by project() on the layout as written
+    stats = dict(uv.stats)
+    seams = uv.seam_vertices  # counted once, by project() on the layout as written
     summary = {
         "model": str(model),
         "output": str(out),
-        "method": asset.meta["method"],
+        "method": uv.method,
         "requested_method": options.method,
         "triangles": asset.mesh.n_faces,
-        "source_vertices": asset.meta["source_vertices"],
+        "source_vertices": uv.source_vertices,
         "vertices": asset.mesh.n_vertices,
         "seam_vertices": seams,
         "charts": metrics["charts"] if metrics else None,
@@ -189,10 +189,10 @@ def unwrap_file(
         "metrics": metrics,
         "stages": [s.name for s in stages],
         "warnings": [w for w in (warning, *notes) if w],
-        "web": asset.meta.get("web"),  # export.web's figures (texprep.web.run.optimize's stats)
-        "ao": asset.meta.get("ao"),
+        "web": asset.outputs.web,  # export.web's figures (texprep.web.run.optimize's stats)
+        "ao": asset.bake.ao,
     }
-    method_text = asset.meta["method"]
+    method_text = uv.method
     if options.method == "auto":
         method_text = f"auto -> {method_text} (lowest L2 stretch)"
     summary["line"] = (
@@ -231,7 +231,7 @@ def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: 
         # scipy's import (~0.15 s, GIL-bound) beside the uv stage: beside the load it slowed the
         # OBJ reader's two threads (1.1M OBJ load 0.80-0.97 -> 0.56-0.75 s, docs/loading.md)
         0: lambda _asset, _earlier: importlib.import_module("scipy.sparse.csgraph"),
-        uv_at: lambda asset, _earlier: _measure_written(asset, options, float(asset.meta.get("texel_aspect", 1.0)), what),
+        uv_at: lambda asset, _earlier: _measure_written(asset, options, asset.texel_aspect, what),
     }
     tapped: dict[int, Any] = {}
     asset = registry.run(stages, None, ctx, taps=taps, tapped=tapped)

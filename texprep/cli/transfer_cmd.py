@@ -79,8 +79,8 @@ def transfer(
             flag_errors(FLAGS):
         ctx = RunContext(out_dir=output.parent, name_template=literal(output.name), overwrite=overwrite,
                          cache_dir=Path(tmp), label=model.name, progress=lambda msg: status.update(msg))
-        meta = registry.run(stages, None, ctx).meta
-    summary = {**meta["transfer"], "web": meta.get("web")}
+        outputs = registry.run(stages, None, ctx).outputs
+    summary = {**outputs.transfer, "web": outputs.web}
     if summary["web"]:
         summary["web_output"] = str(output.with_name(web_name(output)))
         head, *notes = summary["line"].split("\n")

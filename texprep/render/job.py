@@ -13,14 +13,14 @@ from texprep.render.camera import Camera
 from texprep.render.env import Environment, load_environment, sky_environment
 from texprep.render.scene import Frame, RenderOptions, render
 from texprep.render.sheet import PNG_LEVEL
-from texprep.types import Asset
+from texprep.types import Asset, Source
 
 
 def load_asset(model: str | Path, workdir: str | Path) -> Asset:
     """A model file's mesh, with its own glTF materials (maps copied into ``workdir``)."""
     from texprep.geometry.io import load_mesh
 
-    return with_file_materials(Asset(load_mesh(model), meta={"model": str(model)}), workdir)
+    return with_file_materials(Asset(load_mesh(model), source=Source(str(model))), workdir)
 
 
 def with_file_materials(asset: Asset, workdir: str | Path) -> Asset:
@@ -29,13 +29,13 @@ def with_file_materials(asset: Asset, workdir: str | Path) -> Asset:
     (maps copied into ``workdir``, which must outlive the frames). Unchanged when the model is not
     a glTF, a material is attached already (a pack), or a projection replaced the file's UVs."""
     from texprep.gltf.source_material import read_source_material
-    from texprep.render.materials import PARTS_KEY, primitive_materials, with_uv1
+    from texprep.render.materials import primitive_materials, with_uv1
     from texprep.transfer.ao import AO_ROLE
 
-    model = asset.meta.get("model")
+    model = asset.source.model
     if model is None or Path(model).suffix.lower() not in (".gltf", ".glb") or not Path(model).is_file():
         return asset
-    if asset.material is not None or asset.meta.get(PARTS_KEY):
+    if asset.material is not None or asset.parts:
         return asset
     if asset.uv_layout is not None and asset.uv_layout.method != "as-is":
         return asset  # new UVs: the file's textures no longer fit them
@@ -48,7 +48,7 @@ def with_file_materials(asset: Asset, workdir: str | Path) -> Asset:
         if mesh.uvs is None and len(uvs) == mesh.n_vertices:  # textured parts beside untextured ones
             mesh = mesh.replace(uvs=uvs)
         first = next((p.material for p in parts if p.material is not None), None)
-        return asset.replace(mesh=mesh, material=first, meta={PARTS_KEY: parts})
+        return asset.replace(mesh=mesh, material=first, parts=tuple(parts))
     found = read_source_material(model, workdir, own_uvs=True)
     pack = found.pack if found is not None else None
     if pack is not None and AO_ROLE in pack.maps:  # a baked AO reads TEXCOORD_1: the mesh needs it

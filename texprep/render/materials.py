@@ -18,8 +18,6 @@ import numpy as np
 from texprep.errors import InputError
 from texprep.types import MaterialPack
 
-PARTS_KEY = "primitive_materials"  # Asset.meta key the renderer reads
-
 
 @dataclass(frozen=True)
 class Part:

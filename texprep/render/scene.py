@@ -235,11 +235,11 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
     asset = target if isinstance(target, Asset) else Asset(target)
     mesh = asset.mesh
     if options.mode in NEEDS_UV and mesh.uvs is None:
-        raise InputError(f"the model has no UVs: a {options.mode} view needs them", asset.meta.get("model") or mesh.name)
+        raise InputError(f"the model has no UVs: a {options.mode} view needs them", asset.source.model or mesh.name)
     if options.mode in ("stretch", "angle", "area") and face_colors is None:
         from texprep.render.heatmap import face_colors as heat
 
-        face_colors = heat(mesh, options.mode, float(asset.meta.get("texel_aspect", 1.0)))
+        face_colors = heat(mesh, options.mode, asset.texel_aspect)
     if MODES[options.mode] == 4 and (face_colors is None or len(face_colors) != mesh.n_faces):
         raise InputError("mode faces needs one colour per face", mesh.name)
     if options.mode == "pbr" and env is None:
@@ -369,9 +369,7 @@ def _finish(data: np.ndarray, options: RenderOptions) -> Frame:
 
 def draw_parts(asset: Asset) -> list[tuple[int, int, MaterialPack | None]]:
     """(first face, faces, material) draws: a glTF's primitives each with its own, else one."""
-    from texprep.render.materials import PARTS_KEY
-
-    parts = asset.meta.get(PARTS_KEY)
+    parts = asset.parts
     if parts and sum(p.n_faces for p in parts) == asset.mesh.n_faces:  # still the loaded mesh
         return [(p.first_face, p.n_faces, p.material) for p in parts]
     return [(0, asset.mesh.n_faces, asset.material)]

@@ -98,7 +98,7 @@ def _draw_cells(run, environ, material, camera, size: int, view: str, cache_dir,
     from texprep.render.job import screen_figures
     from texprep.render.scene import RenderOptions, render
     from texprep.report.best import error_text
-    from texprep.types import Asset
+    from texprep.types import Asset, Source
 
     report = run.report
     total, done = len(run.cells), 0
@@ -111,7 +111,7 @@ def _draw_cells(run, environ, material, camera, size: int, view: str, cache_dir,
             stem = f"images/{row['id']}__{cell['method']}"
             try:
                 # UVs are in tiles of the pack's texture: the pbr frame shows it as the glb would
-                asset = Asset(_mesh(measured, row["name"]), material=material, meta={"model": row["path"] or row["name"]})
+                asset = Asset(_mesh(measured, row["name"]), material=material, source=Source(row["path"] or row["name"]))
                 names = {}
                 for mode in RENDER_MODES:
                     frame = render(asset, environ, RenderOptions(mode=mode, size=size, camera=camera),

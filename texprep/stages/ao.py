@@ -11,7 +11,7 @@ vertices (displace) and before ``tangents``: its charts split vertices along the
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -56,10 +56,7 @@ def _with_atlas_set(asset: Asset, options: AoOptions, ctx: RunContext) -> Asset:
     if asset.mesh.uvs1 is not None:
         return asset
     packing = AtlasOptions(resolution=options.size, padding=options.padding)
-    uv_meta = {k: asset.meta[k] for k in ("method", "requested_method", "options", "uv_stats", "seam_vertices")
-               if k in asset.meta}
-    out = atlas(asset, AtlasStageOptions(uv_space="atlas", atlas=packing, uv_set=1), ctx)
-    return out.replace(meta=uv_meta)  # set 0's description stays the job's (set 1's is under "uv1")
+    return atlas(asset, AtlasStageOptions(uv_space="atlas", atlas=packing, uv_set=1), ctx)  # Asset.uv1
 
 
 @register("bake.ao", AoOptions)
@@ -69,7 +66,7 @@ def bake_ao(asset: Asset | None, options: AoOptions, ctx: RunContext) -> Asset:
 
     need_mesh(asset, "bake.ao")
     if asset.mesh.uvs is None:
-        raise InputError("bake.ao needs UV set 0 first: put a uv stage before it", asset.meta.get("model"))
+        raise InputError("bake.ao needs UV set 0 first: put a uv stage before it", asset.source.model)
     asset = _with_atlas_set(asset, options, ctx)
     mesh = asset.mesh
     if mesh.normals is None:
@@ -77,7 +74,7 @@ def bake_ao(asset: Asset | None, options: AoOptions, ctx: RunContext) -> Asset:
 
         mesh = mesh.replace(normals=smooth_normals(mesh.positions, mesh.indices))
     if not (np.all(mesh.uvs1 >= -1e-6) and np.all(mesh.uvs1 <= 1 + 1e-6)):
-        raise InputError("bake.ao: UV set 1 leaves [0, 1]; the AO map needs a packed atlas there", asset.meta.get("model"))
+        raise InputError("bake.ao: UV set 1 leaves [0, 1]; the AO map needs a packed atlas there", asset.source.model)
     values, covered, stats = ao.bake_texels(mesh, mesh.uvs1, options.size, options.rays, options.distance)
     tmap = _write_map(ao.filled(values, covered), ctx)
     pack = asset.material
@@ -86,7 +83,8 @@ def bake_ao(asset: Asset | None, options: AoOptions, ctx: RunContext) -> Asset:
         pack = MaterialPack(mesh.name, maps, (options.size, options.size))
     else:
         pack = MaterialPack(pack.name, maps, pack.resolution, pack.tile_size_m, pack.manifest, pack.root)
-    return asset.replace(mesh=mesh, material=pack, meta={"ao": {**stats, "size": options.size, "uv_set": 1}})
+    ao_info = {**stats, "size": options.size, "uv_set": 1}
+    return asset.replace(mesh=mesh, material=pack, bake=replace(asset.bake, ao=ao_info))
 
 
 def _write_map(values: np.ndarray, ctx: RunContext) -> TextureMap:

@@ -8,7 +8,7 @@ attributes agree; ``textures`` resizes and re-encodes the material's maps for th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +53,7 @@ class SubdivideOptions:
 
 
 def _label(asset: Asset) -> object:
-    return asset.meta.get("model") or asset.mesh.name
+    return asset.source.model or asset.mesh.name
 
 
 @register("subdivide", SubdivideOptions)
@@ -93,7 +93,7 @@ def subdivide(asset: Asset | None, options: SubdivideOptions, ctx: RunContext) -
         raise InputError(exc.message, _label(asset)) from None
     info.update(level=level, faces=len(out.faces), welded_vertices=len(out.positions))
     mesh = out.mesh(asset.mesh.name, normals=smooth_normals(out.positions, out.faces) if options.normals else None)
-    return asset.replace(mesh=mesh, uv_layout=None, meta={"subdivide": info, "source_vertex": mesh.source_vertex})
+    return asset.replace(mesh=mesh, uv_layout=None, bake=replace(asset.bake, subdivide=info))
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ class DisplaceOptions:
     midlevel: float | None = None
     scale_with_repeat: bool = False
     weld: str = "source"
-    measure: bool = True  # the bake error in meta; False leaves it to ``bake_error_of`` (a job's thread)
+    measure: bool = True  # the bake error in Asset.bake; False leaves it to ``bake_error_of`` (a job's thread)
 
     def __post_init__(self) -> None:
         one_of("weld", self.weld, ("position", "source"))
@@ -130,7 +130,7 @@ def _manifest_number(pack: MaterialPack, key: str) -> float | None:
 def displacement_amount(asset: Asset, options: DisplaceOptions) -> tuple[float, float]:
     """(scale, midlevel): the options, else the manifest, else the defaults; repeat applied."""
     pack = asset.material
-    stats = asset.meta.get("uv_stats") or {}
+    stats = asset.uv.stats if asset.uv is not None else {}
     scale = options.scale if options.scale is not None else _manifest_number(pack, "scale")
     if scale is None:
         scale = DEFAULT_SCALE_PER_TILE * float(stats.get("tile_size") or 1.0)
@@ -167,14 +167,13 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
     need_mesh(asset, "displace")
     welded = sub.weld(asset.mesh, options.weld)
     dmap = asset.material.get("displacement") if asset.material is not None else None
-    notes = list(asset.meta.get("notes", ()))
+    notes = list(asset.notes)
     if dmap is None or dmap.path is None:
         name = asset.material.name if asset.material is not None else "the model"
         notes.append(f"note: {name} has no displacement map: baked without displacing")
         normals = smooth_normals(welded.positions, welded.faces)
         mesh = welded.mesh(asset.mesh.name, normals=normals)
-        return asset.replace(mesh=mesh, meta={"notes": tuple(notes), "displacement": None, "bake_error": None,
-                                              "source_vertex": mesh.source_vertex})
+        return asset.replace(mesh=mesh, notes=tuple(notes), bake=replace(asset.bake, displacement=None, error=None))
     scale, midlevel = displacement_amount(asset, options)
     disp.check_relief(welded.positions, scale, midlevel, _label(asset))  # before any vertex moves
     try:
@@ -189,14 +188,13 @@ def displace(asset: Asset | None, options: DisplaceOptions, ctx: RunContext) -> 
         asset.mesh.name, normals=out.normals)
     info = {"map": dmap.path.name, "bit_depth": height.bit_depth, "scale": scale, "midlevel": midlevel,
             "weld": options.weld, "offset_min": float(out.offset.min()), "offset_max": float(out.offset.max())}
-    return asset.replace(mesh=mesh, meta={"notes": tuple(notes), "displacement": info, "bake_error": out.error,
-                                          "source_vertex": mesh.source_vertex})
+    return asset.replace(mesh=mesh, notes=tuple(notes), bake=replace(asset.bake, displacement=info, error=out.error))
 
 
 def bake_error_of(before: Asset, after: Asset) -> dict | None:
-    """The bake error ``displace`` (measure=True) puts in meta, from its input and output assets:
+    """The bake error ``displace`` (measure=True) puts in ``Asset.bake.error``, from its input and output assets:
     the same numbers (tests/test_bake.py), for a job that measures beside the next stages."""
-    info = after.meta.get("displacement")
+    info = after.bake.displacement
     if not info:
         return None
     return bake_error_against(bake_reference(before, info["weld"]), after)
@@ -223,7 +221,7 @@ def bake_error_against(reference, after: Asset) -> dict | None:
     from texprep.geometry import displace as disp
     from texprep.geometry import subdivide as sub
 
-    info = after.meta.get("displacement")
+    info = after.bake.displacement
     if not info or reference is None:
         return None
     welded, height, weld, ref = reference
@@ -245,7 +243,7 @@ def weld(asset: Asset | None, options: WeldOptions, ctx: RunContext) -> Asset:
 
     need_mesh(asset, "weld")
     mesh = weld_vertices(asset.mesh)
-    return asset.replace(mesh=mesh, meta={"welded_vertices": asset.mesh.n_vertices - mesh.n_vertices})
+    return asset.replace(mesh=mesh)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from texprep.types import Asset
 class ExportOptions:
     """``name``: a file-name template such as "{model}_{method}.glb" (None: the run's template).
 
-    ``quantize``: KHR_mesh_quantization (docs/gltf.md); the errors it adds go to meta.
+    ``quantize``: KHR_mesh_quantization (docs/gltf.md); the errors it adds go to Asset.outputs.quantization.
     """
 
     name: str | None = None
@@ -47,7 +47,5 @@ def export_glb(asset: Asset | None, options: ExportOptions, ctx: RunContext) -> 
     (path,) = _outputs(options, ctx)
     model = gather(asset, options.quantize)
     write_model(model, path, command="export.glb")  # the stamp names the stage, whichever road ran it
-    meta = {"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path)}
-    if options.quantize:
-        meta["quantization"] = model.stats.get("quantization")
-    return asset.replace(meta=meta)
+    quantization = model.stats.get("quantization") if options.quantize else asset.outputs.quantization
+    return asset.replace(outputs=asset.outputs.wrote(path, glb=True, quantization=quantization))

@@ -9,7 +9,7 @@ from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.registry import register
 from texprep.stages.checks import as_path, exactly_one
-from texprep.types import Asset
+from texprep.types import Asset, Source
 
 
 def sample_models() -> tuple[str, ...]:
@@ -45,7 +45,6 @@ def load(asset: Asset | None, options: LoadOptions, ctx: RunContext) -> Asset:
 
         mesh = load_mesh(options.path)
         model, label = str(options.path), options.path.name
-    meta = {"model": model, "label": label, "source_vertices": mesh.n_vertices}
     if asset is None:
-        return Asset(mesh=mesh, meta=meta)
-    return asset.replace(mesh=mesh, uv_layout=None, meta=meta)
+        return Asset(mesh=mesh, source=Source(model, label))
+    return asset.replace(mesh=mesh, uv_layout=None, source=Source(model, label))

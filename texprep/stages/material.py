@@ -159,8 +159,8 @@ def ingest(asset: Asset | None, options: IngestOptions, ctx: RunContext) -> Asse
     into ``out``); with no model before it, the asset is the pack alone (`texprep ingest`)."""
     pack = ingest_into(options, ctx) if options.out is not None else resolve(options, ctx)
     if asset is None:  # no mesh: the pack is what this stage list makes
-        return Asset(mesh=None, material=pack, meta={"pack": pack.name})
-    return asset.replace(material=pack, meta={"pack": pack.name})
+        return Asset(mesh=None, material=pack)
+    return asset.replace(material=pack)
 
 
 @dataclass(frozen=True)
@@ -176,7 +176,7 @@ def source_material(asset: Asset | None, options: SourceMaterialOptions, ctx: Ru
     from texprep.gltf.source_material import read_source_material
 
     need_mesh(asset, "material.source")
-    model = asset.meta.get("model")
+    model = asset.source.model
     if model is None or Path(model).suffix.lower() not in (".gltf", ".glb"):
         return asset  # only glTF files carry a material texprep can keep
     cache = ctx.cache_root()
@@ -188,5 +188,5 @@ def source_material(asset: Asset | None, options: SourceMaterialOptions, ctx: Ru
     source = read_source_material(model, work, own_uvs=options.own_uvs)
     if source is None:
         return asset
-    notes = (*asset.meta.get("notes", ()), *([source.note] if source.note else []))
-    return asset.replace(material=source.pack, meta={"notes": notes})
+    notes = (*asset.notes, *([source.note] if source.note else []))
+    return asset.replace(material=source.pack, notes=notes)

@@ -1,4 +1,4 @@
-"""Stage ``metrics``: distortion of UV set 0 (texprep.metrics.distortion), kept in the meta.
+"""Stage ``metrics``: distortion of UV set 0 (texprep.metrics.distortion), kept in Asset.metrics.uv.
 
 Measured on the current mesh with seams welded by its ``source_vertex`` map, which is what
 ``measure_layout`` does with the layout (so a later stage that moves vertices is measured as
@@ -8,9 +8,8 @@ it is); the file's own UVs ("as-is") weld by position, as the report measures th
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -56,27 +55,29 @@ def metrics(asset: Asset | None, options: MetricsOptions, ctx: RunContext) -> As
     need_mesh(asset, "metrics")
     mesh = asset.mesh
     if mesh.uvs is None:
-        raise InputError("metrics: the model has no UVs; put a uv stage before it", asset.meta.get("model"))
+        raise InputError("metrics: the model has no UVs; put a uv stage before it", asset.source.model)
     bad = int((~np.isfinite(mesh.uvs)).any(axis=1).sum())
     if bad:
-        raise InputError(f"{bad} vertices have NaN or infinite UVs", asset.meta.get("model") or mesh.name)
+        raise InputError(f"{bad} vertices have NaN or infinite UVs", asset.source.model or mesh.name)
     # a projection's seams weld by its vertex map (as measure_layout does); the file's own UVs
     # weld by position (as the report measures "as-is")
-    ids = None if asset.meta.get("method") == "as-is" or options.weld == "position" else mesh.source_vertex
-    raw = dict(measure(mesh, texel_aspect=float(asset.meta.get("texel_aspect", 1.0)), position_ids=ids))
+    as_is = asset.uv is not None and asset.uv.method == "as-is"
+    ids = None if as_is or options.weld == "position" else mesh.source_vertex
+    raw = dict(measure(mesh, texel_aspect=asset.texel_aspect, position_ids=ids))
     if options.overlap:
         from texprep.metrics.overlap import uv_overlap
 
         raw["uv_overlap"] = uv_overlap(mesh.uvs, mesh.indices)
     result = plain(raw)
-    meta: dict[str, Any] = {"metrics": result}
+    outputs = asset.outputs
     if options.file is not None:
         from texprep.atomic import write_text
 
         path = ctx.output_path(options.file)
-        doc = {"model": asset.meta.get("model"), "method": asset.meta.get("method"),
+        uv = asset.uv
+        doc = {"model": asset.source.model, "method": uv.method if uv else None,
                "values": dict(ctx.values), "metrics": result, "faces": mesh.n_faces, "vertices": mesh.n_vertices,
-               "seam_vertices": asset.meta.get("seam_vertices")}
+               "seam_vertices": uv.seam_vertices if uv else None}
         write_text(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
-        meta["outputs"] = (*asset.meta.get("outputs", ()), str(path))
-    return asset.replace(meta=meta)
+        outputs = outputs.wrote(path)
+    return asset.replace(metrics=replace(asset.metrics, uv=result), outputs=outputs)

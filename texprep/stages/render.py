@@ -1,7 +1,7 @@
 """Stage ``render``: PNG previews of the asset, one per view x mode, and its screen metrics.
 
 ``file`` is a template with ``{view}`` and ``{mode}`` beside the run's own fields; the
-screen-space distortion of each view goes into ``meta["screen_metrics"][view]``. A failed
+screen-space distortion of each view goes into ``Asset.metrics.screen[view]``. A failed
 frame (a checker view of a model without UVs) is an InputError naming the model; with
 ``sheet`` (a .png template) the frames go onto one labelled contact sheet instead (modes as
 rows, views as columns) and a failed frame is a marked cell, the rest completes. A glTF model
@@ -11,7 +11,7 @@ draws it (texprep.render.job.with_file_materials).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from texprep.context import RunContext, template_fields
@@ -82,7 +82,7 @@ def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunConte
     need_mesh(asset, "render")
     env = environment(options.env) if "pbr" in options.modes else None
     cache = ctx.cache_root() / "ibl"
-    outputs = list(asset.meta.get("outputs", ()))
+    outputs = asset.outputs
     figures = {}
     cells: dict[tuple[str, str], object] = {}
     with tempfile.TemporaryDirectory(prefix="texprep-render-") as work:
@@ -101,7 +101,7 @@ def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunConte
                 if options.sheet is None:
                     path = ctx.output_path(options.file, view=v, mode=m)
                     write_png(path, frame.image)
-                    outputs.append(str(path))
+                    outputs = outputs.wrote(path)
                 else:
                     cells[(m, v)] = frame.image
             if options.metrics and asset.mesh.uvs is not None:  # the pipeline's UVs, not filled-in ones
@@ -109,11 +109,12 @@ def render_stage(asset: Asset | None, options: RenderStageOptions, ctx: RunConte
     if options.sheet is not None:
         from texprep.render.sheet import contact_sheet
 
-        title = " ".join(str(asset.meta.get(k) or ctx.values.get(k) or "") for k in ("model", "method")).strip()
+        known = {"model": asset.source.model, "method": asset.uv.method if asset.uv else None}
+        title = " ".join(str(known[k] or ctx.values.get(k) or "") for k in ("model", "method")).strip()
         path = ctx.output_path(options.sheet)
         write_png(path, contact_sheet(cells, list(options.modes), list(options.views), options.size, title))
-        outputs.append(str(path))
-    return asset.replace(meta={"outputs": tuple(outputs), "screen_metrics": figures})
+        outputs = outputs.wrote(path)
+    return asset.replace(outputs=outputs, metrics=replace(asset.metrics, screen=figures))
 
 
 # --- the batch-level step a render stage's ``sheets`` option asks for ---------------------------

@@ -25,5 +25,4 @@ def tangents(asset: Asset | None, options: TangentsOptions, ctx: RunContext) -> 
     out, tmap = compute_tangents_with_map(mesh)  # uvs1 and source_vertex follow its vertex map
     if mesh.source_vertex is None:  # then the map itself says which vertex each copies
         out = out.replace(source_vertex=tmap)
-    meta = {"source_vertex": out.source_vertex, "tangent_split_vertices": out.n_vertices - mesh.n_vertices}
-    return asset.replace(mesh=out, meta=meta)
+    return asset.replace(mesh=out)

@@ -9,6 +9,7 @@ atomically. The asset it returns is the written file, so a ``render`` stage afte
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from texprep.context import RunContext
@@ -33,11 +34,12 @@ def transfer(asset: Asset | None, options: TransferOptions, ctx: RunContext) -> 
     from texprep.transfer.job import transfer_file
 
     need_mesh(asset, "bake.transfer")
-    model = asset.meta.get("model")
+    model = asset.source.model
     if model is None or Path(model).suffix.lower() not in (".gltf", ".glb") or not Path(model).is_file():
         raise InputError("bake.transfer needs a glTF model file loaded by the load stage", model)
     (path,) = _outputs(options, ctx)
     summary = transfer_file(model, path, options, ctx, overwrite=ctx.overwrite)
-    meta = {"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path), "transfer": summary,
-            "model": str(path), "source_model": str(model)}
-    return Asset(load_mesh(path), meta={**asset.meta, **meta})
+    # the written model is the asset now: its mesh, no material or layout of the loaded one
+    return asset.replace(mesh=load_mesh(path), material=None, uv_layout=None,
+                         source=replace(asset.source, model=str(path)),
+                         outputs=asset.outputs.wrote(path, glb=True, transfer=summary))

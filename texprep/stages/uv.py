@@ -18,10 +18,9 @@ from texprep.errors import InputError
 from texprep.geometry.atlas import AtlasOptions
 from texprep.geometry.unwrap import AXES, METHODS
 from texprep.geometry.xatlas_unwrap import XatlasOptions
-from texprep.plain import plain
 from texprep.registry import register
 from texprep.stages.checks import need_mesh, one_of, positive
-from texprep.types import Asset, Mesh, UVLayout
+from texprep.types import Asset, Mesh, UVInfo, UVLayout
 
 UV_SETS = (0, 1)
 
@@ -187,7 +186,7 @@ def run_ctx(asset: Asset, ctx: RunContext) -> RunContext:
     """The context with a label naming the model (xatlas's NativeCrash names it)."""
     from dataclasses import replace
 
-    return replace(ctx, label=ctx.label or asset.meta.get("label") or asset.mesh.name)
+    return replace(ctx, label=ctx.label or asset.source.label or asset.mesh.name)
 
 
 def apply(asset: Asset, layout: UVLayout, uv_set: int, requested: str, options: Any,
@@ -202,13 +201,12 @@ def apply(asset: Asset, layout: UVLayout, uv_set: int, requested: str, options: 
     else:
         before = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.n_vertices)
         out = _split_both(mesh, layout, uv_set, before)
-    info = {"method": layout.method, "requested_method": requested, "options": plain(options),
-            "uv_stats": dict(layout.stats), "seam_vertices": int(layout.stats.get("seam_vertices", 0))}
-    if uv_set == 1:
-        return asset.replace(mesh=out, meta={"uv1": info, "source_vertex": out.source_vertex})
     sources = mesh.n_vertices if mesh.source_vertex is None else int(mesh.source_vertex.max(initial=-1)) + 1
-    meta = {**info, "texel_aspect": texel_aspect, "source_vertices": sources, "source_vertex": out.source_vertex}
-    return asset.replace(mesh=out, uv_layout=layout, meta=meta)
+    info = UVInfo(layout.method, requested, options, dict(layout.stats), int(layout.stats.get("seam_vertices", 0)),
+                  texel_aspect, sources)
+    if uv_set == 1:
+        return asset.replace(mesh=out, uv1=info)
+    return asset.replace(mesh=out, uv_layout=layout, uv=info)
 
 
 def _split(mesh: Mesh, layout: UVLayout) -> Mesh:
@@ -248,7 +246,7 @@ def _model(asset: Asset | None, stage: str) -> Asset:
     from texprep.geometry.validate import check_unwrappable
 
     need_mesh(asset, stage)
-    check_unwrappable(asset.mesh, asset.meta.get("model") or asset.mesh.name)
+    check_unwrappable(asset.mesh, asset.source.model or asset.mesh.name)
     return asset
 
 
@@ -299,7 +297,7 @@ def as_is(asset: Asset | None, options: AsIsOptions, ctx: RunContext) -> Asset:
     _model(asset, "uv.as-is")
     if asset.mesh.uvs is None:
         raise InputError("model has no UVs, so there is nothing to keep as-is; pick a projection",
-                         asset.meta.get("model") or asset.mesh.name)
+                         asset.source.model or asset.mesh.name)
     layout = project(asset.mesh, UnwrapOptions(method="as-is"), checked=True)
     return apply(asset, layout, 0, "as-is", options)
 

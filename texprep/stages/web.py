@@ -20,7 +20,7 @@ SOURCES = ("asset", "written")
 class WebExportOptions(WebOptions):
     """WebOptions (docs/web.md) plus ``name``: a file-name template ending in .glb (None: the run's),
     and ``source``: "asset" gathers the asset, "written" optimizes the .glb the stage before wrote
-    (``meta["glb"]``: bake.transfer's several materials are in its file, not in the Asset)."""
+    (``Asset.outputs.glb``: bake.transfer's several materials are in its file, not in the Asset)."""
 
     name: str | None = None
     source: str = "asset"
@@ -54,7 +54,7 @@ def export_web(asset: Asset | None, options: WebExportOptions, ctx: RunContext) 
 
     need_mesh(asset, "export.web")
     (path,) = _outputs(options, ctx)
-    written = asset.meta.get("glb") if options.source == "written" else None
+    written = asset.outputs.glb if options.source == "written" else None
     if options.source == "written" and written is None:
         raise InputError("export.web with source = \"written\" needs a stage before it that wrote a .glb")
     check_output_file(path, "export.web", inputs=[written] if written else [], overwrite=ctx.overwrite)
@@ -70,5 +70,4 @@ def export_web(asset: Asset | None, options: WebExportOptions, ctx: RunContext) 
     stats["bytes"] = path.stat().st_size
     if options.quantize and not written:
         stats["quantization"] = model.stats.get("quantization")
-    meta = {"outputs": (*asset.meta.get("outputs", ()), str(path)), "glb": str(path), "web": stats}
-    return asset.replace(meta=meta)
+    return asset.replace(outputs=asset.outputs.wrote(path, glb=True, web=stats))

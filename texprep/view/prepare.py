@@ -205,7 +205,7 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
                       "base_color": [float(c) for c in pbr.get("baseColorFactor", (1, 1, 1, 1))],
                       "metallic_f": float(pbr.get("metallicFactor", 1.0)),
                       "roughness_f": float(pbr.get("roughnessFactor", 1.0)), "emissive_f": list(emissive)})
-    aspect = float(prepared.meta.get("texel_aspect", 1.0))
+    aspect, uv = prepared.texel_aspect, prepared.uv
     heat = {}
     if mesh.uvs is not None:
         for metric in HEAT:
@@ -225,8 +225,8 @@ def write_buffers(folder: Path, glb: Path, work: Path, prepared) -> dict[str, An
         "texture_res": float(res), "parts": parts, "normal_maps": parts[0]["maps"] if parts else {},
         "heat": heat, "seams": "seams.bin" if mesh.uvs is not None else None,
         "lod": {"file": "lod.bin", "indices": int(lod.size)} if lod is not None else None,
-        "glb": glb.name, "metrics": prepared.meta.get("metrics"),
-        "method": prepared.meta.get("method"), "seam_vertices": prepared.meta.get("seam_vertices"),
+        "glb": glb.name, "metrics": prepared.metrics.uv,
+        "method": uv.method if uv else None, "seam_vertices": uv.seam_vertices if uv else None,
         "texel_aspect": aspect, "material": material.name if material is not None else None,
     }
     (folder / "scene.json").write_text(json.dumps(scene, indent=1))
