@@ -244,7 +244,7 @@ def test_as_is_keeps_the_files_uvs(data_dir):
     asset = registry.run([registry.make("load", path=path), registry.make("uv.as-is"), registry.make("metrics")])
     assert np.array_equal(asset.mesh.uvs[asset.mesh.indices], loaded.uvs[loaded.indices])
     assert asset.uv.method == "as-is"
-    from texprep.report.best import measure_method
+    from texprep.select import measure_method
 
     report = measure_method(loaded, "as-is").metrics  # the report adds a few keys of its own
     _close(asset.metrics.uv, {k: report[k] for k in asset.metrics.uv})

@@ -19,8 +19,9 @@ from typer.testing import CliRunner
 
 from texprep.cli import app
 from texprep.errors import InputError
-from texprep.report import best_projection, build_report, load_schema, run_report
+from texprep.report import build_report, load_schema, run_report
 from texprep.report.best import FLIP_PENALTY, recommend
+from texprep.select import best_projection
 from texprep.types import Mesh
 
 runner = CliRunner()

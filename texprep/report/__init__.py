@@ -1,6 +1,6 @@
 """`texprep report`: model x UV-method distortion tables, figures and a recommendation.
 
-``best_projection`` (also ``texprep.best_projection``) picks a method for one mesh.
+Picking a method for one mesh is selection: ``texprep.select.best_projection`` (``texprep.best_projection``).
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import json
 from importlib import resources
 from typing import Any
 
-from texprep.report.best import AS_IS, METRICS, BestProjection, best_projection
 from texprep.report.run import SCHEMA_VERSION, build_report, parse_methods, run_report, write_report
 
 
@@ -19,11 +18,7 @@ def load_schema() -> dict[str, Any]:
 
 
 __all__ = [
-    "AS_IS",
-    "METRICS",
     "SCHEMA_VERSION",
-    "BestProjection",
-    "best_projection",
     "build_report",
     "load_schema",
     "parse_methods",

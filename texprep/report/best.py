@@ -1,7 +1,7 @@
 """The report's ranking: per-column highlights, defects and the recommendation.
 
 Measuring and choosing a method (``best_projection``, ``measure_method``, ``METRICS``) live in
-texprep.select, above geometry and metrics; they are re-exported here for older callers.
+texprep.select, above geometry and metrics.
 """
 
 from __future__ import annotations
@@ -11,21 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from texprep.geometry.unwrap import canonical_method as _canonical
-from texprep.select import (  # noqa: F401  (re-exported: the selection API moved to texprep.select)
-    AS_IS,
-    METHODS,
-    METRICS,
-    BestProjection,
-    Measured,
-    best_projection,
-    check_measurable,
-    error_text,
-    lookup,
-    measure_method,
-    metric_path,
-    rank_key,
-)
+from texprep.select import lookup, rank_key
 
 # the method vocabulary (METHODS, AS_IS, AUTO, aliases) is defined once, in geometry/unwrap.py
 
@@ -64,11 +50,6 @@ OVERLAP_RULES = {
 def overlap_rule(pack: Mapping[str, Any] | None, *, baking: bool = False) -> str:
     """"tiling" for a tiling pack (unless the layout is for baking), else "unique"."""
     return "tiling" if pack and pack.get("tiles", True) and not baking else "unique"
-
-
-def canonical_method(name: str) -> str:
-    """A method name as every command spells it (``file`` -> ``as-is``); InputError if unknown."""
-    return _canonical(name)
 
 
 def defects(metrics: Mapping[str, Any], rule: str = "unique") -> dict[str, str]:

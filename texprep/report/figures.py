@@ -280,7 +280,7 @@ def bar_chart(report: dict[str, Any]) -> bytes:
 
 def bar_figure(report: dict[str, Any]):
     """The bar chart's figure (see bar_chart)."""
-    from texprep.report.best import lookup
+    from texprep.select import lookup
 
     models = report["models"]
     methods = report["methods"]
@@ -317,7 +317,7 @@ def bar_figure(report: dict[str, Any]):
 
 def _cell_figures(args) -> tuple:
     """One cell's two figures (UV layout, 3D view): a module-level function, so a pool can run it."""
-    from texprep.report.best import error_text
+    from texprep.select import error_text
 
     uv, positions, indices, f, title, scales, overlap = args
     try:
@@ -333,7 +333,7 @@ def draw_model(row: dict[str, Any], run, map_cells: Callable = map) -> tuple[dic
     was drawn: {"uv": limits, "view3d": limits, "exploded"}). Fills the row's "scales" and each
     cell's "images" in place; a method whose figures fail gets {"error"} and no PNG.
     ``map_cells(fn, items)``: how the cells' figures are drawn (a process pool's map: in parallel)."""
-    from texprep.report.best import error_text, lookup
+    from texprep.select import error_text, lookup
 
     fields: dict[str, dict[str, np.ndarray]] = {}
     for cell in row["cells"]:  # every method's per-face values first: the scales need them all

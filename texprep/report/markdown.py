@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from texprep.report.best import COLUMNS, FLIP_PENALTY, OVERLAP_LIMIT, defects, lookup
+from texprep.report.best import COLUMNS, FLIP_PENALTY, OVERLAP_LIMIT, defects
+from texprep.select import lookup
 
 RULE = (
     f"Recommended = lowest L2 stretch x (1 + {FLIP_PENALTY:g} x (flipped-face fraction + UV overlap)); "

@@ -97,7 +97,7 @@ def _material(pack: dict[str, Any] | None, workdir: Path):
 def _draw_cells(run, environ, material, camera, size: int, view: str, cache_dir, say, out: dict[str, bytes]) -> None:
     from texprep.render.job import screen_figures
     from texprep.render.scene import RenderOptions, render
-    from texprep.report.best import error_text
+    from texprep.select import error_text
     from texprep.types import Asset, Source
 
     report = run.report

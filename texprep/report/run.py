@@ -22,19 +22,10 @@ import numpy as np
 
 from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.unwrap import METHODS, UnwrapOptions
+from texprep.geometry.unwrap import METHODS, UnwrapOptions, canonical_method
 from texprep.plain import plain
-from texprep.report.best import (
-    AS_IS,
-    OVERLAP_RULES,
-    Measured,
-    best_per_column,
-    canonical_method,
-    error_text,
-    measure_method,
-    overlap_rule,
-    recommend,
-)
+from texprep.report.best import OVERLAP_RULES, best_per_column, overlap_rule, recommend
+from texprep.select import AS_IS, Measured, error_text, measure_method
 from texprep.types import Mesh
 
 SCHEMA_VERSION = 1
