@@ -130,10 +130,10 @@ from texprep.cli import keep_freed_memory, small_pages
 small_pages(); keep_freed_memory()  # as the command does: the steps are the command's
 from texprep import registry
 from texprep.context import RunContext
-from texprep.geometry.unwrap import UnwrapOptions
+from texprep.uv_options import uv_options
 from texprep.unwrap_job import _measure_written, literal, unwrap_stages
 model, out, repeat = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
-opts = UnwrapOptions(method="spherical")
+opts = uv_options("spherical")
 ctx = replace(RunContext(), out_dir=out.parent, name_template=literal(out.name), overwrite=True)
 best = {}
 for _ in range(repeat):

@@ -29,13 +29,14 @@ from timing import best_of
 
 from texprep.geometry.layout import apply_layout
 from texprep.geometry.tangents import compute_tangents
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.render import gl
 from texprep.render.camera import Camera
 from texprep.render.env import lighting, load_environment, sky_environment
 from texprep.render.scene import RenderOptions, prepare, render, vertex_layout, vertex_names
 from texprep.samples.models import bust, capsule, torus
 from texprep.types import Mesh
+from texprep.uv_options import uv_options
 
 PEER_FRAG = """
 #version 330
@@ -67,7 +68,7 @@ def big_model(subdivisions: int = 6) -> Mesh:
         n = len(m.positions)
         m = Mesh(np.vstack([m.positions, t.vertices]), np.vstack([m.indices, t.faces + n]),
                  normals=np.vstack([m.normals, t.vertex_normals]), name="sphere+torus")
-    return compute_tangents(apply_layout(m, project(m, UnwrapOptions("spherical"))))
+    return compute_tangents(apply_layout(m, project(m, uv_options("spherical"))))
 
 
 def peer_frame(mesh: Mesh, size: int) -> callable:
@@ -150,7 +151,7 @@ def main() -> None:
         n = 0
         for model in (bust(), capsule(), torus()):
             for method in ("spherical", "cylindrical", "box"):
-                m = compute_tangents(apply_layout(model, project(model, UnwrapOptions(method))))
+                m = compute_tangents(apply_layout(model, project(model, uv_options(method))))
                 for view in ("three-quarter", "front"):
                     render(m, env, RenderOptions(size=512, camera=Camera.view(view)), ibl=ibl)
                     n += 1

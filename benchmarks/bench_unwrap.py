@@ -35,6 +35,7 @@ def _child(npz: str, task: str, queue) -> None:
     import texprep.geometry.unwrap as uw
     from texprep.context import RunContext
     from texprep.types import Mesh
+    from texprep.uv_options import uv_options
 
     d = np.load(npz)
     mesh = Mesh(d["positions"], d["indices"], normals=d["normals"], name=Path(npz).stem)
@@ -60,9 +61,9 @@ def _child(npz: str, task: str, queue) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             write_glb(prepared, Path(tmp) / "out.glb")
     elif task == "xatlas-isolated":
-        uw.project(mesh, uw.UnwrapOptions(method="xatlas"), ctx=RunContext(isolate=True))
+        uw.project(mesh, uv_options("xatlas"), ctx=RunContext(isolate=True))
     else:
-        uw.project(mesh, uw.UnwrapOptions(method=task), ctx=RunContext(isolate=False))
+        uw.project(mesh, uv_options(task), ctx=RunContext(isolate=False))
     dt = time.perf_counter() - t0
     peak = status_mb("VmHWM") - base  # what the step added on top of the loaded inputs
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0  # isolated xatlas
@@ -122,8 +123,6 @@ def _stage_child(model: str, methods: str, code: str) -> None:
     from texprep import registry
     from texprep.cli import small_pages
     from texprep.context import RunContext
-    from texprep.geometry.unwrap import UnwrapOptions
-    from texprep.select import uv_stage
 
     assert Path(texprep.__file__).resolve().is_relative_to(Path(code).resolve()), texprep.__file__
     small_pages()
@@ -131,7 +130,7 @@ def _stage_child(model: str, methods: str, code: str) -> None:
     asset = registry.run([registry.make("load", path=Path(model))], None, ctx)
     times = {}
     for method in methods.split(","):
-        stage = [uv_stage(UnwrapOptions(method=method))]
+        stage = [registry.make(f"uv.{method}")]  # by name: the peer tree's texprep runs it too
         times[method] = []
         for _ in range(STAGE_REPEAT):
             t0 = time.perf_counter()

@@ -789,11 +789,12 @@ def test_bad_input_raises_input_error():
                                                    ("suzanne.obj", "cylindrical", 2.0)])
 def test_l2_stretch_alone_is_the_measures_figure(data_dir, model, method, aspect):
     from texprep.geometry.io import load_mesh
-    from texprep.geometry.unwrap import UnwrapOptions, project
+    from texprep.geometry.unwrap import project
     from texprep.metrics.distortion import l2_stretch, measure
+    from texprep.uv_options import uv_options
 
     mesh = load_mesh(data_dir / "models" / model)
-    lay = project(mesh, UnwrapOptions(method=method))
+    lay = project(mesh, uv_options(method))
     uv = lay.uv.copy()
     uv[lay.indices[:3].ravel()] = uv[lay.indices[0, 0]]  # a few faces with zero UV area: degenerate
     out = Mesh(mesh.positions[lay.vmapping], lay.indices, uvs=uv, name=model)

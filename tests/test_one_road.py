@@ -81,13 +81,13 @@ def test_no_stage_is_a_lambda_and_the_side_road_is_gone():
                 assert not any(isinstance(a, ast.Lambda) for a in [*node.args, *(k.value for k in node.keywords)]), path
 
 
-def test_run_settings_and_tangents_are_not_unwrap_options():
+def test_run_settings_and_tangents_are_not_uv_options():
     from dataclasses import fields
 
-    from texprep.geometry.unwrap import UnwrapOptions
+    from texprep.uv_options import OPTIONS
 
-    names = {f.name for f in fields(UnwrapOptions)}
-    assert not names & {"isolate", "timeout", "label", "tangents"}
+    names = {f.name for cls in OPTIONS.values() for f in fields(cls)}
+    assert "tile_size" in names and not names & {"isolate", "timeout", "label", "tangents"}
 
 
 def _run(*args, cwd=None):
@@ -147,8 +147,8 @@ def test_the_same_inputs_give_byte_identical_report_files(data_dir, tmp_path):
 @pytest.mark.parametrize(
     "module, call, library",
     [
-        ("texprep.geometry.unwrap", lambda m: m.UnwrapOptions(method="box", caps=True), "caps apply to the cylindrical method only"),
-        ("texprep.geometry.unwrap", lambda m: m.UnwrapOptions(tile_size=-1), "tile_size must be a positive number"),
+        ("texprep.uv_options", lambda m: m.uv_options("box", caps=True), "caps apply to the cylindrical method only"),
+        ("texprep.uv_options", lambda m: m.uv_options("spherical", tile_size=-1), "tile_size must be a positive number"),
         ("texprep.ingest.pack", lambda m: m.parse_res("3q"), "res must look like 1k"),
         ("texprep.ingest.budget", lambda m: m.parse_size("lots", 1), "max_memory must look like"),
         ("texprep.report.run", lambda m: m.parse_methods(","), "methods is empty"),
@@ -190,11 +190,11 @@ def test_unwrap_output_names_are_not_templates(data_dir, tmp_path):
 
 
 def test_unwrap_no_tangents_leaves_the_stage_out(data_dir, tmp_path):
-    from texprep.geometry.unwrap import UnwrapOptions
     from texprep.gltf import read_glb
     from texprep.unwrap_job import unwrap_stages
+    from texprep.uv_options import uv_options
 
-    names = [s.name for s in unwrap_stages("m.obj", "m.glb", UnwrapOptions(method="box"), tangents=False)]
+    names = [s.name for s in unwrap_stages("m.obj", "m.glb", uv_options("box"), tangents=False)]
     assert names == ["load", "uv.box", "export.glb"]
     out = tmp_path / "n.glb"
     res = _run("unwrap", data_dir / "models" / "suzanne.obj", "--method", "box", "--no-tangents", "-o", out)

@@ -400,8 +400,9 @@ def _collided(mesh: Mesh) -> Mesh:
 def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
     from texprep.geometry.layout import as_written
     from texprep.geometry.rows import bits
-    from texprep.geometry.unwrap import UnwrapOptions, project, written_points
+    from texprep.geometry.unwrap import project, written_points
     from texprep.metrics.charts import seam_vertex_count, weld_positions
+    from texprep.uv_options import uv_options
 
     cases = [real[n] for n in REAL[:8]] + [_collided(real["spot/spot_triangulated.obj"]), _collided(real["sphere.ply"])]
     kinds = set()
@@ -418,7 +419,7 @@ def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
         methods = ["spherical", "cylindrical", "box"] + (["as-is"] if mesh.uvs is not None else [])
         methods += ["atlas"] if mesh.n_faces < 10000 else []  # a chart method: its own welding
         for method in methods:
-            lay = project(mesh, UnwrapOptions(method=method))
+            lay = project(mesh, uv_options(method))
             pos, uv = as_written(mesh.positions[lay.vmapping], lay.uv)
             assert lay.stats["seam_vertices"] == seam_vertex_count(pos, uv, lay.indices), (mesh.name, method)
     assert kinds == {True, False}  # both the sort's shortcut and the grouping ran
@@ -429,12 +430,13 @@ def test_summary_seam_count_is_seam_vertex_count_of_the_written_layout(real):
 BLAS_PROBE = """
 import hashlib, sys
 from texprep.geometry.io import load_mesh
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
+from texprep.uv_options import uv_options
 h = hashlib.sha256()
 for name in ("stanford-bunny.obj", "max-planck.obj"):
     mesh = load_mesh(sys.argv[1] + "/models/" + name)
     for method in ("spherical", "cylindrical", "box"):
-        lay = project(mesh, UnwrapOptions(method=method))
+        lay = project(mesh, uv_options(method))
         for a in (lay.uv, lay.indices, lay.vmapping):
             h.update(a.tobytes())
 print(h.hexdigest())

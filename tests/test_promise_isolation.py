@@ -129,7 +129,8 @@ def test_batch_run_fails_the_crashing_cell_and_finishes_the_rest(models, tmp_pat
     "call",
     [
         "from texprep.geometry.xatlas_unwrap import xatlas_layout as f; f(mesh)",
-        "from texprep.geometry.unwrap import UnwrapOptions, project; project(mesh, UnwrapOptions(method='xatlas'))",
+        "from texprep.geometry.unwrap import project; from texprep.uv_options import uv_options; "
+        "project(mesh, uv_options('xatlas'))",
     ],
 )
 def test_library_defaults_isolate_xatlas(models, call):

@@ -16,12 +16,13 @@ from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.tangents import compute_tangents_with_map
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.gltf import write_glb
 from texprep.metrics.distortion import measure_layout
 from texprep.samples.models import MODELS
 from texprep.samples.packs import write_sample_pack
 from texprep.types import Asset
+from texprep.uv_options import uv_options
 
 REQUIRED = ("load", "material.ingest", "uv.spherical", "uv.cylindrical", "uv.box", "uv.xatlas",
             "uv.as-is", "uv.auto", "tangents", "metrics", "export.glb")
@@ -105,7 +106,7 @@ def test_stage_list_writes_the_same_bytes_as_the_plain_functions(tmp_path, metho
     asset = registry.run(stages, None, ctx)
     # the same work by the plain functions one level down, no stage involved
     mesh = MODELS["bust"]()
-    layout = project(mesh, UnwrapOptions(method=method))
+    layout = project(mesh, uv_options(method))
     split, tmap = compute_tangents_with_map(apply_layout(mesh, layout))
     ref = Asset(mesh=split)
     ours = tmp_path / f"bust_{method}.glb"
@@ -155,7 +156,7 @@ def test_two_uv_sets_are_written_as_texcoord_0_and_1(tmp_path):
     assert [len(s) for s in mesh.uv_sets] == [mesh.n_vertices] * 2
     # set 0 is untouched at every face corner, set 1 is the cylindrical projection
     assert np.array_equal(mesh.uvs[mesh.indices], first.mesh.uvs[first.mesh.indices])
-    lay = project(first.mesh, UnwrapOptions(method="cylindrical"))
+    lay = project(first.mesh, uv_options("cylindrical"))
     assert np.array_equal(mesh.uvs1[mesh.indices], lay.uv[lay.indices])
     assert not np.allclose(mesh.uvs1[mesh.indices], mesh.uvs[mesh.indices])
     assert both.uv1.method == "cylindrical" and both.uv.method == "box"

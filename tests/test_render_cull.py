@@ -7,11 +7,12 @@ import numpy as np
 from render_scenes import plane, sphere
 
 from texprep.geometry.layout import apply_layout
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.render.camera import Camera
 from texprep.render.scene import RenderOptions, closed_outward, render
 from texprep.samples.models import torus
 from texprep.types import Mesh
+from texprep.uv_options import uv_options
 
 
 def test_closed_outward_answers_by_topology_and_winding():
@@ -21,7 +22,7 @@ def test_closed_outward_answers_by_topology_and_winding():
     assert not closed_outward(Mesh(s.positions, s.indices[1:], normals=s.normals))  # a hole
     assert not closed_outward(plane())
     t = torus()
-    seamed = apply_layout(t, project(t, UnwrapOptions("cylindrical")))  # UV seams split vertices
+    seamed = apply_layout(t, project(t, uv_options("cylindrical")))  # UV seams split vertices
     assert seamed.n_vertices > t.n_vertices and closed_outward(seamed)
 
 

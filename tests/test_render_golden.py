@@ -14,12 +14,13 @@ from golden_images import compare_golden
 
 from texprep.geometry.layout import apply_layout
 from texprep.geometry.tangents import compute_tangents
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.render.camera import Camera
 from texprep.render.env import sky_environment
 from texprep.render.scene import RenderOptions, render
 from texprep.samples.models import torus
 from texprep.samples.packs import write_sample_pack
+from texprep.uv_options import uv_options
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def scene(tmp_path_factory):
     write_sample_pack(work / "raw", normal="dx", size=128)
     pack = ingest_pack(work / "raw", work / "pack", tile_size_m=0.5)
     mesh = torus()
-    mesh = compute_tangents(apply_layout(mesh, project(mesh, UnwrapOptions("cylindrical", tile_size=0.5))))
+    mesh = compute_tangents(apply_layout(mesh, project(mesh, uv_options("cylindrical", tile_size=0.5))))
     from texprep.types import Asset
 
     return Asset(mesh, pack), work

@@ -9,11 +9,12 @@ import pytest
 from render_scenes import plane
 
 from texprep.geometry.layout import apply_layout
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.metrics.distortion import face_distortion, measure
 from texprep.render import screen_metrics
 from texprep.render.camera import Camera
 from texprep.samples.models import torus
+from texprep.uv_options import uv_options
 
 
 @pytest.mark.parametrize("camera", [Camera.view("front"), Camera(30.0, 20.0), Camera(-50.0, -35.0, fov=60.0)])
@@ -40,7 +41,7 @@ def test_an_isometric_map_is_l2_1_k_1():
 
 def test_per_face_screen_values_match_the_mesh_metrics_on_visible_faces():
     t = torus()
-    t = apply_layout(t, project(t, UnwrapOptions("cylindrical")))
+    t = apply_layout(t, project(t, uv_options("cylindrical")))
     s = screen_metrics.sample(t, Camera.view("three-quarter"), 384)
     pf = screen_metrics.per_face(s, t.n_faces)
     fd = face_distortion(t.positions, t.indices, t.uvs)

@@ -7,12 +7,13 @@ import pytest
 from render_scenes import plane
 
 from texprep.geometry.layout import apply_layout
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.render.camera import Camera
 from texprep.render.heatmap import colors
 from texprep.render.scene import RenderOptions, render
 from texprep.samples.models import cylinder
 from texprep.types import Asset, MaterialPack
+from texprep.uv_options import uv_options
 
 FRONT = Camera.view("front")
 
@@ -59,7 +60,7 @@ def test_seams_view_draws_red_lines_only_where_there_are_seams():
         return int(((px[:, 0] > 200) & (px[:, 1] < 60) & (px[:, 2] < 60)).sum())
 
     cyl = cylinder()
-    cyl = apply_layout(cyl, project(cyl, UnwrapOptions("cylindrical")))
+    cyl = apply_layout(cyl, project(cyl, uv_options("cylindrical")))
     assert red_pixels(cyl) > 40  # the cylindrical seam runs down the back
     assert red_pixels(plane(11)) == 0
 

@@ -8,10 +8,11 @@ import pytest
 from transfer_scenes import Scene, baked_image
 
 from texprep.geometry.layout import apply_layout
-from texprep.geometry.unwrap import UnwrapOptions, project
+from texprep.geometry.unwrap import project
 from texprep.samples.models import capsule, torus
 from texprep.transfer import TransferOptions, ao
 from texprep.transfer.job import transfer_file
+from texprep.uv_options import uv_options
 
 
 def at_faces(mesh, texels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -26,7 +27,7 @@ def at_faces(mesh, texels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 @pytest.fixture(scope="module")
 def torus_atlas():
     m = torus()
-    return apply_layout(m, project(m, UnwrapOptions("atlas", uv_space="atlas")))
+    return apply_layout(m, project(m, uv_options("atlas", uv_space="atlas")))
 
 
 def test_ao_darker_inside_the_torus_hole_than_outside(torus_atlas):
@@ -44,7 +45,7 @@ def test_ao_darker_inside_the_torus_hole_than_outside(torus_atlas):
 
 def test_ao_of_a_convex_shape_is_one():
     m = capsule()
-    m = apply_layout(m, project(m, UnwrapOptions("atlas", uv_space="atlas")))
+    m = apply_layout(m, project(m, uv_options("atlas", uv_space="atlas")))
     occ, _ = ao.bake(m, m.uvs, 128, rays=16)
     assert at_faces(m, occ)[0].min() > 0.95  # nothing to hide behind on a convex surface
 

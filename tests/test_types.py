@@ -8,9 +8,9 @@ import pytest
 
 from texprep import registry
 from texprep.errors import InputError
-from texprep.geometry.unwrap import UnwrapOptions
 from texprep.plain import plain
 from texprep.types import Asset, Mesh, Outputs, Source, UVLayout
+from texprep.uv_options import uv_options
 
 TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
 
@@ -90,11 +90,13 @@ def test_the_runner_runs_stages_in_order_and_checks_result():
         ({"method": "box", "repeat": 3}, "repeat applies"),
         ({"method": "xatlas", "axis": "z"}, "axis applies"),
         ({"method": "box", "center": (0, 0, 0)}, "center applies"),
+        ({"method": "as-is", "tile_size": 2.0}, "tile_size applies to the projections only, not as-is"),
+        ({"method": "box", "tiles": 2.0}, "unknown UV option 'tiles'"),
     ],
 )
-def test_unwrap_options_are_checked_before_any_work(kwargs, message):
+def test_uv_options_are_checked_before_any_work(kwargs, message):
     with pytest.raises(InputError, match=message) as err:
-        UnwrapOptions(**kwargs)
+        uv_options(kwargs.pop("method", "spherical"), **kwargs)
     assert "--" not in err.value.message  # library errors name parameters, not CLI flags
 
 
@@ -108,3 +110,16 @@ def test_frozen_arrays_are_shared_not_copied_but_writable_bases_are_not():
     m2 = Mesh(view, [[0, 1, 2]])
     base[0, 0] = 9.0
     assert m2.positions[0, 0] == 0.0
+
+
+def test_the_uv_stages_take_the_uv_options_and_unset_values_drop():
+    import texprep.stages  # noqa: F401  (registers)
+    from texprep.uv_options import OPTIONS, AutoOptions, BoxOptions, candidate_options
+
+    for method, cls in OPTIONS.items():
+        assert registry.get(f"uv.{method}").options is cls  # one options model per stage
+    flags = {"tile_size": None, "repeat": None, "axis": "auto", "caps": False, "uv_space": "tiles", "xatlas": None}
+    assert uv_options("box", **flags) == BoxOptions() and uv_options("file") == OPTIONS["as-is"]()
+    auto = AutoOptions(tile_size=2.0, caps=True, axis="z")
+    assert candidate_options(auto, "cylindrical") == OPTIONS["cylindrical"](tile_size=2.0, caps=True, axis="z")
+    assert candidate_options(auto, "box") == BoxOptions(tile_size=2.0)

@@ -8,9 +8,10 @@ import pytest
 from gltf_validator import problems, validate_many
 from mikk_reference import compare, reference_corner_tangents
 
-from texprep.geometry.unwrap import METHODS, UnwrapOptions
+from texprep.geometry.unwrap import METHODS
 from texprep.gltf import read_glb
 from texprep.unwrap_job import unwrap_file
+from texprep.uv_options import uv_options
 
 MODELS = ["spot/spot_triangulated.obj", "suzanne.obj", "sphere.ply", "max-planck.obj", "gazebo.obj", "not_convex.obj"]
 
@@ -22,7 +23,7 @@ def outputs(data_dir, tmp_path_factory):
     for model in MODELS:
         for method in METHODS:
             glb = out / f"{model.replace('/', '_')}_{method}.glb"
-            summary = unwrap_file(data_dir / "models" / model, glb, UnwrapOptions(method=method))
+            summary = unwrap_file(data_dir / "models" / model, glb, uv_options(method))
             rows.append((model, method, glb, summary))
     return rows
 
@@ -68,15 +69,15 @@ def test_same_input_gives_the_same_bytes(data_dir, tmp_path):
     model = data_dir / "models" / "suzanne.obj"
     for method in ("cylindrical", "xatlas"):
         a, b = tmp_path / f"a_{method}.glb", tmp_path / f"b_{method}.glb"
-        unwrap_file(model, a, UnwrapOptions(method=method))
-        unwrap_file(model, b, UnwrapOptions(method=method))
+        unwrap_file(model, a, uv_options(method))
+        unwrap_file(model, b, uv_options(method))
         assert a.read_bytes() == b.read_bytes(), method
 
 
 def test_pack_material_is_embedded_and_valid(data_dir, tmp_path):
     glb = tmp_path / "spot.glb"
-    s = unwrap_file(data_dir / "models/spot/spot_triangulated.obj", glb, UnwrapOptions(method="box"),
-                    pack=data_dir / "textures" / "metal_plate", tile_size_given=False)
+    s = unwrap_file(data_dir / "models/spot/spot_triangulated.obj", glb, uv_options("box"),
+                    pack=data_dir / "textures" / "metal_plate")
     assert s["material"] == "metal_plate"
     (rep,) = validate_many([glb])
     assert problems(rep) == []
@@ -112,7 +113,7 @@ def test_auto_method_picks_the_lowest_l2_and_report_prints_headlines(data_dir, t
     from texprep.metrics.distortion import measure_layout
 
     model = data_dir / "models" / "suzanne.obj"
-    s = unwrap_file(model, tmp_path / "auto.glb", UnwrapOptions(method="auto"))
+    s = unwrap_file(model, tmp_path / "auto.glb", uv_options("auto"))
     auto = s["uv_stats"]["auto"]
     assert s["method"] == auto["chosen"] == min(auto["values"], key=auto["values"].get)
     assert set(auto["values"]) == set(METHODS) and "auto -> " in s["line"]
@@ -122,7 +123,7 @@ def test_auto_method_picks_the_lowest_l2_and_report_prints_headlines(data_dir, t
     from texprep.geometry.unwrap import project
 
     mesh = load_mesh(model)
-    l2 = {m: measure_layout(mesh, project(mesh, UnwrapOptions(method=m)))["l2_stretch"] for m in ("spherical", "box")}
+    l2 = {m: measure_layout(mesh, project(mesh, uv_options(m)))["l2_stretch"] for m in ("spherical", "box")}
     assert auto["values"]["spherical"] == pytest.approx(l2["spherical"]) and auto["values"]["box"] == pytest.approx(l2["box"])
     res = subprocess.run([sys.executable, "-m", "texprep", "unwrap", str(model), "-m", "cylindrical", "--report",
                           "-o", str(tmp_path / "c.glb")], capture_output=True, text=True, timeout=300)
@@ -139,12 +140,12 @@ def test_non_square_pack_keeps_texels_square(data_dir, tmp_path):
     from texprep.metrics.distortion import measure_layout
 
     model = data_dir / "models" / "max-planck.obj"
-    s = unwrap_file(model, tmp_path / "wood.glb", UnwrapOptions(method="box"),
+    s = unwrap_file(model, tmp_path / "wood.glb", uv_options("box"),
                     pack=data_dir / "textures" / "wood_cabinet_worn_long")
     assert s["texel_aspect"] == 2.0  # the pack is 1024 x 512
     mesh = load_mesh(model)
-    square = project(mesh, UnwrapOptions(method="box"))
-    wide = project(mesh, UnwrapOptions(method="box", texel_aspect=2.0))
+    square = project(mesh, uv_options("box"))
+    wide = project(mesh, uv_options("box", texel_aspect=2.0))
     np.testing.assert_allclose(wide.uv[:, 1], 2.0 * square.uv[:, 1])
     np.testing.assert_allclose(wide.uv[:, 0], square.uv[:, 0])
     # measured in texels, the stretched v is no distortion at all: the same numbers as square

@@ -16,12 +16,13 @@ from scipy.spatial.transform import Rotation
 
 from texprep.geometry import projection as P
 from texprep.geometry.io import load_mesh
-from texprep.geometry.unwrap import METHOD_CHOICES, UnwrapOptions, canonical_method, project
+from texprep.geometry.unwrap import METHOD_CHOICES, canonical_method, project
 from texprep.gltf import read_glb
 from texprep.metrics.charts import seam_vertex_count
 from texprep.metrics.distortion import measure, measure_layout
 from texprep.types import Mesh
 from texprep.unwrap_job import WARN_FLIPPED, WARN_L2, unwrap_file
+from texprep.uv_options import uv_options
 
 CROWBAR = Path("models/polyhaven/crowbar_01/crowbar_01_1k.gltf")
 DROPPED = "material of crowbar_01_1k.gltf dropped: its textures need the file's own UVs; use --method as-is to keep it"
@@ -54,11 +55,11 @@ def test_report_measures_the_float32_glb_not_the_float64_layout(data_dir, tmp_pa
     model = tmp_path / "far_sphere.ply"
     sphere.export(model)
     out = tmp_path / "far.glb"
-    s = unwrap_file(model, out, UnwrapOptions(method="spherical"))
+    s = unwrap_file(model, out, uv_options("spherical"))
     back = read_glb(out)
     assert s["metrics"] == measure(back)  # exactly the numbers of the file a user gets
     mesh = load_mesh(model)
-    in_memory = measure_layout(mesh, project(mesh, UnwrapOptions(method="spherical")))
+    in_memory = measure_layout(mesh, project(mesh, uv_options("spherical")))
     assert in_memory["l2_stretch"] != s["metrics"]["l2_stretch"]  # the old way measured something else
 
 
@@ -91,7 +92,7 @@ def test_as_is_keeps_the_source_gltf_material_and_its_images(data_dir, tmp_path)
 
     src = data_dir / CROWBAR
     out = tmp_path / "crowbar.glb"
-    s = unwrap_file(src, out, UnwrapOptions(method="as-is"))
+    s = unwrap_file(src, out, uv_options("as-is"))
     assert s["material"] == "crowbar_01" and s["warnings"] == []
     doc = glb_json(out)
     (mat,) = doc["materials"]
@@ -107,7 +108,7 @@ def test_as_is_keeps_the_source_gltf_material_and_its_images(data_dir, tmp_path)
     assert np.array_equal(np.unique(back.uvs.astype(np.float32), axis=0), np.unique(mesh.uvs.astype(np.float32), axis=0))
     # embedded images, a separate occlusion map, emissive and factors (DamagedHelmet)
     helmet = tmp_path / "helmet.glb"
-    unwrap_file(data_dir / "gltf-reference" / "DamagedHelmet.glb", helmet, UnwrapOptions(method="as-is"))
+    unwrap_file(data_dir / "gltf-reference" / "DamagedHelmet.glb", helmet, uv_options("as-is"))
     src_doc = glb_json(data_dir / "gltf-reference" / "DamagedHelmet.glb")
     (hm,) = glb_json(helmet)["materials"]
     want = src_doc["materials"][0]
@@ -130,7 +131,7 @@ def test_a_projection_says_the_material_is_dropped_in_one_line(data_dir, tmp_pat
 def test_several_materials_are_dropped_with_a_reason(data_dir, tmp_path):
     truck = data_dir / "gltf-reference" / "CesiumMilkTruck.glb"
     n = len({p.get("material") for m in glb_json(truck)["meshes"] for p in m["primitives"]})
-    s = unwrap_file(truck, tmp_path / "truck.glb", UnwrapOptions(method="box"))
+    s = unwrap_file(truck, tmp_path / "truck.glb", uv_options("box"))
     assert n > 1 and s["material"] is None
     assert s["warnings"] == [f"material of CesiumMilkTruck.glb dropped: its primitives use {n} materials and the .glb has one"]
 
@@ -171,7 +172,7 @@ def test_a_factor_only_material_survives_a_projection(data_dir, tmp_path):
 
     model = _crowbar_copy(data_dir, tmp_path, plain_red)
     out = tmp_path / "red.glb"
-    s = unwrap_file(model, out, UnwrapOptions(method="spherical"))
+    s = unwrap_file(model, out, uv_options("spherical"))
     (mat,) = glb_json(out)["materials"]
     assert s["material"] == "red" and mat["pbrMetallicRoughness"] == {"baseColorFactor": [1, 0, 0, 1], "metallicFactor": 0.25}
 
@@ -231,13 +232,13 @@ def test_old_uvs_do_not_change_a_new_projection(data_dir):
         mesh = load_mesh(data_dir / name)
         bare = Mesh(mesh.positions, mesh.indices, mesh.normals, name=mesh.name)
         for method in ("spherical", "cylindrical", "box"):
-            a, b = project(mesh, UnwrapOptions(method=method)), project(bare, UnwrapOptions(method=method))
+            a, b = project(mesh, uv_options(method)), project(bare, uv_options(method))
             assert np.array_equal(a.uv[a.indices], b.uv[b.indices]), (name, method)
             assert a.stats["seam_vertices"] == b.stats["seam_vertices"]
             m = measure(mesh.positions[a.vmapping], a.indices, a.uv)
             assert m["charts"] == measure(bare.positions[b.vmapping], b.indices, b.uv)["charts"]
     crowbar = load_mesh(data_dir / CROWBAR)
-    sph = project(crowbar, UnwrapOptions(method="spherical"))
+    sph = project(crowbar, uv_options("spherical"))
     assert measure(crowbar.positions[sph.vmapping], sph.indices, sph.uv)["charts"] == 1  # one piece, one chart
     # the file's hard normal edges are kept: every corner still has its own normal
     from texprep.geometry.layout import apply_layout
@@ -249,7 +250,7 @@ def test_old_uvs_do_not_change_a_new_projection(data_dir):
 def test_summary_charts_and_seams_have_one_definition(data_dir, tmp_path):
     for name, method in ((CROWBAR, "spherical"), (Path("models/suzanne.obj"), "box"), (CROWBAR, "as-is")):
         out = tmp_path / f"{name.stem}_{method}.glb"
-        s = unwrap_file(data_dir / name, out, UnwrapOptions(method=method))
+        s = unwrap_file(data_dir / name, out, uv_options(method))
         back = read_glb(out)
         assert s["charts"] == s["metrics"]["charts"] == measure(back)["charts"]
         assert s["seam_vertices"] == s["uv_stats"]["seam_vertices"] == seam_vertex_count(back.positions, back.uvs, back.indices)
@@ -260,7 +261,7 @@ def test_extreme_flips_or_stretch_warn_in_the_summary_line(data_dir, tmp_path):
     seen = set()
     for name, method in (("sphere.ply", "spherical"), ("punctured-torus.obj", "spherical"),
                          ("igea.ply", "spherical"), ("max-planck.obj", "box")):
-        s = unwrap_file(data_dir / "models" / name, tmp_path / f"{name}.glb", UnwrapOptions(method=method), tangents=False)
+        s = unwrap_file(data_dir / "models" / name, tmp_path / f"{name}.glb", uv_options(method), tangents=False)
         m = s["metrics"]
         extreme = m["l2_stretch"] > WARN_L2 or m["flipped_faces"] > WARN_FLIPPED * m["faces"]
         assert ("warning:" in s["line"]) == extreme, name

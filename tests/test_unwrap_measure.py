@@ -23,7 +23,7 @@ from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.geometry.layout import as_written
-from texprep.geometry.unwrap import UnwrapOptions, project, weld_for_projection
+from texprep.geometry.unwrap import project, weld_for_projection
 from texprep.geometry.validate import (
     FIRST_CHUNK,
     _any_usable,
@@ -47,6 +47,7 @@ from texprep.unwrap_job import (
     unwrap_file,
     unwrap_stages,
 )
+from texprep.uv_options import uv_options
 
 # (model, method): gazebo and max-planck warn (so the box hint runs), igea is sampled 1 in 3
 CASES = [("gazebo.obj", "spherical"), ("max-planck.obj", "cylindrical"), ("spot/spot_triangulated.obj", "box"),
@@ -59,7 +60,7 @@ def stepped(data_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("measure")
     rows = []
     for model, method in CASES:
-        opts = UnwrapOptions(method=method)
+        opts = uv_options(method)
         glb = out / f"{Path(model).stem}_{method}.glb"
         ctx = replace(RunContext(), out_dir=out, name_template=literal(glb.name))
         stages = unwrap_stages(data_dir / "models" / model, glb, opts)
@@ -92,7 +93,7 @@ def test_the_box_hint_on_a_welded_sample_is_the_unwelded_one(stepped):
     for model, _, projected, _, _ in stepped:
         sample, stride = _face_sample(Mesh(projected.mesh.positions, projected.mesh.indices))
         strides.add(stride)
-        opts = replace(UnwrapOptions(method="box"), texel_aspect=1.5)
+        opts = uv_options("box", texel_aspect=1.5)
         lay = project(sample, opts)  # the reference: seams carried back onto the sample's vertices
         reference = measure(sample.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=1.5)
         welded = weld_for_projection(sample)[0]
@@ -102,7 +103,7 @@ def test_the_box_hint_on_a_welded_sample_is_the_unwelded_one(stepped):
     assert strides >= {1, 3}
 
 
-def _reference_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:
+def _reference_warning(mesh: Mesh, metrics: dict, options, aspect: float) -> str | None:
     """The box hint by the reference path: weld the sample, project() it, measure() all of it."""
     flipped, l2 = metrics["flipped_faces"] / max(metrics["faces"], 1), metrics["l2_stretch"]
     bad = ([f"L2 stretch {l2:.3g}"] if l2 > WARN_L2 else []) + (
@@ -114,7 +115,7 @@ def _reference_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect
         try:
             sample, stride = _face_sample(mesh)
             sample = weld_for_projection(sample)[0]
-            lay = project(sample, replace(options.for_method("box"), texel_aspect=aspect))
+            lay = project(sample, uv_options("box", texel_aspect=aspect))
             box = measure(sample.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
             if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:
                 flipped = f"{box['flipped_faces']} flipped" + (f", from 1 face in {stride}" if stride > 1 else "")
@@ -132,11 +133,11 @@ def test_the_box_hint_is_the_reference_paths(stepped):
         bare = Mesh(projected.mesh.positions, projected.mesh.indices)
         sample = _face_sample(bare)[0]
         for aspect in (1.0, 1.5):
-            box = replace(opts.for_method("box"), texel_aspect=aspect)
+            box = uv_options("box", texel_aspect=aspect)
             welded = weld_for_projection(sample)[0]
             lay = project(welded, box)
             want = measure(welded.positions[lay.vmapping], lay.indices, lay.uv, texel_aspect=aspect)
-            got = l2_and_flips(*_box_corners(sample, box), texel_aspect=aspect)
+            got = l2_and_flips(*_box_corners(sample, 1.0, aspect), texel_aspect=aspect)
             assert got == {k: want[k] for k in ("l2_stretch", "flipped_faces", "faces")}, (model, aspect)
             metrics = _measure_written(projected, opts, aspect)[0]
             warning = _quality_warning(bare, metrics, opts, aspect)
@@ -150,18 +151,18 @@ def test_the_box_hint_is_the_reference_paths(stepped):
 def test_the_line_measure_prints_the_full_measures_line(data_dir, tmp_path, model, method):
     """measure="line" (the plain command) computes only the line's figures: the same line and
     warnings as the full measure, the same glb, no metrics."""
-    full = unwrap_file(data_dir / "models" / model, tmp_path / "a.glb", UnwrapOptions(method=method))
-    line = unwrap_file(data_dir / "models" / model, tmp_path / "b.glb", UnwrapOptions(method=method), measure="line")
+    full = unwrap_file(data_dir / "models" / model, tmp_path / "a.glb", uv_options(method))
+    line = unwrap_file(data_dir / "models" / model, tmp_path / "b.glb", uv_options(method), measure="line")
     assert line["line"] == full["line"].replace("a.glb", "b.glb") and line["warnings"] == full["warnings"]
     assert line["metrics"] is None and full["metrics"]["l2_stretch"] > 0
     assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
     with pytest.raises(InputError, match="measure must be one of"):
-        unwrap_file(data_dir / "models" / model, tmp_path / "c.glb", UnwrapOptions(method=method), measure="some")
+        unwrap_file(data_dir / "models" / model, tmp_path / "c.glb", uv_options(method), measure="some")
 
 
 def test_unwrap_file_reports_the_metrics_of_the_glb_it_wrote(data_dir, tmp_path):
     out = tmp_path / "gazebo.glb"
-    s = unwrap_file(data_dir / "models" / "gazebo.obj", out, UnwrapOptions(method="spherical"))
+    s = unwrap_file(data_dir / "models" / "gazebo.obj", out, uv_options("spherical"))
     assert s["metrics"] == measure(read_glb(out))
     assert "try --method box (L2 1.01, 0 flipped) or xatlas" in s["line"]
     assert s["vertices"] == read_glb(out).n_vertices > s["source_vertices"]
@@ -174,10 +175,10 @@ def test_a_failing_stage_after_the_uv_one_still_fails_cleanly(data_dir, tmp_path
     blocker = tmp_path / "a-file"
     blocker.write_text("x")
     out = blocker / "x.glb"
-    stages = unwrap_stages(data_dir / "models" / "gazebo.obj", out, UnwrapOptions(method="spherical"))
+    stages = unwrap_stages(data_dir / "models" / "gazebo.obj", out, uv_options("spherical"))
     ctx = replace(RunContext(), out_dir=blocker, name_template=literal(out.name))
     with pytest.raises(InputError, match="parent is a file"):
-        _run_and_measure(stages, UnwrapOptions(method="spherical"), ctx)
+        _run_and_measure(stages, uv_options("spherical"), ctx)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 
 

@@ -17,10 +17,10 @@ from texprep import registry
 from texprep.cli import flags
 from texprep.errors import InputError
 from texprep.geometry.io import load_mesh
-from texprep.geometry.unwrap import UnwrapOptions
 from texprep.ownership import glb_record
 from texprep.samples.packs import write_sample_pack
 from texprep.unwrap_job import unwrap_stages
+from texprep.uv_options import uv_options
 from texprep.web.options import WebOptions
 
 pytest.importorskip("meshoptimizer")
@@ -167,11 +167,11 @@ def test_transfer_web_writes_the_web_glb_beside_its_output(inputs, tmp_path):
 
 def test_the_stage_lists_end_in_export_web_with_the_options():
     web = WebOptions(textures="avif", lod=(0.5,))
-    stages = unwrap_stages("m.obj", "o.glb", UnwrapOptions(method="box"), web=web)
+    stages = unwrap_stages("m.obj", "o.glb", uv_options("box"), web=web)
     assert stages[-1].name == "export.web" and [s.name for s in stages].count("export.glb") == 0
     assert stages[-1].options.textures == "avif" and stages[-1].options.lod == (0.5,)
     assert stages[-1].options.name == "o.glb"
-    assert unwrap_stages("m.obj", "o.glb", UnwrapOptions(method="box"))[-1].name == "export.glb"
+    assert unwrap_stages("m.obj", "o.glb", uv_options("box"))[-1].name == "export.glb"
 
 
 def test_web_flags_turn_the_web_output_on_and_check_their_values():

@@ -16,10 +16,10 @@ from typing import TYPE_CHECKING, Any
 from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.unwrap import UnwrapOptions
 from texprep.select import uv_stage
 from texprep.stages.bake import bake_error_against, bake_reference
 from texprep.types import Asset, Mesh
+from texprep.uv_options import uv_options
 
 if TYPE_CHECKING:
     from texprep.web.options import WebOptions
@@ -54,7 +54,7 @@ def bake(
     asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
     stages = [registry.make("material.ingest", pack=Path(pack))] if pack is not None else []
     if method is not None:
-        stages.append(uv_stage(UnwrapOptions(method=method), tile_size_given=False))
+        stages.append(uv_stage(uv_options(method)))  # the tile size and texel aspect: the material's
     stages += geometry_stages({"level": level, "scheme": scheme, "max_faces": max_faces},
                               {"scale": scale, "midlevel": midlevel, "scale_with_repeat": scale_with_repeat})
     with tempfile.TemporaryDirectory(prefix="texprep-bake-") as tmp:
@@ -70,7 +70,7 @@ def bake_stages(model: str | Path, out: str | Path, *, pack: str | Path | None =
     """The stage list of ``texprep bake`` (options checked now, before any I/O); ``ao``: bake.ao's
     options, the stage put after displace (on the displaced surface, before tangents); it ends
     in export.web instead of export.glb with ``web``."""
-    stages = model_stages(model, UnwrapOptions(method=method), pack=pack, tile_size_given=False)
+    stages = model_stages(model, uv_options(method), pack=pack)
     stages += geometry_stages(subdivide, displace)
     if ao is not None:
         stages.insert(next(i for i, s in enumerate(stages) if s.name == "displace") + 1, registry.make("bake.ao", **ao))

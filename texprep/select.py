@@ -9,7 +9,7 @@ runs ``auto_layout``; the report measures its cells with ``measure_method``.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -17,7 +17,7 @@ import numpy as np
 from texprep import registry  # stages are run by name: this module imports no texprep.stages
 from texprep.context import RunContext
 from texprep.errors import InputError, TexprepError
-from texprep.geometry.unwrap import AS_IS, METHODS, UnwrapOptions, canonical_method
+from texprep.geometry.unwrap import AS_IS, METHODS, canonical_method
 from texprep.types import Asset, Mesh, UVLayout
 
 __all__ = [
@@ -102,33 +102,21 @@ class Measured:
         return None if self.layout is None else self.layout.vmapping
 
 
-def uv_stage(options: UnwrapOptions, *, tile_size_given: bool = True) -> registry.Stage:
-    """The registered ``uv.METHOD`` stage doing what ``options`` ask.
-
-    ``tile_size_given`` False leaves the tile size to the material (its tile_size_m, else 1.0);
-    a texel aspect of 1.0 leaves it to the material too (a non-square tile keeps square texels).
-    """
-    sdef = registry.get(f"uv.{options.method}")
-    names = {f.name for f in fields(sdef.options)}
-    values = {k: v for k, v in options.as_dict().items() if k in names and k not in ("xatlas", "atlas")}
-    for name in ("xatlas", "atlas"):  # option structs go as they are, not as dicts
-        if name in names and getattr(options, name) is not None:
-            values[name] = getattr(options, name)
-    if "tile_size" in values and not tile_size_given:
-        values["tile_size"] = None
-    if values.get("texel_aspect") == 1.0:
-        values["texel_aspect"] = None
-    return registry.Stage(sdef.name, sdef.options(**values))
+def uv_stage(options: Any) -> registry.Stage:
+    """The registered ``uv.METHOD`` stage of one method's options (texprep.uv_options)."""
+    return registry.Stage(f"uv.{options.method}", options)
 
 
-def measure_method(mesh: Mesh, method: str, options: UnwrapOptions | None = None,
-                   ctx: RunContext | None = None) -> Measured:
+def measure_method(mesh: Mesh, method: str, options: Any = None, ctx: RunContext | None = None) -> Measured:
     """One cell: the stages ``uv.METHOD -> metrics`` on ``mesh`` (``uv.as-is`` for its own UVs).
 
     Run by the one runner (texprep.registry.run), as report cells, best_projection and uv.auto
     all are. Metrics weld seams by position, as unwrap's summary does (docs/unwrap.md), and add
-    the UV overlap. ``ctx`` gives xatlas its run settings (the label defaults to the mesh).
+    the UV overlap. ``options``: ``method``'s (texprep.uv_options; None: its defaults). ``ctx``
+    gives xatlas its run settings (the label defaults to the mesh).
     """
+    from texprep.uv_options import uv_options
+
     method = canonical_method(method)
     check_measurable(mesh)
     if method == AS_IS:
@@ -137,7 +125,9 @@ def measure_method(mesh: Mesh, method: str, options: UnwrapOptions | None = None
         _check_uv(mesh.uvs, mesh.name)
         uv = registry.make("uv.as-is")
     else:
-        uv = uv_stage(replace(options or UnwrapOptions(method=method), method=method))
+        if options is not None and options.method != method:
+            raise ValueError(f"options of {options.method} given for method {method}")
+        uv = uv_stage(options or uv_options(method))
     ctx = ctx or RunContext()
     stages = [uv, registry.make("metrics", weld="position", overlap=True)]
     asset = registry.run(stages, Asset(mesh=mesh), replace(ctx, label=ctx.label or mesh.name))
@@ -187,15 +177,18 @@ def best_projection(
     metric: str = "L2",
     *,
     tile_size: float = 1.0,
-    options: Mapping[str, UnwrapOptions] | None = None,
+    options: Mapping[str, Any] | None = None,
     ctx: RunContext | None = None,
 ) -> BestProjection:
     """Project ``mesh`` with each method (no tangents), measure, return the lowest ``metric``.
 
     Methods that fail (NativeCrash from xatlas, InputError, ...) are skipped and recorded in
     ``errors``; ties go to fewer charts, then a shorter seam, then the order of ``methods``.
-    Raises InputError if no method could be measured. ``ctx``: run settings (xatlas isolation).
+    Raises InputError if no method could be measured. ``options``: a method's options
+    (texprep.uv_options) by name, else its defaults with ``tile_size``. ``ctx``: run settings.
     """
+    from texprep.uv_options import uv_options
+
     path = metric_path(metric)
     names = list(dict.fromkeys(canonical_method(m) for m in methods))
     if not names:
@@ -205,7 +198,7 @@ def best_projection(
     errors: dict[str, str] = {}
     layouts: dict[str, UVLayout | None] = {}
     for name in names:
-        opts = (options or {}).get(name) or UnwrapOptions(method=name if name != AS_IS else "spherical", tile_size=tile_size)
+        opts = (options or {}).get(name) or (uv_options(name) if name == AS_IS else uv_options(name, tile_size=tile_size))
         try:
             cell = measure_method(mesh, name, opts, ctx)
         except Exception as exc:  # one method failing must not stop the others
@@ -230,19 +223,20 @@ def auto_layout(
     mesh: Mesh,
     methods: Sequence[str],
     metric: str,
-    options_for: Callable[[str], UnwrapOptions],
+    options_for: Callable[[str], Any],
     ctx: RunContext | None = None,
 ) -> UVLayout:
     """The layout of the method with the lowest ``metric``; its stats say what was compared.
 
-    ``options_for(method)`` gives each candidate's UnwrapOptions (tile size, texel aspect, ...).
+    ``options_for(method)`` gives each candidate's options (texprep.uv_options.candidate_options).
     """
     from texprep.geometry.unwrap import project
+    from texprep.uv_options import AsIsOptions
 
     best = best_projection(mesh, methods, metric, options={m: options_for(m) for m in methods}, ctx=ctx)
     layout = best.layout
     if layout is None:  # "as-is" won: the file's own UVs as a layout
-        layout = project(mesh, UnwrapOptions(method=AS_IS))
+        layout = project(mesh, AsIsOptions())
     path = METRICS[best.metric]
     chosen = {
         "chosen": best.method,

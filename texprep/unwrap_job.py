@@ -20,9 +20,10 @@ import numpy as np
 from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.unwrap import AS_IS, UnwrapOptions
-from texprep.select import uv_stage  # noqa: F401  (also part of this module's API)
+from texprep.geometry.unwrap import AS_IS
+from texprep.select import uv_stage
 from texprep.types import Asset, MaterialPack, Mesh
+from texprep.uv_options import UVOptions, uv_options
 
 if TYPE_CHECKING:
     from texprep.web.options import WebOptions
@@ -32,18 +33,19 @@ def unwrap(
     mesh: Mesh | Asset,
     method: str = "spherical",
     *,
-    options: UnwrapOptions | None = None,
+    options: UVOptions | None = None,
     tangents: bool = True,
     ctx: RunContext | None = None,
     **kw: Any,
 ) -> Asset:
     """Project, split at the seams and (by default) add MikkTSpace tangents; returns a new Asset.
 
-    The stage list ``uv.METHOD`` (+ ``tangents``) through registry.run; ``ctx`` holds the run
-    settings (xatlas isolation, timeout, label).
+    The stage list ``uv.METHOD`` (+ ``tangents``) through registry.run; ``options`` (else
+    ``uv_options(method, **kw)``) are the uv stage's; ``ctx`` holds the run settings (xatlas
+    isolation, timeout, label).
     """
     asset = mesh if isinstance(mesh, Asset) else Asset(mesh=mesh)
-    opts = options or UnwrapOptions(method=method, **kw)
+    opts = options or uv_options(method, **kw)
     stages = [uv_stage(opts), *([registry.make("tangents")] if tangents else [])]
     return registry.run(stages, asset, ctx)
 
@@ -61,17 +63,16 @@ def resolve_pack(pack: str | Path, workdir: Path) -> MaterialPack:
 def unwrap_stages(
     model: str | Path,
     out: str | Path,
-    options: UnwrapOptions,
+    options: UVOptions,
     *,
     pack: str | Path | None = None,
-    tile_size_given: bool = True,
     tangents: bool = True,
     web: WebOptions | None = None,
     ao: dict[str, Any] | None = None,
 ) -> list[registry.Stage]:
     """The stage list of ``texprep unwrap``: load, material, uv.METHOD, [bake.ao with ``ao``'s
     options], tangents, export.glb (export.web with ``web``)."""
-    stages = model_stages(model, options, pack=pack, tile_size_given=tile_size_given)
+    stages = model_stages(model, options, pack=pack)
     if ao is not None:
         stages.append(registry.make("bake.ao", **ao))
     if tangents:
@@ -88,8 +89,7 @@ def export_stage(out: str | Path, web: WebOptions | None = None, **glb: Any) -> 
     return registry.make("export.web", name=name, **dataclasses.asdict(web))
 
 
-def model_stages(model: str | Path, options: UnwrapOptions, *, pack: str | Path | None = None,
-                 tile_size_given: bool = True) -> list[registry.Stage]:
+def model_stages(model: str | Path, options: UVOptions, *, pack: str | Path | None = None) -> list[registry.Stage]:
     """load, the material (the pack's, or a glTF's own where its UVs allow), uv.METHOD: the head
     every job that unwraps a model file shares (unwrap, bake)."""
     model = Path(model)
@@ -98,7 +98,7 @@ def model_stages(model: str | Path, options: UnwrapOptions, *, pack: str | Path 
         stages.append(registry.make("material.ingest", pack=Path(pack)))
     elif model.suffix.lower() in (".gltf", ".glb"):
         stages.append(registry.make("material.source", own_uvs=options.method == AS_IS))
-    stages.append(uv_stage(options, tile_size_given=tile_size_given))
+    stages.append(uv_stage(options))
     return stages
 
 
@@ -125,10 +125,9 @@ def _tris(n: int) -> str:
 def unwrap_file(
     model: str | Path,
     out: str | Path,
-    options: UnwrapOptions,
+    options: UVOptions,
     *,
     pack: str | Path | None = None,
-    tile_size_given: bool = True,
     tangents: bool = True,
     progress: Callable[[str], None] | None = None,
     overwrite: bool = False,
@@ -137,7 +136,7 @@ def unwrap_file(
     web: WebOptions | None = None,
     ao: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Run ``unwrap_stages`` (load, unwrap with ``options``, write ``out``); return a summary.
+    """Run ``unwrap_stages`` (load, the uv stage with ``options``, write ``out``); return a summary.
 
     ``measure``: "full" puts every metric in ``summary["metrics"]``; "line" measures only what
     the summary line prints (L2 stretch and flipped faces for its warning; metrics None).
@@ -155,7 +154,7 @@ def unwrap_file(
     if out.suffix.lower() != ".glb":
         raise InputError("output must be a .glb file", out)
     # before the work: never over an input, a user's file or an unwritable place (docs/safety.md)
-    stages = unwrap_stages(model, out, options, pack=pack, tile_size_given=tile_size_given, tangents=tangents, web=web, ao=ao)
+    stages = unwrap_stages(model, out, options, pack=pack, tangents=tangents, web=web, ao=ao)
     check_output_file(out, stages[-1].name, inputs=[model, *([pack] if pack is not None else [])], overwrite=overwrite)
     base = ctx or RunContext()
     with tempfile.TemporaryDirectory(prefix="texprep-") as tmp:  # pack ingest and source maps
@@ -166,8 +165,8 @@ def unwrap_file(
     material = asset.material
     notes, uv = list(asset.notes), asset.uv
     aspect = uv.texel_aspect
-    tile = options.tile_size
-    if not tile_size_given:
+    tile = getattr(options, "tile_size", None)
+    if tile is None:  # the uv stage's: the material's tile, else 1.0
         tile = float(material.tile_size_m) if material is not None and material.tile_size_m else 1.0
     stats = dict(uv.stats)
     seams = uv.seam_vertices  # counted once, by project() on the layout as written
@@ -219,7 +218,7 @@ def web_clause(web: dict[str, Any] | None) -> str:
             f"{len(web['textures'])} textures re-encoded{lods} ({', '.join(web['extensions']) or 'no extensions'})")
 
 
-def _run_and_measure(stages: list[registry.Stage], options: UnwrapOptions, ctx: RunContext, what: str = "full"):
+def _run_and_measure(stages: list[registry.Stage], options: UVOptions, ctx: RunContext, what: str = "full"):
     """Run ``stages``; the summary's measure is a tap on the uv stage (beside the stages after it).
 
     Tangents and export.glb move no corner's position or UV, and every metric and the box hint
@@ -246,7 +245,7 @@ WARN_FLIPPED = 0.01  # fraction of faces whose UVs are mirrored against their ch
 MEASURES = ("full", "line")  # unwrap_file's measure: every metric, or what the summary line prints
 
 
-def _measure_written(asset: Asset, options: UnwrapOptions, aspect: float,
+def _measure_written(asset: Asset, options: UVOptions, aspect: float,
                      what: str = "full") -> tuple[dict | None, str | None]:
     """Metrics and a quality warning of the mesh exactly as the .glb stores it; ``what="line"``
     computes only the line's figures (L2 stretch, flipped faces: l2_and_flips, the same numbers)
@@ -283,8 +282,8 @@ def _face_sample(mesh: Mesh) -> tuple[Mesh, int]:
     return Mesh(mesh.positions[used], remap[faces], name=mesh.name), stride
 
 
-def _box_corners(mesh: Mesh, options: UnwrapOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(positions, indices, uv) of project(mesh, options) for box, with every corner's values
+def _box_corners(mesh: Mesh, tile_size: float, texel_aspect: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions, indices, uv) of project() for box, with every corner's values
     those of the mesh welded first, without project's weld and seam count (tested).
 
     Box maps each face on its own from its corners' positions, so welding moves no corner's
@@ -294,14 +293,14 @@ def _box_corners(mesh: Mesh, options: UnwrapOptions) -> tuple[np.ndarray, np.nda
     from texprep.geometry.validate import check_unwrappable
 
     check_unwrappable(mesh)
-    lay = projection.box(mesh, tile_size=options.tile_size)
+    lay = projection.box(mesh, tile_size=tile_size)
     uv = lay.uv
-    if options.texel_aspect != 1.0 and options.uv_space == "tiles":  # project's square texels
-        uv = uv * np.array([1.0, options.texel_aspect])
+    if texel_aspect != 1.0:  # project's square texels (box's UVs are in tiles)
+        uv = uv * np.array([1.0, texel_aspect])
     return mesh.positions[lay.vmapping], lay.indices, uv
 
 
-def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: float) -> str | None:
+def _quality_warning(mesh: Mesh, metrics: dict, options: UVOptions, aspect: float) -> str | None:
     """One clause naming what is extreme and a better method (box is measured: it is cheap)."""
     flipped, l2 = metrics["flipped_faces"] / max(metrics["faces"], 1), metrics["l2_stretch"]
     bad = ([f"L2 stretch {l2:.3g}"] if l2 > WARN_L2 else []) + (
@@ -314,7 +313,8 @@ def _quality_warning(mesh: Mesh, metrics: dict, options: UnwrapOptions, aspect: 
 
         try:
             sample, stride = _face_sample(mesh)
-            corners = _box_corners(sample, replace(options.for_method("box"), texel_aspect=aspect))
+            # the options' tile size (None: 1.0), as the hint always measured
+            corners = _box_corners(sample, float(getattr(options, "tile_size", None) or 1.0), aspect)
             box = l2_and_flips(*corners, texel_aspect=aspect)
             if box["l2_stretch"] <= WARN_L2 and box["flipped_faces"] <= WARN_FLIPPED * box["faces"]:
                 flipped = f"{box['flipped_faces']} flipped" + (f", from 1 face in {stride}" if stride > 1 else "")

@@ -117,7 +117,7 @@ def unwrap(
     out = output or default_output(model)
     with console.status("unwrapping", spinner="dots") as status, flag_errors(FLAGS):
         summary = unwrap_file(
-            model, out, opts, pack=pack, tile_size_given=tile_size is not None, tangents=not no_tangents,
+            model, out, opts, pack=pack, tangents=not no_tangents,
             progress=lambda msg: status.update(msg), overwrite=overwrite, ctx=RunContext(),
             measure="full" if as_json or report else "line",  # the plain line prints L2 and flips only
             web=web_opts,
@@ -138,8 +138,9 @@ def unwrap(
 
 def _options(method, tile_size, repeat, axis, center, caps, resolution, padding, texels_per_unit,
              max_chart_area, xatlas_opt, uv_space, atlas_opt=()):
-    """The UnwrapOptions the flags ask for (errors name parameters; the caller maps them to flags)."""
-    from texprep.geometry.unwrap import UnwrapOptions
+    """The uv stage's options the flags ask for (errors name parameters; the caller maps them to
+    flags); no --tile-size leaves the tile size to the material (its tile_size_m, else 1.0)."""
+    from texprep.uv_options import uv_options
 
     xopts = aopts = None
     if method in ("atlas", "auto") and (max_chart_area or xatlas_opt):
@@ -154,7 +155,7 @@ def _options(method, tile_size, repeat, axis, center, caps, resolution, padding,
         resolution = padding = 0
         texels_per_unit = 0.0
     given = resolution != 0 or padding != 0 or texels_per_unit != 0.0 or max_chart_area != 0.0 or xatlas_opt
-    # auto runs xatlas too; for any other method UnwrapOptions rejects the given xatlas options
+    # auto runs xatlas too; for any other method uv_options rejects the given xatlas options
     if method in ("xatlas", "auto") or given:
         from texprep.geometry.xatlas_unwrap import XatlasOptions
 
@@ -162,9 +163,9 @@ def _options(method, tile_size, repeat, axis, center, caps, resolution, padding,
             resolution=resolution, padding=padding, texels_per_unit=texels_per_unit, max_chart_area=max_chart_area,
             **dict(_key_value(kv) for kv in xatlas_opt),
         )
-    return UnwrapOptions(
-        method=method,
-        tile_size=1.0 if tile_size is None else tile_size,
+    return uv_options(
+        method,
+        tile_size=tile_size,
         repeat=repeat,
         axis=axis,
         center=_center(center),

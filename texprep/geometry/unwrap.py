@@ -3,11 +3,12 @@
 Splitting the mesh along the layout is texprep.geometry.layout.apply_layout; tangents are their
 own stage (texprep.stages.tangents); choosing a method by measuring them ("auto") is selection,
 above geometry (texprep.select). The whole unwrap runs as a stage list (texprep.unwrap_job.unwrap).
+Each method's options are texprep.uv_options's records, the uv stages' own: project() reads
+them and imports none of that module.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -39,106 +40,41 @@ def canonical_method(name: str) -> str:
     return key
 
 
-@dataclass(frozen=True)
-class UnwrapOptions:
-    """What a projection computes, checked before any work; messages name the parameter.
-
-    Run settings (isolation of xatlas, its timeout, the job's label) are not options: they
-    come from a texprep.context.RunContext. Tangents are a stage of their own.
-    """
-
-    method: str = "spherical"
-    tile_size: float = 1.0
-    repeat: float | None = None
-    center: tuple[float, float, float] | None = None
-    axis: str = "auto"
-    caps: bool = False
-    xatlas: Any = None  # texprep.geometry.xatlas_unwrap.XatlasOptions
-    atlas: Any = None  # texprep.geometry.atlas.AtlasOptions
-    uv_space: str = "tiles"
-    texel_aspect: float = 1.0  # texture width / height: v is scaled by it so texels stay square
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "method", canonical_method(self.method))
-        if not (np.isfinite(self.tile_size) and self.tile_size > 0):
-            raise InputError(f"tile_size must be a positive number, got {self.tile_size}")
-        if self.repeat is not None and not (np.isfinite(self.repeat) and self.repeat > 0):
-            raise InputError(f"repeat must be a positive number, got {self.repeat}")
-        if not (np.isfinite(self.texel_aspect) and self.texel_aspect > 0):
-            raise InputError(f"texel_aspect must be a positive number, got {self.texel_aspect}")
-        if self.axis not in AXES:
-            raise InputError(f"axis must be one of {', '.join(AXES)}, got {self.axis!r}")
-        if self.center is not None and (len(self.center) != 3 or not np.all(np.isfinite(self.center))):
-            raise InputError(f"center must be three finite numbers, got {self.center}")
-        if self.uv_space not in ("tiles", "atlas"):
-            raise InputError(f"uv_space must be 'tiles' or 'atlas', got {self.uv_space!r}")
-        if self.uv_space == "atlas" and self.method not in (*CHART_METHODS, AUTO):
-            raise InputError(f"uv_space 'atlas' needs a chart method (atlas or xatlas), not {self.method}")
-        around = ("spherical", "cylindrical", AUTO)  # the methods with an axis and a centre
-        for name, value, unset in (("repeat", self.repeat, None), ("axis", self.axis, "auto"), ("center", self.center, None)):
-            if value != unset and self.method not in around:
-                raise InputError(f"{name} applies to the spherical and cylindrical methods only, not {self.method}")
-        if self.caps and self.method not in ("cylindrical", AUTO):
-            raise InputError(f"caps apply to the cylindrical method only, not {self.method}")
-        if self.xatlas is not None and self.method not in ("xatlas", AUTO):
-            raise InputError(f"xatlas options apply to the xatlas method only, not {self.method}")
-        if self.atlas is not None and self.method not in ("atlas", AUTO):
-            raise InputError(f"atlas options apply to the atlas method only, not {self.method}")
-
-    def for_method(self, method: str) -> UnwrapOptions:
-        """These options for one candidate ``method`` of auto: options it does not take dropped."""
-        from dataclasses import replace
-
-        around = method in ("spherical", "cylindrical")
-        return replace(self, method=method, caps=self.caps and method == "cylindrical",
-                       xatlas=self.xatlas if method == "xatlas" else None,
-                       atlas=self.atlas if method == "atlas" else None,
-                       uv_space=self.uv_space if method in CHART_METHODS else "tiles",
-                       repeat=self.repeat if around else None, axis=self.axis if around else "auto",
-                       center=self.center if around else None)
-
-    def as_dict(self) -> dict[str, Any]:
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("xatlas", "atlas")}
-        for name in ("xatlas", "atlas"):
-            value = getattr(self, name)
-            if value is not None:
-                out[name] = {f.name: getattr(value, f.name) for f in fields(value)}
-        return out
-
-
 ANALYTIC = ("spherical", "cylindrical", "box")  # welded by position here, then projected
 
 
-def project(mesh: Mesh, options: UnwrapOptions | None = None, *, ctx: RunContext | None = None,
-            checked: bool = False, **kw: Any) -> UVLayout:
-    """The UVLayout of ``mesh`` for ``options.method`` (keywords build UnwrapOptions).
+def project(mesh: Mesh, options: Any, *, ctx: RunContext | None = None, checked: bool = False) -> UVLayout:
+    """The UVLayout of ``mesh`` for ``options``: one method's options (texprep.uv_options, e.g.
+    ``uv_options("box", tile_size=0.5)``); tile_size and texel_aspect None are 1.0 here.
 
     ``ctx`` gives the run settings of xatlas (isolation, timeout, label). An analytic projection
     sees the mesh welded by position (the file's UV seams are gone); ``stats["seam_vertices"]``
     follows the one definition of seam_vertex_count. "auto" is selection: texprep.select.
     ``checked``: the caller already ran check_unwrappable on ``mesh`` (the uv stages do).
     """
-    opts = options or UnwrapOptions(**kw)
+    method = options.method
     if not checked:
         check_unwrappable(mesh)
-    if opts.method == AUTO:
+    if method == AUTO:
         raise InputError("method auto measures every projection: use the uv.auto stage or texprep.select.auto_layout")
     points = written_points(mesh.positions)
-    all_used = opts.method in ANALYTIC  # their layouts reference every vertex they make
-    if opts.method == AS_IS:
+    all_used = method in ANALYTIC  # their layouts reference every vertex they make
+    if method == AS_IS:
         layout = _as_is(mesh)
     else:
-        if opts.method in CHART_METHODS:  # both weld colocal vertices themselves
-            layout = _project(mesh, opts, ctx)
+        tile = float(options.tile_size or 1.0)
+        if method in CHART_METHODS:  # both weld colocal vertices themselves
+            layout = _project(mesh, options, tile, ctx)
         elif points[1] == mesh.n_vertices:  # distinct float32 positions: distinct float64 ones
-            layout = _project(mesh, opts)
+            layout = _project(mesh, options, tile)
         else:
             welded, ids = weld_for_projection(mesh)
-            layout = _project(welded, opts)
+            layout = _project(welded, options, tile)
             if ids is not None:  # some vertices shared a position: back onto the caller's vertices
                 layout = _unweld(mesh, layout)
-        if opts.texel_aspect != 1.0 and opts.uv_space == "tiles":
-            layout = _square_texels(layout, opts.texel_aspect)
+        aspect = float(options.texel_aspect or 1.0)
+        if aspect != 1.0 and getattr(options, "uv_space", "tiles") == "tiles":
+            layout = _square_texels(layout, aspect)
     stats = {**layout.stats, "seam_vertices": seam_vertices(layout, points, all_used)}
     return UVLayout(layout.uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
 
@@ -251,32 +187,25 @@ def _square_texels(layout: UVLayout, aspect: float) -> UVLayout:
     return UVLayout(uv, layout.indices, layout.vmapping, layout.method, layout.chart_ids, stats)
 
 
-def _project(mesh: Mesh, opts: UnwrapOptions, ctx: RunContext | None = None) -> UVLayout:
+def _project(mesh: Mesh, opts: Any, tile: float, ctx: RunContext | None = None) -> UVLayout:
     from texprep.geometry import projection
 
-    common = {"tile_size": opts.tile_size, "repeat": opts.repeat}
     if opts.method == "spherical":
-        return projection.spherical(mesh, center=opts.center, axis=opts.axis, **common)
+        return projection.spherical(mesh, center=opts.center, axis=opts.axis, tile_size=tile, repeat=opts.repeat)
     if opts.method == "cylindrical":
-        return projection.cylindrical(mesh, center=opts.center, axis=opts.axis, caps=opts.caps, **common)
+        return projection.cylindrical(mesh, center=opts.center, axis=opts.axis, caps=opts.caps, tile_size=tile,
+                                      repeat=opts.repeat)
     if opts.method == "box":
-        return projection.box(mesh, tile_size=opts.tile_size)
+        return projection.box(mesh, tile_size=tile)
     from texprep.context import RunContext
 
     ctx = ctx or RunContext()
     if opts.method == "atlas":
         from texprep.geometry.atlas import atlas_layout
 
-        return atlas_layout(mesh, options=opts.atlas, tile_size=opts.tile_size, uv_space=opts.uv_space,
+        return atlas_layout(mesh, options=opts.atlas, tile_size=tile, uv_space=opts.uv_space,
                             isolate=ctx.isolate, timeout=ctx.timeout, label=ctx.label or mesh.name)
     from texprep.geometry.xatlas_unwrap import xatlas_layout
 
-    return xatlas_layout(
-        mesh,
-        options=opts.xatlas,
-        tile_size=opts.tile_size,
-        uv_space=opts.uv_space,
-        isolate=ctx.isolate,
-        timeout=ctx.timeout,
-        label=ctx.label or mesh.name,
-    )
+    return xatlas_layout(mesh, options=opts.xatlas, tile_size=tile, uv_space=opts.uv_space, isolate=ctx.isolate,
+                         timeout=ctx.timeout, label=ctx.label or mesh.name)

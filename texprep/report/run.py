@@ -22,11 +22,12 @@ import numpy as np
 
 from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.unwrap import METHODS, UnwrapOptions, canonical_method
+from texprep.geometry.unwrap import METHODS, canonical_method
 from texprep.plain import plain
 from texprep.report.best import OVERLAP_RULES, best_per_column, overlap_rule, recommend
 from texprep.select import AS_IS, Measured, error_text, measure_method
 from texprep.types import Mesh
+from texprep.uv_options import uv_options
 
 SCHEMA_VERSION = 1
 Progress = Callable[[int, int, str], None]  # (done, total, what is being done now)
@@ -165,7 +166,7 @@ def _cell(mesh: Mesh | None, method: str, load_error: str | None, tile_size: flo
         cell["error"] = f"model could not be loaded: {load_error}"
         return cell, None
     try:
-        base = UnwrapOptions(method="spherical" if method == AS_IS else method, tile_size=tile_size, texel_aspect=texel_aspect)
+        base = None if method == AS_IS else uv_options(method, tile_size=tile_size, texel_aspect=texel_aspect)
         measured = measure_method(mesh, method, base, ctx)
         cell.update(status="ok", metrics=plain(measured.metrics))
     except Exception as exc:  # an xatlas crash or a degenerate model fails this cell only

@@ -51,7 +51,8 @@ class AoOptions:
 def _with_atlas_set(asset: Asset, options: AoOptions, ctx: RunContext) -> Asset:
     """``asset`` with UV set 1 laid out by ``uv.atlas`` (packed into [0, 1]) when it has none."""
     from texprep.geometry.atlas import AtlasOptions
-    from texprep.stages.uv import AtlasStageOptions, atlas
+    from texprep.stages.uv import atlas
+    from texprep.uv_options import AtlasStageOptions
 
     if asset.mesh.uvs1 is not None:
         return asset

@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from texprep.checks import finite, one_of, positive
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.registry import register
-from texprep.stages.checks import finite, need_mesh, one_of, positive
+from texprep.stages.checks import need_mesh
 from texprep.types import Asset, MaterialPack, TextureMap
 
 DEFAULT_MAX_FACES = 1_000_000  # auto's cap when max_faces is not given

@@ -16,10 +16,11 @@ import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from texprep.checks import one_of, positive
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.registry import register
-from texprep.stages.checks import as_path, exactly_one, need_mesh, one_of, positive
+from texprep.stages.checks import as_path, exactly_one, need_mesh
 from texprep.types import Asset, MaterialPack
 
 SAMPLES = ("tiles",)  # texprep.samples.packs.write_sample_pack

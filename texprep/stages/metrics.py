@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from texprep.checks import one_of
 from texprep.context import RunContext, template_fields
 from texprep.errors import InputError
 from texprep.plain import plain
 from texprep.registry import register
-from texprep.stages.checks import need_mesh, one_of
+from texprep.stages.checks import need_mesh
 from texprep.types import Asset
 
 

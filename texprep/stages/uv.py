@@ -3,151 +3,37 @@
 Each wraps texprep.geometry.unwrap.project + apply_layout: the mesh is split at the seams and
 carries the new UVs in set ``uv_set`` (0 = TEXCOORD_0, the tiling set; 1 = TEXCOORD_1, e.g. an
 atlas for baking). Tangents are not computed here: run the ``tangents`` stage after.
-Isolation, timeout and the job's label come from the RunContext.
+Their options are texprep.uv_options's (project()'s too); isolation, timeout and the job's
+label come from the RunContext.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from texprep.context import RunContext
 from texprep.errors import InputError
-from texprep.geometry.atlas import AtlasOptions
-from texprep.geometry.unwrap import AXES, METHODS
-from texprep.geometry.xatlas_unwrap import XatlasOptions
 from texprep.registry import register
-from texprep.stages.checks import need_mesh, one_of, positive
+from texprep.stages.checks import need_mesh
 from texprep.types import Asset, Mesh, UVInfo, UVLayout
-
-UV_SETS = (0, 1)
-
-
-def _check_common(opts: Any) -> None:
-    positive("tile_size", opts.tile_size)
-    positive("texel_aspect", opts.texel_aspect)
-    one_of("uv_set", opts.uv_set, UV_SETS)
-
-
-def _check_around(opts: Any) -> None:
-    positive("repeat", opts.repeat)
-    one_of("axis", opts.axis, AXES)
-    if opts.center is not None and (any(isinstance(c, bool) for c in opts.center) or not np.all(np.isfinite(opts.center))):
-        raise InputError(f"center must be three finite numbers, got {opts.center}")
+from texprep.uv_options import (
+    AsIsOptions,
+    AtlasStageOptions,
+    AutoOptions,
+    BoxOptions,
+    CylindricalOptions,
+    SphericalOptions,
+    XatlasStageOptions,
+    candidate_options,
+)
 
 
-@dataclass(frozen=True)
-class SphericalOptions:
-    """tile_size / texel_aspect None: taken from the material (tile_size_m, width / height)."""
-
-    tile_size: float | None = None  # world units per texture tile
-    repeat: float | None = None  # tiles around the equator instead of tile_size
-    center: tuple[float, float, float] | None = None
-    axis: str = "auto"
-    texel_aspect: float | None = None
-    uv_set: int = 0
-
-    def __post_init__(self) -> None:
-        _check_common(self)
-        _check_around(self)
-
-
-@dataclass(frozen=True)
-class CylindricalOptions:
-    tile_size: float | None = None
-    repeat: float | None = None
-    center: tuple[float, float, float] | None = None
-    axis: str = "auto"
-    caps: bool = False  # planar caps on faces that face along the axis
-    texel_aspect: float | None = None
-    uv_set: int = 0
-
-    def __post_init__(self) -> None:
-        _check_common(self)
-        _check_around(self)
-
-
-@dataclass(frozen=True)
-class BoxOptions:
-    tile_size: float | None = None
-    texel_aspect: float | None = None
-    uv_set: int = 0
-
-    def __post_init__(self) -> None:
-        _check_common(self)
-
-
-@dataclass(frozen=True)
-class AtlasStageOptions:
-    """texprep's fast charts: ``uv_space`` "tiles" (world-scaled) or "atlas" (packed, for baking)."""
-
-    tile_size: float | None = None
-    uv_space: str = "tiles"
-    atlas: AtlasOptions | None = None  # chart bounds and packing ([stage.atlas] table)
-    texel_aspect: float | None = None
-    uv_set: int = 0
-
-    def __post_init__(self) -> None:
-        _check_common(self)
-        one_of("uv_space", self.uv_space, ("tiles", "atlas"))
-
-
-@dataclass(frozen=True)
-class XatlasStageOptions:
-    """``uv_space`` "tiles" (world-scaled charts) or "atlas" (packed into [0, 1], for baking)."""
-
-    tile_size: float | None = None
-    uv_space: str = "tiles"
-    xatlas: XatlasOptions | None = None  # ChartOptions / PackOptions ([stage.xatlas] table)
-    texel_aspect: float | None = None
-    uv_set: int = 0
-
-    def __post_init__(self) -> None:
-        _check_common(self)
-        one_of("uv_space", self.uv_space, ("tiles", "atlas"))
-
-
-@dataclass(frozen=True)
-class AsIsOptions:
-    """No options: the UVs the model file already has."""
-
-
-@dataclass(frozen=True)
-class AutoOptions:
-    """The method of ``methods`` with the lowest ``metric`` (L2, Linf, angle, area, isometric)."""
-
-    methods: tuple[str, ...] = METHODS
-    metric: str = "L2"
-    tile_size: float | None = None
-    texel_aspect: float | None = None
-    uv_set: int = 0
-    # each candidate takes those of these it understands (UnwrapOptions.for_method)
-    repeat: float | None = None
-    center: tuple[float, float, float] | None = None
-    axis: str = "auto"
-    caps: bool = False
-    xatlas: XatlasOptions | None = None
-    atlas: AtlasOptions | None = None
-    uv_space: str = "tiles"
-
-    def __post_init__(self) -> None:
-        from texprep.geometry.unwrap import canonical_method
-        from texprep.select import METRICS
-
-        _check_common(self)
-        _check_around(self)
-        one_of("uv_space", self.uv_space, ("tiles", "atlas"))
-        if not self.methods:
-            raise InputError("methods must name at least one UV method")
-        for m in self.methods:
-            try:
-                canonical_method(m)
-            except InputError as exc:
-                raise InputError(f"methods: {exc.message}") from None
-        if self.metric.lower() not in (k.lower() for k in METRICS):
-            raise InputError(f"metric must be one of {', '.join(METRICS)}, got {self.metric!r}")
+def resolved(opts: Any, asset: Asset) -> Any:
+    """``opts`` with tile_size and texel_aspect filled in from the material where None."""
+    return replace(opts, tile_size=_tile_size(opts, asset), texel_aspect=_texel_aspect(opts, asset))
 
 
 def _tile_size(opts: Any, asset: Asset) -> float:
@@ -158,7 +44,7 @@ def _tile_size(opts: Any, asset: Asset) -> float:
 
 
 def _texel_aspect(opts: Any, asset: Asset) -> float:
-    if getattr(opts, "texel_aspect", None) is not None:
+    if opts.texel_aspect is not None:
         return float(opts.texel_aspect)
     if asset.material is not None:
         w, h = asset.material.resolution
@@ -167,25 +53,8 @@ def _texel_aspect(opts: Any, asset: Asset) -> float:
     return 1.0
 
 
-def unwrap_options(method: str, opts: Any, asset: Asset):
-    """The UnwrapOptions of ``method`` from a stage's options and the material."""
-    from texprep.geometry.unwrap import UnwrapOptions
-
-    kw: dict[str, Any] = {}
-    names = {f.name for f in fields(opts)}
-    for name in ("repeat", "center", "axis", "caps", "xatlas", "atlas", "uv_space"):
-        if name in names:
-            kw[name] = getattr(opts, name)
-    if method not in ("as-is",):
-        kw["tile_size"] = _tile_size(opts, asset)
-        kw["texel_aspect"] = _texel_aspect(opts, asset)
-    return UnwrapOptions(method=method, **kw)
-
-
 def run_ctx(asset: Asset, ctx: RunContext) -> RunContext:
     """The context with a label naming the model (xatlas's NativeCrash names it)."""
-    from dataclasses import replace
-
     return replace(ctx, label=ctx.label or asset.source.label or asset.mesh.name)
 
 
@@ -254,9 +123,9 @@ def _project(method: str, asset: Asset | None, opts: Any, ctx: RunContext) -> As
     from texprep.geometry.unwrap import project
 
     _model(asset, f"uv.{method}")
-    uo = unwrap_options(method, opts, asset)
-    layout = project(asset.mesh, uo, ctx=run_ctx(asset, ctx), checked=True)  # _model checked it
-    return apply(asset, layout, getattr(opts, "uv_set", 0), method, opts, uo.texel_aspect)
+    full = resolved(opts, asset)
+    layout = project(asset.mesh, full, ctx=run_ctx(asset, ctx), checked=True)  # _model checked it
+    return apply(asset, layout, opts.uv_set, method, opts, full.texel_aspect)
 
 
 @register("uv.spherical", SphericalOptions)
@@ -292,13 +161,13 @@ def xatlas(asset: Asset | None, options: XatlasStageOptions, ctx: RunContext) ->
 @register("uv.as-is", AsIsOptions)
 def as_is(asset: Asset | None, options: AsIsOptions, ctx: RunContext) -> Asset:
     """Keep the model file's own UVs (InputError if it has none)."""
-    from texprep.geometry.unwrap import UnwrapOptions, project
+    from texprep.geometry.unwrap import project
 
     _model(asset, "uv.as-is")
     if asset.mesh.uvs is None:
         raise InputError("model has no UVs, so there is nothing to keep as-is; pick a projection",
                          asset.source.model or asset.mesh.name)
-    layout = project(asset.mesh, UnwrapOptions(method="as-is"), checked=True)
+    layout = project(asset.mesh, options, checked=True)
     return apply(asset, layout, 0, "as-is", options)
 
 
@@ -310,10 +179,6 @@ def auto(asset: Asset | None, options: AutoOptions, ctx: RunContext) -> Asset:
 
     _model(asset, "uv.auto")
     methods = tuple(dict.fromkeys(canonical_method(m) for m in options.methods))
-    base = unwrap_options("auto", options, asset)
-
-    def options_for(method: str):
-        return base.for_method(method if method != "as-is" else "box")
-
-    layout = auto_layout(asset.mesh, methods, options.metric, options_for, run_ctx(asset, ctx))
+    base = resolved(options, asset)
+    layout = auto_layout(asset.mesh, methods, options.metric, lambda m: candidate_options(base, m), run_ctx(asset, ctx))
     return apply(asset, layout, options.uv_set, "auto", options, base.texel_aspect)

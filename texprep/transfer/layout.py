@@ -92,7 +92,8 @@ def atlas_size(src: Source, max_size: int) -> tuple[int, float]:
 
 def new_layout(src: Source, method: str, size: int, padding: int, ctx):
     """The chart layout of the source mesh packed into one [0, 1] atlas of ``size`` texels."""
-    from texprep.geometry.unwrap import UnwrapOptions, project
+    from texprep.geometry.unwrap import project
+    from texprep.uv_options import uv_options
 
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -100,13 +101,13 @@ def new_layout(src: Source, method: str, size: int, padding: int, ctx):
     if method == "atlas":
         from texprep.geometry.atlas import AtlasOptions
 
-        opts = UnwrapOptions("atlas", uv_space="atlas", atlas=AtlasOptions(resolution=size, padding=padding))
+        opts = uv_options("atlas", uv_space="atlas", atlas=AtlasOptions(resolution=size, padding=padding))
     elif method == "xatlas":
         from texprep.geometry.xatlas_unwrap import XatlasOptions
 
-        opts = UnwrapOptions("xatlas", uv_space="atlas", xatlas=XatlasOptions(resolution=size, padding=padding))
+        opts = uv_options("xatlas", uv_space="atlas", xatlas=XatlasOptions(resolution=size, padding=padding))
     else:  # a projection's tiles, then its UV islands packed apart by xatlas's packer
-        opts = UnwrapOptions(method, tile_size=1.0)
+        opts = uv_options(method, tile_size=1.0)
     layout = project(mesh, opts, ctx=ctx)
     if method not in ("atlas", "xatlas"):
         layout = _pack_islands(layout, mesh.positions, size, padding, ctx)

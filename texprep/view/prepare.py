@@ -83,8 +83,9 @@ def env_key(env: Env) -> str:
 def stages(model: Model, pack: Pack | None, method: str, glb: str) -> list:
     """The asset's stage list (as `texprep unwrap` + the metrics stage; docs/view.md)."""
     from texprep import registry
-    from texprep.geometry.unwrap import AS_IS, UnwrapOptions
+    from texprep.geometry.unwrap import AS_IS
     from texprep.select import uv_stage
+    from texprep.uv_options import uv_options
 
     out = [registry.make("load", path=model.path) if model.path is not None else registry.make("load", sample=model.sample)]
     if pack is not None:
@@ -94,7 +95,7 @@ def stages(model: Model, pack: Pack | None, method: str, glb: str) -> list:
             out.append(registry.make("material.ingest", pack=pack.path))
     elif model.gltf:
         out.append(registry.make("material.source", own_uvs=method == AS_IS))
-    out.append(uv_stage(UnwrapOptions(method=method), tile_size_given=False))
+    out.append(uv_stage(uv_options(method)))
     out += [registry.make("tangents"), registry.make("metrics", weld="position"),
             registry.make("export.glb", name=glb)]
     return out
