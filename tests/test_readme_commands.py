@@ -20,10 +20,19 @@ def readme_commands() -> list[str]:
     return [ln for ln in lines if ln and not ln.startswith("#")]
 
 
+def _commands() -> list[str]:
+    """The names of texprep's registered commands."""
+    from typer.main import get_command
+
+    from texprep.cli.app import app
+
+    return list(get_command(app).commands)
+
+
 def test_the_section_lists_every_command():
     cmds = readme_commands()
     assert cmds[0] == "texprep demo"  # the rest may use its output
-    assert {shlex.split(c)[1] for c in cmds} == {"demo", "ingest", "unwrap", "report", "bake", "render", "run"}
+    assert {shlex.split(c)[1] for c in cmds} == set(_commands()) - {"view"}  # every command but the server
     assert all(c.startswith("texprep ") for c in cmds)
 
 
