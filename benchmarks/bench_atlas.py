@@ -146,7 +146,8 @@ def run(path: str, method: str, timeout: float) -> dict | None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared" / "data")))
+    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA"), required=not os.environ.get("TEXPREP_DATA"),
+                    help="the test data folder (default: $TEXPREP_DATA)")
     ap.add_argument("--big", help="a 1M-triangle mesh (bench_io.py --keep DIR writes bunny-1m.ply)")
     ap.add_argument("--skip-xatlas-over", type=int, default=300_000)
     ap.add_argument("--timeout", type=float, default=600.0)

@@ -1,6 +1,6 @@
 """Bake benchmark on max-planck: our subdivision + displacement vs pymeshlab's Loop, and the job.
 
-Run: python benchmarks/bench_bake.py [--data ../shared/data] [--repeat 3]
+Run: python benchmarks/bench_bake.py [--data DIR (default $TEXPREP_DATA)] [--repeat 3]
 Each measurement runs in a fresh child process (wall time best of --repeat, peak RSS growth).
 1. Geometry to about 1M faces (3 levels, 1.28M): ours = subdivide (numpy Loop or midpoint) +
    displace + normals + MikkTSpace tangents; peers = pymeshlab's Loop / midpoint subdivision
@@ -130,7 +130,8 @@ def _child(fn, *args):
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared/data")))
+    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA"), required=not os.environ.get("TEXPREP_DATA"),
+                    help="the test data folder (default: $TEXPREP_DATA)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--job-only", action="store_true", help="only part 2, the user's job")
     a = ap.parse_args()

@@ -15,7 +15,6 @@ Sides are interleaved so machine load hits them alike: note the load average pri
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import subprocess
 import sys
@@ -24,7 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from timing import run_with_peak
+from timing import data_root, run_with_peak
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -32,7 +31,7 @@ sys.path.insert(0, str(REPO))
 from texprep.ingest import imageio  # noqa: E402
 from texprep.ingest.channels import resample  # noqa: E402
 
-DATA = Path(os.environ.get("TEXPREP_DATA", REPO.parent / "shared" / "data")) / "textures" / "metal_plate"
+DATA = data_root() / "textures" / "metal_plate"
 MAPS = ("ao", "rough", "metal")
 
 OURS = """

@@ -29,10 +29,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from timing import run_with_peak
+from timing import data_root, run_with_peak
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("TEXPREP_DATA", ROOT.parent / "shared" / "data")) / "models"
+DATA = data_root() / "models"
 PY = sys.executable
 TEXPREP = str(Path(PY).with_name("texprep"))
 

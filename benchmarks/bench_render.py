@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from timing import best_of
+from timing import best_of, data_root
 
 from texprep.geometry.layout import apply_layout
 from texprep.geometry.tangents import compute_tangents
@@ -105,7 +105,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--repeat", type=int, default=5)
-    data = Path(os.environ.get("TEXPREP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    data = data_root()
     ap.add_argument("--env", default=str(data / "envmaps" / "venice_sunset_1k.hdr"))
     a = ap.parse_args()
     print(f"renderer: {gl.renderer()}; load average before: {os.getloadavg()}")

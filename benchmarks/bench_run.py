@@ -107,7 +107,8 @@ print(time.perf_counter() - t0, s["summary"]["skipped"])
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=Path(os.environ.get("TEXPREP_DATA", REPO.parent / "shared" / "data")))
+    ap.add_argument("--data", type=Path, default=os.environ.get("TEXPREP_DATA"), required=not os.environ.get("TEXPREP_DATA"),
+                    help="the test data folder (default: $TEXPREP_DATA)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=2, help="rounds; each variant's best round counts")
     ap.add_argument("--no-dask", action="store_true")

@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import data_root
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_fidelity import bpy_python  # noqa: E402  (one bpy venv recipe for both benchmarks)
@@ -151,7 +152,7 @@ def main() -> None:
     ap.add_argument("--render-size", type=int, default=384)
     ap.add_argument("--venv", default=str(Path.home() / ".cache" / "texprep" / "bpy-venv"))
     a = ap.parse_args()
-    data = Path(os.environ.get("TEXPREP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    data = data_root()
     source = data / MODELS[a.model]
     from texprep.transfer import TransferOptions
     from texprep.transfer.job import transfer_file

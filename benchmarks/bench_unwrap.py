@@ -175,7 +175,8 @@ def main() -> None:
         _stage_child(*sys.argv[2:])
         return
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA", str(REPO.parent / "shared" / "data")))
+    ap.add_argument("--data", default=os.environ.get("TEXPREP_DATA"), required=not os.environ.get("TEXPREP_DATA"),
+                    help="the test data folder (default: $TEXPREP_DATA)")
     ap.add_argument("--xatlas-1m", action="store_true", help="also run xatlas on the 1M mesh (many minutes)")
     ap.add_argument("--exact-memory", action="store_true",
                     help="fixed glibc mmap thresholds: exact per-step peaks, but times then include page faults")

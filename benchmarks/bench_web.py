@@ -1,6 +1,6 @@
 """Web output against the anchor: `texprep optimize` vs `gltf-transform optimize` on the same files.
 
-Run: python benchmarks/bench_web.py [--data ../shared/data] [--repeat 1] [--cache ~/.cache/texprep-bench]
+Run: python benchmarks/bench_web.py [--data DIR (default $TEXPREP_DATA)] [--repeat 1] [--cache ~/.cache/texprep-bench]
 
 Inputs (all from TEXPREP_DATA / --data):
 1. bake: spot_triangulated.obj baked with a 2K pack (denim_fabric's 1K maps Lanczos-upscaled to
@@ -138,7 +138,8 @@ def bench_one(label: str, src: Path, work: Path, gt: Path, repeat: int, size: in
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=Path(os.environ.get("TEXPREP_DATA", REPO.parent / "shared" / "data")))
+    ap.add_argument("--data", type=Path, default=os.environ.get("TEXPREP_DATA"), required=not os.environ.get("TEXPREP_DATA"),
+                    help="the test data folder (default: $TEXPREP_DATA)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "texprep-bench")

@@ -1,6 +1,6 @@
 """The cost of running the web output's native part (meshoptimizer, Pillow's codecs) in a child.
 
-Run: python benchmarks/bench_web_isolate.py [--data ../shared/data] [--repeat 3]
+Run: python benchmarks/bench_web_isolate.py [--data DIR (default $TEXPREP_DATA)] [--repeat 3]
 
 On bench_web.py's inputs (the spot bake with a 2K pack, DamagedHelmet, the Poly Haven tool
 chest): ``texprep.web.run.optimize_file`` with ``isolate=True`` (a texprep.isolate child started
@@ -30,7 +30,8 @@ def main() -> None:
     from texprep.web.run import optimize_file
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=Path(os.environ.get("TEXPREP_DATA", REPO.parent / "shared" / "data")))
+    ap.add_argument("--data", type=Path, default=os.environ.get("TEXPREP_DATA"), required=not os.environ.get("TEXPREP_DATA"),
+                    help="the test data folder (default: $TEXPREP_DATA)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "texprep-bench")
     args = ap.parse_args()

@@ -3,9 +3,19 @@
 from __future__ import annotations
 
 import functools
+import os
 import subprocess
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
+
+
+def data_root() -> Path:
+    """The test data folder: TEXPREP_DATA only (the repository never guesses where it lies)."""
+    if not os.environ.get("TEXPREP_DATA"):
+        sys.exit("set TEXPREP_DATA to the test data folder (the one with SOURCES.md)")
+    return Path(os.environ["TEXPREP_DATA"])
 
 
 def best_of(fn: Callable[[], object], repeat: int) -> float:
