@@ -55,8 +55,9 @@ def test_wheel_ships_the_shaders_and_a_fresh_install_renders(tmp_path):
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
                    check=True, timeout=300)
     (site / "zz_deps.pth").write_text(here + "\n")  # dependencies only: read after the wheel's files
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the wheel's files, not a checkout's
     res = subprocess.run([str(py), "-c", SCRIPT.format(site=str(site), cache=str(tmp_path / "ibl"))],
-                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env)
     assert res.returncode == 0, res.stderr
     std, renderer = res.stdout.split(" ", 1)
     assert float(std) > 5 and renderer.strip()

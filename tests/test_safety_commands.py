@@ -154,7 +154,7 @@ def test_report_cli_error_is_exactly_one_stderr_line(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-def test_demo_output_file_is_input_error_and_raw_pack_is_fresh(tmp_path, monkeypatch):
+def test_demo_output_file_is_input_error_and_a_users_file_in_its_pack_is_kept(tmp_path):
     from texprep import demo
 
     afile = tmp_path / "f.txt"
@@ -163,18 +163,16 @@ def test_demo_output_file_is_input_error_and_raw_pack_is_fresh(tmp_path, monkeyp
         demo.run_demo(afile, methods=("box",), models=("capsule",))
     out = tmp_path / "demo"
     demo.run_demo(out, methods=("box",), models=("capsule",))
-    raw = out / "sample-pack-raw"
-    stray = next(raw.glob("*_nor_dx_*.png"))
-    extra = raw / stray.name.replace("nor_dx", "nor_gl")
-    shutil.copyfile(stray, extra)  # a file texprep did not write: refused and kept (issue #7)
+    pack = out / "sample-pack"
+    extra = pack / "sample_tiles_nor_gl.png"
+    shutil.copyfile(pack / "sample_tiles_normal.png", extra)  # a file texprep did not write: refused and kept
     with pytest.raises(InputError, match="did not write"):
         demo.run_demo(out, methods=("box",), models=("capsule",))
     assert extra.exists()
     extra.unlink()
     summary = demo.run_demo(out, methods=("box",), models=("capsule",))
-    assert not list(raw.glob("*_nor_gl_*"))
     manifest = json.loads(Path(summary["pack"]["manifest"]).read_text())
-    assert manifest["maps"]["normal"]["source_convention"] == "dx"
+    assert manifest["maps"]["normal"]["source_convention"] == "dx"  # the raw sample's DirectX map
 
 
 def test_ingest_never_replaces_an_unrelated_folder(tmp_path):

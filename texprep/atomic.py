@@ -101,13 +101,14 @@ def _translate(exc: BaseException, target: Path, staging: Path | None) -> BaseEx
     if isinstance(exc, TexprepError) and staging is not None and exc.path and exc.path.startswith(str(staging)):
         # a writer failed on, or read back a broken, staged file: name the user's target, and
         # say "disk full" when it is (some image writers do not report ENOSPC themselves)
-        if _full(target.parent):
+        if disk_full(target.parent):
             return os_error(OSError(errno.ENOSPC, "full"), target)
         return InputError(f"cannot write: {exc.message}", target)
     return exc
 
 
-def _full(folder: Path) -> bool:
+def disk_full(folder: Path) -> bool:
+    """Under 64 KiB or no inode left for an unprivileged writer in ``folder``'s file system."""
     try:
         st = os.statvfs(folder)
     except (OSError, AttributeError):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 import threading
@@ -216,8 +217,15 @@ def write(path: str | Path, pixels: np.ndarray, *, compression: int = 6) -> Path
         raise TexprepError(f"cannot write image: {oiio.geterror() or 'no writer'}", path)
     try:
         ok = out.write_image(arr if fmt != "float" else arr.astype(np.float32))
-        if not ok:
-            raise TexprepError(f"cannot write image: {out.geterror()}", path)
+        err = "" if ok else out.geterror()
     finally:
-        out.close()
+        closed = out.close()  # the last bytes are flushed here: a full disk may only show now
+    from texprep.atomic import disk_full, os_error
+
+    # OIIO's PNG writer truncates silently on a full disk (write and close both say ok)
+    if disk_full(path.parent):
+        path.unlink(missing_ok=True)
+        raise os_error(OSError(errno.ENOSPC, "full"), path)
+    if not (ok and closed):
+        raise TexprepError(f"cannot write image: {err or oiio.geterror() or 'the writer failed'}", path)
     return path

@@ -16,6 +16,12 @@ def positive(name: str, value: float | None, unit: str = "number") -> None:
         raise InputError(f"{name} must be a positive {unit}, got {value!r}")
 
 
+def positive_int(name: str, value: int | None, unit: str = "whole number") -> None:
+    """``value`` is None or an int > 0 (not a bool, not a float)."""
+    if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value <= 0):
+        raise InputError(f"{name} must be a positive {unit}, got {value!r}")
+
+
 def finite(name: str, value: float | None) -> None:
     """``value`` is None or a finite number (``true`` is not a number, though True == 1)."""
     number = isinstance(value, (int, float)) and not isinstance(value, bool)

@@ -19,7 +19,7 @@ from pathlib import Path
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.registry import register
-from texprep.stages.checks import as_path, exactly_one, need_mesh, one_of, positive
+from texprep.stages.checks import as_path, exactly_one, need_mesh, one_of, positive, positive_int
 from texprep.types import Asset, MaterialPack
 
 SAMPLES = ("tiles",)  # texprep.samples.packs.write_sample_pack
@@ -60,6 +60,8 @@ class IngestOptions:
         if self.normal_convention is not None:
             one_of("normal_convention", self.normal_convention, ("gl", "dx"))
         positive("tile_size_m", self.tile_size_m, "number of metres")
+        positive_int("max_pixels", self.max_pixels)
+        positive_int("max_memory", self.max_memory, "number of bytes")
         try:
             parse_res(self.res)
         except InputError:
