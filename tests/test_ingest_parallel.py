@@ -88,6 +88,7 @@ print(json.dumps({"measured": status("VmHWM") - base}))
 """
 
 
+@pytest.mark.slow
 def test_two_heavy_maps_at_once_stay_inside_the_estimate(tmp_path):
     # two re-encodes in flight together: the real peak of a fresh process is bounded by the sum
     rng = np.random.default_rng(1)

@@ -74,6 +74,7 @@ def test_exit_without_result_is_a_crash_naming_the_code():
         run_isolated(_exit_quietly, label="job")
 
 
+@pytest.mark.slow
 def test_timeout_kills_the_child():
     start = time.monotonic()
     with pytest.raises(NativeCrash, match=r"^slow job: timed out after 1.5 s$"):
@@ -161,6 +162,7 @@ def test_a_child_never_called_is_killed_and_its_folder_removed():
         child.call(_sleep, 0.0, label="late")
 
 
+@pytest.mark.slow
 def test_a_child_started_ahead_times_out_from_its_start():
     from texprep.isolate import Child
 

@@ -202,6 +202,7 @@ def test_unwrap_no_tangents_leaves_the_stage_out(data_dir, tmp_path):
     assert read_glb(out).tangents is None
 
 
+@pytest.mark.slow
 def test_demo_shows_the_report_with_figures(tmp_path):
     from texprep.demo import run_demo
 
@@ -217,6 +218,7 @@ def test_demo_shows_the_report_with_figures(tmp_path):
     assert row["l2_stretch"] == pytest.approx(cell["metrics"]["l2_stretch"], rel=1e-6)
 
 
+@pytest.mark.slow
 def test_demo_without_matplotlib_still_writes_its_report(tmp_path):
     # matplotlib is the report extra: a plain install's demo gives the report without figures
     code = ("import sys; sys.modules['matplotlib'] = None\n"

@@ -58,6 +58,7 @@ def test_unwrap_xatlas_crash_is_one_line_exit_3_and_writes_nothing(models, tmp_p
     assert res.stdout == "" and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_unwrap_auto_survives_the_crash_and_records_it(models, tmp_path):
     # auto compares candidates: xatlas crashing is that candidate's error, the best other one
     # wins (the CLI's auto compares atlas; a recipe's uv.auto can name xatlas, as here)
@@ -86,6 +87,7 @@ def test_unwrap_auto_survives_the_crash_and_records_it(models, tmp_path):
     assert out.read_bytes()[:4] == b"glTF"
 
 
+@pytest.mark.slow
 def test_report_records_the_crash_for_that_cell_only(models, tmp_path):
     out = tmp_path / "rep"
     res = _texprep(
@@ -103,6 +105,7 @@ def test_report_records_the_crash_for_that_cell_only(models, tmp_path):
         assert cell["status"] == "ok" and cell["metrics"]["l2_stretch"] >= 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_batch_run_fails_the_crashing_cell_and_finishes_the_rest(models, tmp_path, workers):
     # --workers 1 runs cells in a plain loop in this process: only isolation keeps it alive

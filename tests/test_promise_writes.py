@@ -123,6 +123,7 @@ def test_unwrap_glb_cut_short_keeps_the_old_glb(ico, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ico3.glb"]
 
 
+@pytest.mark.slow
 def test_report_cut_short_keeps_the_old_report(ico, tmp_path):
     out = tmp_path / "rep"
     assert texprep_limited(None, "report", "ico3.obj", "--methods", "box", "--no-figures", "-o", out, cwd=ico).returncode == 0

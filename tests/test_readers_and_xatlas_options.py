@@ -127,6 +127,7 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_cli_auto_passes_packing_options_and_other_methods_reject_them(tmp_path):
     src = tmp_path / "ico.obj"
     trimesh.creation.icosphere(subdivisions=1).export(src)

@@ -222,6 +222,7 @@ def test_material_tile_size_and_aspect_reach_the_projection(tmp_path):
     assert np.array_equal(with_pack.mesh.uvs, explicit.mesh.uvs)
 
 
+@pytest.mark.slow
 def test_auto_keeps_the_measured_winner_of_its_methods():
     from texprep.select import best_projection
 

@@ -89,6 +89,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, words):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".texprep-")]
 
 
+@pytest.mark.slow
 def test_an_existing_png_needs_overwrite_and_an_input_is_never_replaced(tmp_path):
     model = tmp_path / "tri.obj"
     model.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")

@@ -15,6 +15,7 @@ def test_sh_of_a_uniform_environment_gives_irradiance_pi():
     assert np.abs(sh[1:4]).max() < 1e-6  # no direction is favoured
 
 
+@pytest.mark.slow
 def test_lighting_is_cached_on_disk_by_content(tmp_path):
     sky = envmod.sky_environment(128)
     first = envmod.lighting(sky, tmp_path)
@@ -90,6 +91,7 @@ def _hdr(path, pixels):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", [(1, 1), (1, 2), (2, 3)])
 def test_a_tiny_environment_is_a_valid_one_and_renders(tmp_path, shape):
     # issue 22 B11: a 1x1 map (a uniform environment) failed as "internal: ValueError"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from render_scenes import blob_environment, plane, sphere, to_linear
 
 from texprep.geometry.tangents import compute_tangents
@@ -67,6 +68,7 @@ def _pixel(p: np.ndarray, cam: Camera, size: int) -> np.ndarray:
     return np.array([(1 - ndc[1]) / 2 * size, (ndc[0] + 1) / 2 * size])  # (row, col)
 
 
+@pytest.mark.slow
 def test_mirror_sphere_reflects_the_brightest_direction_where_geometry_says(tmp_path):
     size = 256
     for d0, view in (((0.5, 0.45, 0.74), "front"), ((-0.7, 0.2, 0.3), "three-quarter")):

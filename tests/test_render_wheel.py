@@ -32,6 +32,7 @@ print(f.image.std(), gl.renderer())
 """
 
 
+@pytest.mark.slow
 def test_wheel_ships_the_shaders_and_a_fresh_install_renders(tmp_path):
     wheels = tmp_path / "wheels"
     res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(REPO)],

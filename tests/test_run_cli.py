@@ -67,6 +67,7 @@ def test_help_has_examples_and_exit_codes():
     assert "4 some cells failed" in res.output
 
 
+@pytest.mark.slow
 def test_demo_recipe_runs_on_small_samples(tmp_path):
     out = tmp_path / "demo"
     res = _run("run", str(PIPELINES / "demo.toml"), "-o", str(out), "--workers", "1",
@@ -117,6 +118,7 @@ def test_packs_recipe_applies_every_pack_to_one_model(tmp_path, data_dir):
     assert cached == ["bricks", "tiles"]
 
 
+@pytest.mark.slow
 def test_demo_recipe_gives_the_demo_commands_bytes(tmp_path):
     from texprep.demo import run_demo
 
@@ -138,6 +140,7 @@ def test_models_recipe_gives_the_unwrap_commands_bytes(tmp_path, data_dir):
     assert _glb_content(tmp_path / "r" / "sphere_cylindrical.glb") == _glb_content(tmp_path / "cmd.glb")
 
 
+@pytest.mark.slow
 def test_two_runs_give_the_same_bytes(tmp_path):
     args = ["--set", 'inputs.sample=["torus"]', "--set", 'matrix.method=["spherical"]', "--set", "stage.2.sample_size=16",
             "--workers", "1"]

@@ -76,6 +76,7 @@ def test_children_die_with_a_killed_parent_and_clean_up(sig):
             parent.wait(timeout=30)
 
 
+@pytest.mark.slow
 def test_default_timeout_applies_and_is_settable(monkeypatch):
     monkeypatch.setenv("TEXPREP_CHILD_TIMEOUT", "1.5")
     assert child_timeout() == 1.5

@@ -154,6 +154,7 @@ def test_report_cli_error_is_exactly_one_stderr_line(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_demo_output_file_is_input_error_and_a_users_file_in_its_pack_is_kept(tmp_path):
     from texprep import demo
 

@@ -94,6 +94,7 @@ def test_full_disk_mid_unwrap_keeps_the_old_glb(data_dir, tiny):
     assert leftovers(tiny) == []
 
 
+@pytest.mark.slow
 def test_read_only_target_is_refused_before_the_work(tmp_path):
     ro = tmp_path / "ro"
     _mount(ro, "size=64k", "ro")
@@ -267,6 +268,7 @@ def test_both_swap_paths_replace_whole_and_leave_nothing(tmp_path, monkeypatch, 
     assert leftovers(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_full_disk_mid_demo_keeps_every_file_whole(tmp_path):
     # the demo is a batch: a full disk fails the cells (or the run record) it hits, in one line;
     # what the first demo wrote stays as it was and nothing half-written is left

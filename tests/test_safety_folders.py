@@ -134,6 +134,7 @@ def test_one_commands_folder_is_not_anothers_without_overwrite(raw, data_dir, tm
     assert read_record(out)["command"] == "report" and not (out / "material.json").exists()
 
 
+@pytest.mark.slow
 def test_the_demo_folder_is_a_batch_folder_that_keeps_a_users_files(tmp_path):
     # the demo is its recipe (run_batch): texprep replaces only the files it proves its own
     # (run.json, the glb stamp), swaps report/ and sample-pack/ whole, and leaves a user's alone

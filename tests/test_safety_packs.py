@@ -378,6 +378,7 @@ print(json.dumps({"measured": status("VmHWM") - base}))
 """
 
 
+@pytest.mark.slow
 def test_budget_estimate_bounds_the_real_peak(tmp_path):
     # the formula is an upper bound on what an ingest really holds (measured in a fresh process).
     # The real peak moves with thread timing and malloc's reuse (arm: 95-177 MB with two writers,

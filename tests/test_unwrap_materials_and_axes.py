@@ -272,6 +272,7 @@ def test_extreme_flips_or_stretch_warn_in_the_summary_line(data_dir, tmp_path):
 
 
 # ---------------------------------------------------------------- nothing to unwrap
+@pytest.mark.slow
 def test_all_degenerate_faces_exit_2_for_every_method(tmp_path):
     model = tmp_path / "flat.obj"
     model.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\n"
