@@ -65,8 +65,9 @@ def demo(
     for step in summary.get("steps", ()):
         if "error" in step:
             continue
-        what = ", ".join(Path(g).name for g in step["glbs"]) or "pictures"
-        console.print(f"{step['name']}: {what} and {len(step['pictures'])} pictures in {step['folder']}", markup=False)
+        glbs = ", ".join(Path(g).name for g in step["glbs"])
+        pictures = f"{len(step['pictures'])} pictures"
+        console.print(f"{step['name']}: {f'{glbs} and {pictures}' if glbs else pictures} in {step['folder']}", markup=False)
     if summary.get("report"):
         console.print(f"distortion report: {summary['report']['html']}", markup=False)
     if summary.get("index"):
