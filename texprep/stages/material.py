@@ -16,7 +16,7 @@ import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from texprep.checks import one_of, positive
+from texprep.checks import one_of, positive, positive_int
 from texprep.context import RunContext
 from texprep.errors import InputError
 from texprep.registry import register
@@ -61,6 +61,8 @@ class IngestOptions:
         if self.normal_convention is not None:
             one_of("normal_convention", self.normal_convention, ("gl", "dx"))
         positive("tile_size_m", self.tile_size_m, "number of metres")
+        positive_int("max_pixels", self.max_pixels)
+        positive_int("max_memory", self.max_memory, "number of bytes")
         try:
             parse_res(self.res)
         except InputError:
