@@ -40,3 +40,24 @@ def data_dir() -> Path:
             pytest.fail(msg)
         pytest.skip(msg)
     return root
+
+
+@pytest.fixture
+def isolated_children(monkeypatch):
+    """Every texprep.isolate child started (the module it imports ahead of its call), and what to
+    do to each as it starts: ``action["signal"]`` sent to it, only to ``action["module"]``'s if set."""
+    from texprep import isolate
+
+    real = isolate.subprocess.Popen
+    started: list[str] = []
+    action = {"signal": None, "module": None}
+
+    def popen(*args, **kwargs):
+        proc = real(*args, **kwargs)
+        started.append(args[0][-1])
+        if action["signal"] is not None and action["module"] in (None, args[0][-1]):
+            os.kill(proc.pid, action["signal"])
+        return proc
+
+    monkeypatch.setattr(isolate.subprocess, "Popen", popen)
+    return started, action

@@ -8,7 +8,6 @@ succeed, and these tests fail.
 
 from __future__ import annotations
 
-import os
 import signal
 from pathlib import Path
 
@@ -16,7 +15,6 @@ import numpy as np
 import pytest
 import trimesh
 
-import texprep.isolate as isolate
 from texprep import registry
 from texprep.context import RunContext
 from texprep.errors import InputError, NativeCrash
@@ -50,21 +48,9 @@ def strip(tmp_path) -> Path:
 
 
 @pytest.fixture
-def children(monkeypatch):
+def children(isolated_children):
     """Every isolated child started (its module), and what to do to each as it starts."""
-    real = isolate.subprocess.Popen
-    started: list[str] = []
-    action = {"signal": None}
-
-    def popen(*args, **kwargs):
-        proc = real(*args, **kwargs)
-        started.append(args[0][-1])  # the module the child imports ahead of its call
-        if action["signal"] is not None:
-            os.kill(proc.pid, action["signal"])
-        return proc
-
-    monkeypatch.setattr(isolate.subprocess, "Popen", popen)
-    return started, action
+    return isolated_children
 
 
 def _box() -> Mesh:

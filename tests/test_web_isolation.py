@@ -8,14 +8,12 @@ crashes) as it starts. Were the work done in this process, the run would succeed
 
 from __future__ import annotations
 
-import os
 import signal
 
 import pytest
 from typer.testing import CliRunner
 from web_assets import textured_stages, write_plain
 
-import texprep.isolate as isolate
 from texprep import registry
 from texprep.cli.app import app
 from texprep.context import RunContext
@@ -26,21 +24,10 @@ pytest.importorskip("meshoptimizer")
 
 
 @pytest.fixture
-def children(monkeypatch):
+def children(isolated_children):
     """The module of every isolated child started, and a signal sent to each web child as it starts."""
-    real = isolate.subprocess.Popen
-    started: list[str] = []
-    action = {"signal": None}
-
-    def popen(*args, **kwargs):
-        proc = real(*args, **kwargs)
-        started.append(args[0][-1])  # the module the child imports ahead of its call
-        if action["signal"] is not None and args[0][-1] == WORKER_MODULE:
-            os.kill(proc.pid, action["signal"])
-        return proc
-
-    monkeypatch.setattr(isolate.subprocess, "Popen", popen)
-    return started, action
+    isolated_children[1]["module"] = WORKER_MODULE  # the web child only
+    return isolated_children
 
 
 def _run(tmp_path, **ctx):
