@@ -115,3 +115,29 @@ def test_recipe_render_stage_draws_each_primitive_with_its_material_as_the_cli_d
 
     bare = render(plain, sky_environment(), RenderOptions(size=128)).image
     assert _saturated(bare) < _saturated(staged) / 4
+
+
+def test_render_stage_turntable_frames_are_planned_stamped_and_one_output(tmp_path):
+    # texprep render's turntable is this stage's (one composition): frames + webp, each stamped
+    from texprep.image_record import image_record
+
+    stage = registry.make("render", views=["front"], modes=["normals"], size=24, turntable=2, file="{model}.png")
+    ctx = RunContext(out_dir=tmp_path, values={"model": "torus"}, cache_dir=tmp_path / "cache")
+    planned = stage.outputs(ctx)
+    assert [p.name for p in planned] == ["torus_000.png", "torus_001.png", "torus.webp"]
+    asset = registry.run([registry.make("load", sample="torus"), stage], None, ctx)
+    assert list(asset.meta["outputs"]) == [str(p) for p in planned]
+    for p in planned:
+        rec, intact = image_record(p)
+        assert intact and rec["command"] == "render"
+    assert Image.open(planned[-1]).n_frames == 2
+    assert asset.meta["render"].environment is None and asset.meta["render"].renderer
+
+
+@pytest.mark.parametrize("opts, words", [({"views": ["front", "top"], "file": "{mode}.png"}, "needs {view}"),
+                                         ({"turntable": 2, "sheet": "s.png"}, "turntable and sheet"),
+                                         ({"turntable": 721}, "turntable must be a whole number"),
+                                         ({"elevation": 95.0}, "elevation lie in")])
+def test_render_stage_refuses_clashing_frames_when_made(opts, words):
+    with pytest.raises(InputError, match=words):
+        registry.make("render", **opts)

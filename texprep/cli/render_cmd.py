@@ -10,7 +10,7 @@ from texprep.cli import flags
 from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 
-FLAGS = {"size": "--size", "turntable": "--turntable", "fov": "--fov", "exposure": "--exposure",
+FLAGS = {"views": "--view", "modes": "--mode", "size": "--size", "turntable": "--turntable", "fov": "--fov", "exposure": "--exposure",
          "samples": "--samples", "azimuth": "--azimuth", "elevation": "--elevation", "distance": "--distance",
          "light_dir": "--light-dir", "light_color": "--light-color", "light_intensity": "--light-intensity"}
 
@@ -64,14 +64,14 @@ def render(
     from texprep.render.job import render_file
     from texprep.render.scene import Light, RenderOptions
 
-    with flag_errors(FLAGS):
+    with flag_errors(FLAGS):  # the stage list load -> render (texprep.render.job.render_stages)
         named = Camera.view(view, fov)
         camera = Camera(named.azimuth if azimuth is None else azimuth, named.elevation if elevation is None else elevation,
                         distance, fov)
         light = Light(_triple(light_dir, "light_dir"), _triple(light_color, "light_color"), light_intensity)
         options = RenderOptions(mode=mode, size=size, camera=camera, light=light, exposure=exposure, samples=samples)
         summary = render_file(model, output, options, env=env, turntable=turntable, overwrite=overwrite,
-                              metrics=as_json)
+                              metrics=as_json, view=view)
     if as_json:
         emit_json(summary)
         return

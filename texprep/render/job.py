@@ -1,8 +1,10 @@
-"""Render a model file or an Asset to PNGs: what ``texprep render`` and the ``render`` stage run."""
+"""``texprep render`` as a stage list (``load -> render``, texprep.stages.render composes the
+frames) plus its summary; and the pieces the stage draws with (file materials, environment,
+turntable frames, screen figures)."""
 
 from __future__ import annotations
 
-import tempfile
+import os
 from pathlib import Path
 from typing import Any
 
@@ -69,19 +71,6 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     return Path(path)
 
 
-def write_webp(path: str | Path, images: list[np.ndarray], fps: float = 12.0) -> Path:
-    """An animated, lossless WebP of the frames (a turntable), through texprep.atomic."""
-    from PIL import Image
-
-    from texprep.atomic import atomic_path
-
-    pics = [Image.fromarray(np.asarray(i)) for i in images]
-    with atomic_path(path) as tmp:
-        pics[0].save(tmp, format="WEBP", save_all=True, append_images=pics[1:], duration=int(1000 / fps),
-                     loop=0, lossless=True)
-    return Path(path)
-
-
 MAX_TURNTABLE = 720  # frames: one every half degree
 
 
@@ -116,39 +105,74 @@ def screen_figures(asset: Asset, camera: Camera, size: int) -> dict[str, Any]:
     return screen_metrics.summarize(screen_metrics.sample(asset.mesh, camera, min(size, 1024)), res)
 
 
+def stage_options(options: RenderOptions, output: Path, *, env: str | Path | None = None, turntable: int = 0,
+                  metrics: bool = False, view: str = "three-quarter") -> Any:
+    """The ``render`` stage's options that draw what ``options`` says into ``output`` (one view,
+    one mode; the camera's numbers override the named ``view``'s)."""
+    from texprep.registry import get
+    from texprep.unwrap_job import literal
+
+    fixed = RenderOptions(mode=options.mode, size=options.size, camera=options.camera, light=options.light,
+                          exposure=options.exposure, samples=options.samples)
+    if fixed != options:  # the rest (tonemap, factors, background) are not the command's to change
+        raise ValueError("render_file takes mode, size, camera, light, exposure and samples of RenderOptions")
+    cam, light = options.camera, options.light
+    return get("render").options(
+        views=(view,), modes=(options.mode,), size=options.size, env=None if env is None else Path(env),
+        file=literal(output.name), metrics=metrics, azimuth=cam.azimuth, elevation=cam.elevation,
+        distance=cam.distance, fov=cam.fov, light_dir=tuple(light.direction), light_color=tuple(light.color),
+        light_intensity=light.intensity, exposure=options.exposure, samples=options.samples, turntable=turntable)
+
+
+def render_stages(model: str | Path, render_options: Any) -> list:
+    """The stage list of ``texprep render``: ``load -> render``."""
+    from texprep import registry
+
+    return [registry.make("load", path=Path(model)), registry.make("render", render_options)]
+
+
 def render_file(model: str | Path, output: str | Path, options: RenderOptions, *, env: str | Path | None = None,
-                turntable: int = 0, overwrite: bool = False, cache_dir=None, metrics: bool = False) -> dict[str, Any]:
-    """Render ``model`` to ``output`` (a .png; a turntable writes OUTPUT_000.png ... and OUTPUT.webp)."""
-    from texprep.ownership import check_output_file
-    from texprep.render import gl
+                turntable: int = 0, overwrite: bool = False, cache_dir=None, metrics: bool = False,
+                view: str = "three-quarter") -> dict[str, Any]:
+    """Render ``model`` to ``output`` (a .png; a turntable writes OUTPUT_000.png ... and OUTPUT.webp):
+    ``render_stages`` through registry.run; returns the summary (``--json``).
+
+    ``cache_dir``: the run's cache (the IBL under ``cache_dir/ibl``); None: the user's cache
+    (texprep.render.env.default_cache_dir). An existing output is replaced only when texprep's
+    stamp proves it a render's, unedited, or with ``overwrite``; never an input.
+    """
+    from texprep import registry
+    from texprep.context import RunContext
+    from texprep.ownership import check_output_file, sha256_file
+    from texprep.render.env import default_cache_dir
 
     output, turntable = Path(output), check_turntable(turntable)
     if output.suffix.lower() != ".png":
         raise InputError("output must end in .png", output)
-    inputs = [model] + ([env] if env is not None else [])
-    targets = [output] if not turntable else [output.with_name(f"{output.stem}_{i:03d}.png") for i in range(turntable)]
-    webp = output.with_suffix(".webp") if turntable else None
-    for t in targets + ([webp] if webp else []):
-        check_output_file(t, "render", inputs=inputs, overwrite=overwrite)
-    environ = environment(env) if options.mode == "pbr" else None
-    gl.context()
-    with tempfile.TemporaryDirectory(prefix="texprep-render-") as work:
-        asset = load_asset(model, work)
-        if options.mode == "checker" and asset.mesh.uvs is None:
-            raise InputError("the model has no UVs: a checker view needs them", model)
-        shots = frames(asset, environ, options, turntable, cache_dir=cache_dir)
-        figures = screen_figures(asset, options.camera, options.size) if metrics and asset.mesh.uvs is not None else None
-    from texprep.render.output import write_frames
+    opts = stage_options(options, output, env=env, turntable=turntable, metrics=metrics, view=view)
+    stages = render_stages(model, opts)
+    ctx = RunContext(out_dir=output.parent, overwrite=overwrite, label=Path(model).name,
+                     cache_dir=Path(cache_dir) if cache_dir is not None else default_cache_dir().parent)
+    targets = list(stages[-1].outputs(ctx))
+    owned = {}
+    for t in targets:  # the command's wording first; then a proven render of ours is the run's to replace
+        check_output_file(t, "render", inputs=registry.stage_inputs(stages), overwrite=overwrite)
+        if not overwrite and t.is_file():
+            owned[os.path.abspath(t)] = sha256_file(t)
+    asset = registry.run(stages, None, ctx, owned=owned)
+    return summary(asset, opts, targets)
 
-    write_frames(targets, [f.image for f in shots], webp)  # one output: whole or not at all, stamped
-    if webp is not None:
-        targets.append(webp)
-    summary: dict[str, Any] = {"outputs": [str(t) for t in targets], "mode": options.mode, "size": options.size,
-                               "camera": {"azimuth": options.camera.azimuth, "elevation": options.camera.elevation,
-                                          "distance": float(np.linalg.norm(options.camera.eye())),
-                                          "fov": options.camera.fov},
-                               "environment": environ.name if environ is not None else None, "renderer": gl.renderer()}
+
+def summary(asset: Asset, opts: Any, targets: list[Path]) -> dict[str, Any]:
+    """``texprep render --json``: what was written, how, and the view's screen-space figures."""
+    cam = opts.camera(opts.views[0])
+    info = asset.meta["render"]
+    out: dict[str, Any] = {"outputs": [str(t) for t in targets], "mode": opts.modes[0], "size": opts.size,
+                           "camera": {"azimuth": cam.azimuth, "elevation": cam.elevation,
+                                      "distance": float(np.linalg.norm(cam.eye())), "fov": cam.fov},
+                           "environment": info.environment, "renderer": info.renderer}
+    figures = asset.meta.get("screen_metrics", {}).get(opts.views[0])
     if figures is not None:
-        summary["screen_metrics"] = figures
-    summary["line"] = f"wrote {targets[0]}" + (f" and {len(targets) - 1} more frames" if len(targets) > 1 else "")
-    return summary
+        out["screen_metrics"] = figures
+    out["line"] = f"wrote {targets[0]}" + (f" and {len(targets) - 1} more frames" if len(targets) > 1 else "")
+    return out
