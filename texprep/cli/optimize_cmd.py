@@ -44,16 +44,37 @@ def optimize(
     as_json: bool = typer.Option(False, "--json", help="Print the summary (sizes, errors, LOD figures) as JSON."),
 ) -> None:
     """Rewrite MODEL as a web-ready .glb and print its size before and after."""
-    from texprep.web.options import WebOptions, parse_lod
-    from texprep.web.run import optimize_file
+    from texprep.web.options import parse_lod
 
     with flag_errors(FLAGS):
-        options = WebOptions(meshopt=meshopt, fallback=fallback, quantize=quantize, reorder=reorder,
-                             filters=filters, simplify_error=simplify_error or None,
-                             textures=textures, quality=quality, normal_quality=normal_quality or None,
-                             max_texture=max_texture, lod=parse_lod(lod))
-        summary = optimize_file(model, output, options, overwrite=overwrite)
+        summary = optimize_stages_run(model, output, overwrite=overwrite, meshopt=meshopt, fallback=fallback,
+                                      quantize=quantize, reorder=reorder, filters=filters,
+                                      simplify_error=simplify_error or None, textures=textures, quality=quality,
+                                      normal_quality=normal_quality or None, max_texture=max_texture,
+                                      lod=parse_lod(lod))
     if as_json:
         emit_json(summary)
         return
     console.print(summary["line"], markup=False, highlight=False)
+
+
+def optimize_stages_run(model: Path, output: Path, *, overwrite: bool, **web) -> dict:
+    """The stage list ``[web.optimize]`` through registry.run; its summary (meta["web"])."""
+    import os
+
+    from texprep import registry
+    from texprep.context import RunContext
+    from texprep.ownership import check_output_file, sha256_file
+    from texprep.stages.optimize import OptimizeOptions
+    from texprep.unwrap_job import literal
+
+    stage = registry.make("web.optimize", OptimizeOptions(path=model, name=literal(Path(output).name), **web))
+    if Path(output).suffix.lower() != ".glb":
+        from texprep.errors import InputError
+
+        raise InputError("output must be a .glb file", output)
+    check_output_file(output, "optimize", inputs=[model], overwrite=overwrite)  # the command's wording first
+    # an earlier `texprep optimize` output (its stamp proven just now) is the run's to replace
+    owned = {os.path.abspath(output): sha256_file(output)} if Path(output).is_file() and not overwrite else {}
+    ctx = RunContext(out_dir=Path(output).parent, overwrite=overwrite, label=Path(model).name)
+    return registry.run([stage], None, ctx, owned=owned).meta["web"]

@@ -10,6 +10,7 @@ from texprep.stages import (  # noqa: F401  (registers)
     load,
     material,
     metrics,
+    optimize,
     render,
     report,
     tangents,
@@ -18,4 +19,4 @@ from texprep.stages import (  # noqa: F401  (registers)
     web,
 )
 
-__all__ = ["bake", "export", "load", "material", "metrics", "render", "report", "tangents", "transfer", "uv", "web"]
+__all__ = ["bake", "export", "load", "material", "metrics", "optimize", "render", "report", "tangents", "transfer", "uv", "web"]
