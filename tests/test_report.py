@@ -80,13 +80,14 @@ def test_full_report_validates_and_keeps_going_past_a_failing_model(full_report)
         assert row["has_uvs"] == (cell["status"] == "ok")
         assert cell["status"] == "ok" or "no UVs" in cell["error"]
     flat = on_disk["models"][-1]
-    assert all(c["status"] == "error" and "zero surface area" in c["error"] for c in flat["cells"])
+    # each cell is the batch cell's stage list: the uv stage's own check names the zero area
+    assert all(c["status"] == "error" and "zero area" in c["error"] for c in flat["cells"])
     assert flat["recommendation"]["method"] is None
     for row in on_disk["models"][:-1]:
         assert row["recommendation"]["method"] in [c["method"] for c in row["cells"] if c["status"] == "ok"]
     assert on_disk["summary"]["failed"] >= len(flat["cells"])
     md = (out / "report.md").read_text()
-    assert "zero surface area" in md and "## stanford-bunny" in md
+    assert "zero area" in md and "## stanford-bunny" in md
 
 
 def test_full_report_numbers_make_sense(full_report):

@@ -76,6 +76,7 @@ def run_cell(cell: Cell, ctx: RunContext) -> dict[str, Any]:
         record["status"] = "ok"
     except Exception as exc:  # noqa: BLE001 - a failing cell is data; the batch goes on
         record["error"] = one_line(exc)
+        record["error_type"] = type(exc).__name__  # e.g. NativeCrash: a report's cell says which
         if not isinstance(exc, TexprepError):
             record["traceback"] = "".join(traceback.format_exception(exc))
         marks.append(time.perf_counter())

@@ -10,6 +10,7 @@ inputs give byte-identical report files.
 from __future__ import annotations
 
 import json
+import os
 import re
 import time
 from collections.abc import Callable, Sequence
@@ -223,16 +224,21 @@ class CellResult:
     metrics: dict[str, Any] | None = None
     error: str | None = None
     measured: Measured | None = None
+    error_type: str | None = None  # the exception's class (NativeCrash, InputError, ...)
 
 
 def report_from_cells(
     models: Sequence[tuple[str, str | None, dict[str, Any], Sequence[CellResult]]],
     methods: Sequence[str], *, tile_size: float, pack: dict[str, Any] | None = None, texel_aspect: float = 1.0,
+    errors: dict[str, str] | None = None, seconds: dict[str, dict[str, float]] | None = None,
 ) -> ReportRun:
-    """The report of cells a batch measured: ``models`` = (name, path, {faces, vertices,
-    has_uvs}, cells) each; the same rows, ranking and recommendation as build_report."""
+    """The report of cells a batch measured (``report.write``, and so ``texprep report``):
+    ``models`` = (name, path, {faces, vertices, has_uvs}, cells) each; ``errors``: name -> why
+    the model could not be loaded; the same rows, ranking and recommendation as build_report."""
     from texprep import __version__
 
+    # a pack that says whether it tiles (texprep report --pack) picks the rule; else "unique"
+    rule = overlap_rule(pack) if pack and "tiles" in pack else "unique"
     run, rows, taken = ReportRun(report={}), [], set()
     for name, path, info, cells in models:
         model_id = _slug(name, taken)
@@ -241,6 +247,8 @@ def report_from_cells(
             cell: dict[str, Any] = {"method": c.method, "status": "ok" if c.metrics is not None else "error",
                                     "metrics": None if c.metrics is None else jsonable(c.metrics),
                                     "error": None if c.metrics is not None else (c.error or "not run"), "images": {}}
+            if c.metrics is None and c.error_type:
+                cell["error_type"] = c.error_type
             out_cells.append(cell)
             if c.metrics is not None:
                 ok[c.method] = cell["metrics"]
@@ -248,8 +256,9 @@ def report_from_cells(
                     run.cells[(model_id, c.method)] = c.measured
         cols = [c.method for c in cells]
         rows.append({"id": model_id, "name": name, "path": path, "faces": info.get("faces"),
-                     "vertices": info.get("vertices"), "has_uvs": bool(info.get("has_uvs")), "error": None,
-                     "cells": out_cells, "best": best_per_column(ok), "recommendation": recommend(ok, cols)})
+                     "vertices": info.get("vertices"), "has_uvs": bool(info.get("has_uvs")),
+                     "error": (errors or {}).get(name), "cells": out_cells, "best": best_per_column(ok, rule),
+                     "recommendation": recommend(ok, cols, rule), "overlap_rule": rule})
     total = sum(len(r["cells"]) for r in rows)
     n_ok = sum(c["status"] == "ok" for r in rows for c in r["cells"])
     run.report = {
@@ -258,11 +267,14 @@ def report_from_cells(
         "options": {"methods": list(methods), "tile_size": float(tile_size), "texel_aspect": float(texel_aspect),
                     "pack": pack},
         "methods": list(dict.fromkeys(m for r in rows for m in (c["method"] for c in r["cells"]))),
+        "overlap_rule": {"rule": rule, "text": OVERLAP_RULES[rule]},
         "models": rows,
         "summary": {"models": len(rows), "cells": total, "ok": n_ok, "failed": total - n_ok,
                     "recommendations": {r["id"]: r["recommendation"]["method"] for r in rows}},
         "images": {},
     }
+    ids = {name: r["id"] for (name, *_), r in zip(models, rows, strict=True)}
+    run.timings = {"cells": {ids[k]: v for k, v in (seconds or {}).items() if k in ids}}
     return run
 
 
@@ -332,16 +344,24 @@ def run_report(
 ) -> dict[str, Any]:
     """Build and write the report for ``models`` into ``out_dir``; returns the report dict.
 
+    Model files are a batch (``report_plan``: the cells of pipelines/report.toml, then the
+    batch-level step ``report.write``) run by texprep.batch.run_batch in a work folder; the
+    report folder it writes is then put at ``out_dir`` whole. In-memory meshes have no file for
+    a cell to load: they are measured here by the same cell (build_report).
+
     ``renders``: pbr and checker pictures per cell under ``env`` (None: the generated sky)
     and the screen-space metrics; skipped with a note in report["renders"] without EGL.
-
     ``pack`` (raw or ingested) is only read for its name and tile size; an explicit
     ``tile_size`` wins over the pack's.
     """
-    parse_methods(methods)  # fail on a bad list before loading anything
+    wanted = parse_methods(methods)  # fail on a bad list before loading anything
     for m in models:
         if not isinstance(m, Mesh) and not Path(m).is_file():
             raise InputError("not a file" if Path(m).exists() else "model file not found", m)
+    if not models:
+        raise InputError("no models given")
+    if tile_size is not None and not (np.isfinite(tile_size) and tile_size > 0):
+        raise InputError(f"tile_size must be a positive number, got {tile_size}")
     check_report_dir(Path(out_dir), overwrite=overwrite, inputs=[*(m for m in models if not isinstance(m, Mesh)), *([pack] if pack else []), *([env] if env else [])])
     environ = None
     if renders and env is not None:
@@ -355,17 +375,119 @@ def run_report(
     pack_info = _pack_info(pack) if pack is not None else None
     size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
     aspect = (pack_info or {}).get("texel_aspect") or 1.0
-    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect,
-                       ctx=ctx)
-    paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite, renders=renders,
-                         env=environ)
-    run.report["files"] = {k: str(v) for k, v in paths.items()}
-    run.report["timings"] = run.timings
-    return run.report
+    if any(isinstance(m, Mesh) for m in models):
+        run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress,
+                           texel_aspect=aspect, ctx=ctx)
+        paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite, renders=renders,
+                             env=environ)
+        run.report["files"] = {k: str(v) for k, v in paths.items()}
+        run.report["timings"] = run.timings
+        return run.report
+    if pack is not None:
+        _PACKS[str(pack)] = pack_info  # report.write records the same entry without reading the pack again
+    try:
+        return _run_batch_report([Path(m) for m in models], Path(out_dir), wanted, tile_size=float(size),
+                                 texel_aspect=float(aspect), pack=pack, figures=figures, renders=renders, env=env,
+                                 progress=progress, overwrite=overwrite, ctx=ctx)
+    finally:
+        _PACKS.pop(str(pack), None)
+
+
+def report_recipe(models: Sequence[Path], method: str, *, tile_size: float, texel_aspect: float = 1.0) -> dict[str, Any]:
+    """The recipe (as a parsed TOML document) of one method's cells: pipelines/report.toml's
+    stages ``load -> uv.METHOD -> metrics (weld = "position", overlap) -> export.glb``."""
+    uv: dict[str, Any] = {"use": "uv.{method}"}
+    if method != AS_IS:  # the file's own UVs take no options
+        uv.update(tile_size=tile_size, texel_aspect=texel_aspect)
+    return {"name": "report", "template": "glb/{model}_{method}.glb",
+            "inputs": {"model": [str(m) for m in models]}, "matrix": {"method": [method]},
+            "stage": [{"use": "load"}, uv,
+                      {"use": "metrics", "file": "metrics/{model}_{method}.json", "weld": "position", "overlap": True},
+                      {"use": "export.glb"}]}
+
+
+def report_plan(
+    models: Sequence[Path], methods: Sequence[tuple[str, ...]], work: Path, *, tile_size: float,
+    texel_aspect: float = 1.0, ctx: RunContext | None = None, **step: Any,
+) -> Any:
+    """The batch of ``texprep report``: a cell per model x method (``methods[i]``: model i's),
+    the recipe's (report_recipe), then ``report.write`` with ``step`` (figures, renders, env, ...)."""
+    from dataclasses import replace
+
+    from texprep import registry
+    from texprep.recipe import plan_from_dict
+
+    order = {m: i for i, m in enumerate(dict.fromkeys(x for cols in methods for x in cols))}
+    cells = []
+    for method in order:
+        doc = report_recipe(models, method, tile_size=tile_size, texel_aspect=texel_aspect)
+        plan = plan_from_dict(doc, base=Path.cwd(), out_dir=work)
+        keep = {Path(os.path.abspath(m)) for m, cols in zip(models, methods, strict=True) if method in cols}
+        cells += [c for c in plan.cells if Path(os.path.abspath(c.inputs["model"])) in keep]
+    index = {Path(os.path.abspath(m)): i for i, m in enumerate(models)}
+    cells.sort(key=lambda c: (index[Path(os.path.abspath(c.inputs["model"]))], methods[index[Path(os.path.abspath(c.inputs["model"]))]].index(c.values["method"])))
+    run_ctx = plan.ctx if ctx is None else replace(ctx, out_dir=plan.ctx.out_dir, name_template=plan.ctx.name_template,
+                                                   cache_dir=plan.ctx.cache_dir)
+    return replace(plan, cells=tuple(cells), ctx=run_ctx, after=(registry.make_batch("report.write", **step),))
+
+
+def _run_batch_report(models: list[Path], out: Path, wanted: tuple[str, ...] | None, *, tile_size: float,
+                      texel_aspect: float, pack, figures: bool, renders: bool, env, progress: Progress | None,
+                      overwrite: bool, ctx: RunContext | None) -> dict[str, Any]:
+    import shutil
+    import tempfile
+
+    from texprep.atomic import atomic_dir
+    from texprep.batch import run_batch
+    from texprep.geometry.io import load_mesh
+
+    say = progress or (lambda _d, _t, _w: None)
+    methods = []
+    for model in models:  # the default columns: the four projections, plus as-is where the file has UVs
+        say(0, 0, f"loading {model.name}")
+        if wanted is None:
+            try:
+                has_uvs = load_mesh(model).uvs is not None
+            except Exception:  # noqa: BLE001 - an unreadable model still gets its row (report.write)
+                has_uvs = False
+        methods.append(wanted or ((*METHODS, AS_IS) if wanted is None and has_uvs else METHODS))
+    step = {"folder": "report", "figures": figures, "renders": renders,
+            "env": None if env is None else str(env), "sky": env is None,
+            "pack": None if pack is None else str(pack)}
+    with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
+        plan = report_plan(models, methods, Path(tmp) / "run", tile_size=tile_size, texel_aspect=texel_aspect, ctx=ctx,
+                           **step)
+        total = len(plan.cells)
+
+        def cell_done(done: int, _total: int, record: dict[str, Any]) -> None:
+            v = record.get("values", {})
+            say(done, total, f"{v.get('model')} / {v.get('method')}")
+
+        run_batch(plan, workers=1, resume=False, progress=cell_done)
+        built = Path(plan.out_dir) / "report"
+        report = json.loads((built / "report.json").read_text("utf-8"))
+        if report["summary"]["ok"] == 0:
+            first = next((c["error"] for r in report["models"] for c in r["cells"] if c["error"]), "no cells")
+            raise InputError(f"nothing could be measured: every model x method failed (first: {first})")
+        # report.write made the folder whole in the work folder; it goes to OUT whole too
+        with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as stage:
+            for entry in built.iterdir():
+                (shutil.copytree if entry.is_dir() else shutil.copy2)(entry, stage / entry.name)
+        timings = json.loads((built / "timings.json").read_text("utf-8"))
+    names = {"json": "report.json", "md": "report.md", "html": "report.html", "timings": "timings.json"}
+    report["files"] = {k: str(out / v) for k, v in names.items()}
+    report["timings"] = timings
+    return report
+
+
+_PACKS: dict[str, dict[str, Any]] = {}  # pack -> its entry, while one run_report uses it (read once)
 
 
 def _pack_info(pack: str | Path) -> dict[str, Any]:
     import tempfile
+
+    if str(pack) in _PACKS:
+        return _PACKS[str(pack)]
 
     from texprep.unwrap_job import resolve_pack
 

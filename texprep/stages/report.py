@@ -23,17 +23,26 @@ def _folder(name: str, what: str) -> None:
 @dataclass(frozen=True)
 class ReportOptions:
     """``folder`` inside the output folder; ``figures`` (None: when matplotlib, the report
-    extra, is installed); ``renders``: a pbr and a checker picture per cell (GL), with the figures."""
+    extra, is installed); ``renders``: a pbr and a checker picture per cell (GL), of
+    ``render_size`` pixels, lit by ``env`` (a map; None: the generated sky with ``sky``, else the
+    first map of $TEXPREP_DATA/envmaps, as the demo). ``pack``: the pack whose name, tile size
+    and tiling the report records when the cells attach none (texprep report --pack)."""
 
     folder: str = "report"
     figures: bool | None = None
     renders: bool = False
     render_size: int = 384
+    env: Path | None = None
+    sky: bool = False
+    pack: Path | None = None
 
     def __post_init__(self) -> None:
         _folder(self.folder, "folder")
-        if not (isinstance(self.render_size, int) and 16 <= self.render_size <= 4096):
+        if isinstance(self.render_size, bool) or not (isinstance(self.render_size, int) and 16 <= self.render_size <= 4096):
             raise InputError(f"render_size must be a whole number of pixels in 16..4096, got {self.render_size!r}")
+        for name in ("env", "pack"):
+            if isinstance(getattr(self, name), str):
+                object.__setattr__(self, name, Path(getattr(self, name)))
 
 
 def _stage(cell, name: str):
@@ -49,10 +58,15 @@ def have_matplotlib() -> bool:
         return False
 
 
-def _pack(plan, ctx: RunContext) -> tuple[dict[str, Any] | None, Any]:
-    """The report's pack entry (name, tile size, texel aspect) of the cells' material.ingest."""
+def _pack(plan, ctx: RunContext, options: ReportOptions | None = None) -> tuple[dict[str, Any] | None, Any]:
+    """The report's pack entry (name, tile size, texel aspect): ``options.pack``'s, else the
+    one the cells' material.ingest attached; and that MaterialPack (the renders wear it)."""
     from texprep.stages.material import resolve
 
+    if options is not None and options.pack is not None:
+        from texprep.report.run import _pack_info
+
+        return _pack_info(options.pack), None
     stage = next((s for c in plan.cells for s in c.stages if s.name == "material.ingest"), None)
     if stage is None:
         return None, None
@@ -71,48 +85,87 @@ def _report_outputs(plan, options: ReportOptions) -> tuple[Path, ...]:
 def report_write(plan, records, ctx: RunContext, options: ReportOptions) -> dict[str, str]:
     """The distortion report (report.json/md/html, figures) of every cell's metrics file."""
     from texprep.report.run import CellResult, report_from_cells, write_report
-    from texprep.select import Measured
 
     by_id = {r.get("id"): r for r in records}
     figures = have_matplotlib() if options.figures is None else options.figures
-    renders = options.renders and figures  # the renders sit beside the figures in the report
-    models: dict[str, list] = {}
+    # renders asked for go in; with figures left to the extra, they go with the figures
+    renders = options.renders and (figures or options.figures is not None)
+    rows: dict[str, tuple[str | None, list]] = {}
+    seconds: dict[str, dict[str, float]] = {}
     info: dict[str, dict[str, Any]] = {}
     for cell in plan.cells:
-        metrics_stage, glb_stage = _stage(cell, "metrics"), _stage(cell, "export.glb")
+        metrics_stage, glb_stage, load_stage = _stage(cell, "metrics"), _stage(cell, "export.glb"), _stage(cell, "load")
         if metrics_stage is None or metrics_stage.options.file is None:
             raise InputError("report.write: every cell needs a metrics stage with a file to report on")
         cctx = ctx.with_values(**cell.values)
-        model, method = str(cell.values.get("model", cell.id)), str(cell.values.get("method", cell.id))
+        path = None if load_stage is None or load_stage.options.path is None else str(load_stage.options.path)
+        model = Path(path).stem if path is not None else str(cell.values.get("model", cell.id))
+        method = str(cell.values.get("method", cell.id))
+        cells = rows.setdefault(model, (path, []))[1]
         rec = by_id.get(cell.id) or {}
+        seconds.setdefault(model, {})[method] = round(float((rec.get("timings") or {}).get("total_s") or 0.0), 3)
         if rec.get("status") not in ("ok", "skipped"):
-            models.setdefault(model, []).append(CellResult(method, error=rec.get("error") or rec.get("status")))
+            error = str(rec.get("error") or rec.get("status"))
+            cells.append(CellResult(method, error=error.removeprefix(f"{path}: ") if path else error,
+                                    error_type=rec.get("error_type")))
             continue
         doc = json.loads(cctx.output_path(metrics_stage.options.file).read_text("utf-8"))
         info.setdefault(model, {"faces": doc.get("faces"), "vertices": doc.get("vertices"), "has_uvs": False})
         measured = None
         if (figures or renders) and glb_stage is not None:
-            from texprep.gltf.read import read_glb
-
-            mesh = read_glb(cctx.output_path(glb_stage.options.name))
-            measured = Measured(method, doc["metrics"], mesh.positions, mesh.indices, mesh.uvs)
-        models.setdefault(model, []).append(CellResult(method, metrics=doc["metrics"], measured=measured))
-    pack, material = _pack(plan, ctx)
+            measured = _measured(method, doc, cctx.output_path(glb_stage.options.name))
+        cells.append(CellResult(method, metrics=doc["metrics"], measured=measured))
+    errors: dict[str, str] = {}
+    for model, (path, cells) in rows.items():
+        if path is None:
+            continue
+        found = _model_info(Path(path))  # the loaded model's own counts (texprep report's row)
+        if isinstance(found, str):
+            errors[model] = found
+            cells[:] = [CellResult(c.method, error=f"model could not be loaded: {found}") for c in cells]
+        else:
+            info[model] = found
+    pack, _material = _pack(plan, ctx, options)
     tile = next((s.options.tile_size for c in plan.cells for s in c.stages
                  if s.name.startswith("uv.") and getattr(s.options, "tile_size", None) is not None), None)
     tile = tile or (pack or {}).get("tile_size_m") or 1.0
+    aspect = next((s.options.texel_aspect for c in plan.cells for s in c.stages
+                   if s.name.startswith("uv.") and getattr(s.options, "texel_aspect", None) is not None), None)
     methods = list(dict.fromkeys(str(c.values.get("method")) for c in plan.cells if "method" in c.values))
-    run = report_from_cells([(m, None, info.get(m, {}), cells) for m, cells in models.items()], methods,
-                            tile_size=tile, pack=pack, texel_aspect=(pack or {}).get("texel_aspect") or 1.0)
+    run = report_from_cells([(m, path, info.get(m, {}), cells) for m, (path, cells) in rows.items()], methods,
+                            tile_size=tile, pack=pack, texel_aspect=aspect or (pack or {}).get("texel_aspect") or 1.0,
+                            errors=errors, seconds=seconds)
     env = None
     if renders:
+        from texprep.render.env import load_environment
         from texprep.render.sheet import demo_environment
 
-        env = demo_environment()
+        env = load_environment(options.env) if options.env is not None else None if options.sky else demo_environment()
     target = Path(plan.out_dir) / options.folder
     paths = write_report(run, target, figures=figures, overwrite=ctx.overwrite, renders=renders, env=env,
                          render_size=options.render_size)
     return {k: str(v) for k, v in paths.items()}
+
+
+def _measured(method: str, doc: dict[str, Any], glb: Path):
+    """The UV geometry a figure draws, read back from the cell's glb."""
+    from texprep.gltf.read import read_glb
+    from texprep.select import Measured
+
+    mesh = read_glb(glb)
+    return Measured(method, doc["metrics"], mesh.positions, mesh.indices, mesh.uvs)
+
+
+def _model_info(path: Path) -> dict[str, Any] | str:
+    """faces, vertices and has_uvs of the model file as loaded, or why it cannot be loaded."""
+    from texprep.geometry.io import load_mesh
+    from texprep.select import error_text
+
+    try:
+        mesh = load_mesh(path)
+    except Exception as exc:  # noqa: BLE001 - the row says why; its cells failed on it too
+        return error_text(exc)
+    return {"faces": mesh.n_faces, "vertices": mesh.n_vertices, "has_uvs": mesh.uvs is not None}
 
 
 @dataclass(frozen=True)
