@@ -48,5 +48,6 @@ def web_optimize(asset: Asset | None, options: OptimizeOptions, ctx: RunContext)
     if asset is not None:
         raise InputError("web.optimize reads its own file and starts the stage list; use export.web after other stages")
     (out,) = _outputs(options, ctx)
-    stats = optimize_file(options.path, out, options.web(), overwrite=ctx.overwrite)  # checks `out` where it writes
+    stats = optimize_file(options.path, out, options.web(), overwrite=ctx.overwrite,  # checks `out` where it writes
+                          isolate=ctx.isolate, timeout=ctx.timeout)
     return Asset(mesh=None, meta={"web": stats, "outputs": (str(out),)})
