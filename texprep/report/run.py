@@ -10,7 +10,6 @@ inputs give byte-identical report files.
 from __future__ import annotations
 
 import json
-import os
 import re
 import time
 from collections.abc import Callable, Sequence
@@ -203,28 +202,30 @@ def _model_row(model_id, name, path, mesh, err, cells, ok, cols, rule="unique") 
 @dataclass(frozen=True)
 class CellResult:
     """One model x method cell measured elsewhere (a batch cell): its metrics or its error,
-    and the UV geometry the figures draw (None: no figures for it)."""
+    the UV geometry the figures draw (None: no figures for it) and its seconds (timings.json)."""
 
     method: str
     metrics: dict[str, Any] | None = None
     error: str | None = None
     measured: Measured | None = None
     error_type: str | None = None  # the exception's class (NativeCrash, InputError, ...)
+    seconds: float | None = None
 
 
 def report_from_cells(
     models: Sequence[tuple[str, str | None, dict[str, Any], Sequence[CellResult]]],
-    methods: Sequence[str], *, tile_size: float, pack: dict[str, Any] | None = None, texel_aspect: float = 1.0,
-    errors: dict[str, str] | None = None, seconds: dict[str, dict[str, float]] | None = None,
+    methods: Sequence[str] | None, *, tile_size: float, pack: dict[str, Any] | None = None,
+    texel_aspect: float = 1.0,
 ) -> ReportRun:
     """The report of cells a batch measured (``report.write``, and so ``texprep report``):
-    ``models`` = (name, path, {faces, vertices, has_uvs}, cells) each; ``errors``: name -> why
-    the model could not be loaded; the same rows, ranking and recommendation as build_report."""
+    ``models`` = (name, path, {faces, vertices, has_uvs, error}, cells) each, ``error``: why the
+    model could not be loaded; the same rows, ranking and recommendation as build_report."""
     from texprep import __version__
 
     # a pack that says whether it tiles (texprep report --pack) picks the rule; else "unique"
     rule = overlap_rule(pack) if pack and "tiles" in pack else "unique"
     run, rows, taken = ReportRun(report={}), [], set()
+    seconds: dict[str, dict[str, float]] = {}
     for name, path, info, cells in models:
         model_id = _slug(name, taken)
         out_cells, ok = [], {}
@@ -235,6 +236,8 @@ def report_from_cells(
             if c.metrics is None and c.error_type:
                 cell["error_type"] = c.error_type
             out_cells.append(cell)
+            if c.seconds is not None:
+                seconds.setdefault(model_id, {})[c.method] = round(c.seconds, 3)
             if c.metrics is not None:
                 ok[c.method] = cell["metrics"]
                 if c.measured is not None:
@@ -242,15 +245,15 @@ def report_from_cells(
         cols = [c.method for c in cells]
         rows.append({"id": model_id, "name": name, "path": path, "faces": info.get("faces"),
                      "vertices": info.get("vertices"), "has_uvs": bool(info.get("has_uvs")),
-                     "error": (errors or {}).get(name), "cells": out_cells, "best": best_per_column(ok, rule),
+                     "error": info.get("error"), "cells": out_cells, "best": best_per_column(ok, rule),
                      "recommendation": recommend(ok, cols, rule), "overlap_rule": rule})
     total = sum(len(r["cells"]) for r in rows)
     n_ok = sum(c["status"] == "ok" for r in rows for c in r["cells"])
     run.report = {
         "schema_version": SCHEMA_VERSION,
         "generator": {"name": "texprep", "version": __version__},
-        "options": {"methods": list(methods), "tile_size": float(tile_size), "texel_aspect": float(texel_aspect),
-                    "pack": pack},
+        "options": {"methods": None if methods is None else list(methods), "tile_size": float(tile_size),
+                    "texel_aspect": float(texel_aspect), "pack": pack},
         "methods": list(dict.fromkeys(m for r in rows for m in (c["method"] for c in r["cells"]))),
         "overlap_rule": {"rule": rule, "text": OVERLAP_RULES[rule]},
         "models": rows,
@@ -258,8 +261,9 @@ def report_from_cells(
                     "recommendations": {r["id"]: r["recommendation"]["method"] for r in rows}},
         "images": {},
     }
-    ids = {name: r["id"] for (name, *_), r in zip(models, rows, strict=True)}
-    run.timings = {"cells": {ids[k]: v for k, v in (seconds or {}).items() if k in ids}}
+    # the cells' own seconds (they ran as a batch; its wall time is in its run.json)
+    run.timings = {"created": datetime.now(UTC).isoformat(timespec="seconds"),
+                   "total_s": round(sum(v for cols in seconds.values() for v in cols.values()), 3), "cells": seconds}
     return run
 
 
@@ -357,7 +361,9 @@ def run_report(
         from texprep.errors import require
 
         require("matplotlib", "report")
-    pack_info = _pack_info(pack) if pack is not None else None
+    from texprep.report.batch import pack_info as read_pack
+
+    pack_info = read_pack(pack) if pack is not None else None
     size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
     aspect = (pack_info or {}).get("texel_aspect") or 1.0
     if any(isinstance(m, Mesh) for m in models):
@@ -368,118 +374,10 @@ def run_report(
         run.report["files"] = {k: str(v) for k, v in paths.items()}
         run.report["timings"] = run.timings
         return run.report
-    if pack is not None:
-        _PACKS[str(pack)] = pack_info  # report.write records the same entry without reading the pack again
-    try:
-        return _run_batch_report([Path(m) for m in models], Path(out_dir), wanted, tile_size=float(size),
-                                 texel_aspect=float(aspect), pack=pack, figures=figures, renders=renders, env=env,
-                                 progress=progress, overwrite=overwrite, ctx=ctx)
-    finally:
-        _PACKS.pop(str(pack), None)
+    from texprep.report.batch import remembered_pack, run_batch_report
 
-
-def report_recipe(models: Sequence[Path], method: str, *, tile_size: float, texel_aspect: float = 1.0) -> dict[str, Any]:
-    """The recipe (as a parsed TOML document) of one method's cells: pipelines/report.toml's
-    stages ``load -> uv.METHOD -> metrics (weld = "position", overlap) -> export.glb``."""
-    uv: dict[str, Any] = {"use": "uv.{method}"}
-    if method != AS_IS:  # the file's own UVs take no options
-        uv.update(tile_size=tile_size, texel_aspect=texel_aspect)
-    return {"name": "report", "template": "glb/{model}_{method}.glb",
-            "inputs": {"model": [str(m) for m in models]}, "matrix": {"method": [method]},
-            "stage": [{"use": "load"}, uv,
-                      {"use": "metrics", "file": "metrics/{model}_{method}.json", "weld": "position", "overlap": True},
-                      {"use": "export.glb"}]}
-
-
-def report_plan(
-    models: Sequence[Path], methods: Sequence[tuple[str, ...]], work: Path, *, tile_size: float,
-    texel_aspect: float = 1.0, ctx: RunContext | None = None, **step: Any,
-) -> Any:
-    """The batch of ``texprep report``: a cell per model x method (``methods[i]``: model i's),
-    the recipe's (report_recipe), then ``report.write`` with ``step`` (figures, renders, env, ...)."""
-    from dataclasses import replace
-
-    from texprep import registry
-    from texprep.recipe import plan_from_dict
-
-    order = {m: i for i, m in enumerate(dict.fromkeys(x for cols in methods for x in cols))}
-    cells = []
-    for method in order:
-        doc = report_recipe(models, method, tile_size=tile_size, texel_aspect=texel_aspect)
-        plan = plan_from_dict(doc, base=Path.cwd(), out_dir=work)
-        keep = {Path(os.path.abspath(m)) for m, cols in zip(models, methods, strict=True) if method in cols}
-        cells += [c for c in plan.cells if Path(os.path.abspath(c.inputs["model"])) in keep]
-    index = {Path(os.path.abspath(m)): i for i, m in enumerate(models)}
-    cells.sort(key=lambda c: (index[Path(os.path.abspath(c.inputs["model"]))], methods[index[Path(os.path.abspath(c.inputs["model"]))]].index(c.values["method"])))
-    run_ctx = plan.ctx if ctx is None else replace(ctx, out_dir=plan.ctx.out_dir, name_template=plan.ctx.name_template,
-                                                   cache_dir=plan.ctx.cache_dir)
-    return replace(plan, cells=tuple(cells), ctx=run_ctx, after=(registry.make_batch("report.write", **step),))
-
-
-def _run_batch_report(models: list[Path], out: Path, wanted: tuple[str, ...] | None, *, tile_size: float,
-                      texel_aspect: float, pack, figures: bool, renders: bool, env, progress: Progress | None,
-                      overwrite: bool, ctx: RunContext | None) -> dict[str, Any]:
-    import shutil
-    import tempfile
-
-    from texprep.atomic import atomic_dir
-    from texprep.batch import run_batch
-    from texprep.geometry.io import load_mesh
-
-    say = progress or (lambda _d, _t, _w: None)
-    methods = []
-    for model in models:  # the default columns: the four projections, plus as-is where the file has UVs
-        say(0, 0, f"loading {model.name}")
-        if wanted is None:
-            try:
-                has_uvs = load_mesh(model).uvs is not None
-            except Exception:  # noqa: BLE001 - an unreadable model still gets its row (report.write)
-                has_uvs = False
-        methods.append(wanted or ((*METHODS, AS_IS) if wanted is None and has_uvs else METHODS))
-    step = {"folder": "report", "figures": figures, "renders": renders,
-            "env": None if env is None else str(env), "sky": env is None,
-            "pack": None if pack is None else str(pack)}
-    with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
-        plan = report_plan(models, methods, Path(tmp) / "run", tile_size=tile_size, texel_aspect=texel_aspect, ctx=ctx,
-                           **step)
-        total = len(plan.cells)
-
-        def cell_done(done: int, _total: int, record: dict[str, Any]) -> None:
-            v = record.get("values", {})
-            say(done, total, f"{v.get('model')} / {v.get('method')}")
-
-        run_batch(plan, workers=1, resume=False, progress=cell_done)
-        built = Path(plan.out_dir) / "report"
-        report = json.loads((built / "report.json").read_text("utf-8"))
-        if report["summary"]["ok"] == 0:
-            first = next((c["error"] for r in report["models"] for c in r["cells"] if c["error"]), "no cells")
-            raise InputError(f"nothing could be measured: every model x method failed (first: {first})")
-        # report.write made the folder whole in the work folder; it goes to OUT whole too
-        with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as stage:
-            for entry in built.iterdir():
-                (shutil.copytree if entry.is_dir() else shutil.copy2)(entry, stage / entry.name)
-        timings = json.loads((built / "timings.json").read_text("utf-8"))
-    names = {"json": "report.json", "md": "report.md", "html": "report.html", "timings": "timings.json"}
-    report["files"] = {k: str(out / v) for k, v in names.items()}
-    report["timings"] = timings
-    return report
-
-
-_PACKS: dict[str, dict[str, Any]] = {}  # pack -> its entry, while one run_report uses it (read once)
-
-
-def _pack_info(pack: str | Path) -> dict[str, Any]:
-    import tempfile
-
-    if str(pack) in _PACKS:
-        return _PACKS[str(pack)]
-
-    from texprep.unwrap_job import resolve_pack
-
-    with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
-        material = resolve_pack(pack, Path(tmp))
-    tile = material.tile_size_m
-    width, height = material.resolution
-    return {"name": material.name, "path": str(pack), "tile_size_m": None if tile is None else float(tile),
-            "texel_aspect": width / height if width and height else 1.0,
-            "tiles": "gltf_material" not in material.manifest}  # a texture pack tiles; a glb's own atlas does not
+    with remembered_pack(pack, pack_info):  # report.write records the entry without reading the pack again
+        return run_batch_report([Path(m) for m in models], Path(out_dir), wanted, tile_size=float(size),
+                                texel_aspect=float(aspect), pack=None if pack is None else Path(pack),
+                                figures=figures, renders=renders, env=None if env is None else Path(env),
+                                progress=progress, overwrite=overwrite, ctx=ctx)

@@ -26,7 +26,9 @@ class ReportOptions:
     extra, is installed); ``renders``: a pbr and a checker picture per cell (GL), of
     ``render_size`` pixels, lit by ``env`` (a map; None: the generated sky with ``sky``, else the
     first map of $TEXPREP_DATA/envmaps, as the demo). ``pack``: the pack whose name, tile size
-    and tiling the report records when the cells attach none (texprep report --pack)."""
+    and tiling the report records when the cells attach none (texprep report --pack).
+    ``methods``: the methods the report records as asked for ("default": none were, as texprep
+    report without --methods; None: the cells' own)."""
 
     folder: str = "report"
     figures: bool | None = None
@@ -35,9 +37,15 @@ class ReportOptions:
     env: Path | None = None
     sky: bool = False
     pack: Path | None = None
+    methods: tuple[str, ...] | str | None = None
 
     def __post_init__(self) -> None:
         _folder(self.folder, "folder")
+        if isinstance(self.methods, list):
+            object.__setattr__(self, "methods", tuple(self.methods))
+        if not (self.methods in (None, "default") or isinstance(self.methods, tuple)
+                and all(isinstance(m, str) for m in self.methods)):
+            raise InputError(f"methods must be a list of method names or \"default\", got {self.methods!r}")
         if isinstance(self.render_size, bool) or not (isinstance(self.render_size, int) and 16 <= self.render_size <= 4096):
             raise InputError(f"render_size must be a whole number of pixels in 16..4096, got {self.render_size!r}")
         for name in ("env", "pack"):
@@ -64,9 +72,9 @@ def _pack(plan, ctx: RunContext, options: ReportOptions | None = None) -> tuple[
     from texprep.stages.material import resolve
 
     if options is not None and options.pack is not None:
-        from texprep.report.run import _pack_info
+        from texprep.report.batch import pack_info
 
-        return _pack_info(options.pack), None
+        return pack_info(options.pack), None
     stage = next((s for c in plan.cells for s in c.stages if s.name == "material.ingest"), None)
     if stage is None:
         return None, None
@@ -90,8 +98,7 @@ def report_write(plan, records, ctx: RunContext, options: ReportOptions) -> dict
     figures = have_matplotlib() if options.figures is None else options.figures
     # renders asked for go in; with figures left to the extra, they go with the figures
     renders = options.renders and (figures or options.figures is not None)
-    rows: dict[str, tuple[str | None, list]] = {}
-    seconds: dict[str, dict[str, float]] = {}
+    rows: dict[str, tuple[str, str | None, list]] = {}  # the cells' model value -> (name, path, cells)
     info: dict[str, dict[str, Any]] = {}
     for cell in plan.cells:
         metrics_stage, glb_stage, load_stage = _stage(cell, "metrics"), _stage(cell, "export.glb"), _stage(cell, "load")
@@ -99,42 +106,41 @@ def report_write(plan, records, ctx: RunContext, options: ReportOptions) -> dict
             raise InputError("report.write: every cell needs a metrics stage with a file to report on")
         cctx = ctx.with_values(**cell.values)
         path = None if load_stage is None or load_stage.options.path is None else str(load_stage.options.path)
-        model = Path(path).stem if path is not None else str(cell.values.get("model", cell.id))
+        key = str(cell.values.get("model", path or cell.id))
         method = str(cell.values.get("method", cell.id))
-        cells = rows.setdefault(model, (path, []))[1]
+        cells = rows.setdefault(key, (Path(path).stem if path is not None else key, path, []))[2]
         rec = by_id.get(cell.id) or {}
-        seconds.setdefault(model, {})[method] = round(float((rec.get("timings") or {}).get("total_s") or 0.0), 3)
+        seconds = float((rec.get("timings") or {}).get("total_s") or 0.0)
         if rec.get("status") not in ("ok", "skipped"):
             error = str(rec.get("error") or rec.get("status"))
             cells.append(CellResult(method, error=error.removeprefix(f"{path}: ") if path else error,
-                                    error_type=rec.get("error_type")))
+                                    error_type=rec.get("error_type"), seconds=seconds))
             continue
         doc = json.loads(cctx.output_path(metrics_stage.options.file).read_text("utf-8"))
-        info.setdefault(model, {"faces": doc.get("faces"), "vertices": doc.get("vertices"), "has_uvs": False})
+        info.setdefault(key, {"faces": doc.get("faces"), "vertices": doc.get("vertices"), "has_uvs": False})
         measured = None
         if (figures or renders) and glb_stage is not None:
             measured = _measured(method, doc, cctx.output_path(glb_stage.options.name))
-        cells.append(CellResult(method, metrics=doc["metrics"], measured=measured))
-    errors: dict[str, str] = {}
-    for model, (path, cells) in rows.items():
+        cells.append(CellResult(method, metrics=doc["metrics"], measured=measured, seconds=seconds))
+    for key, (_name, path, cells) in rows.items():
         if path is None:
             continue
         found = _model_info(Path(path))  # the loaded model's own counts (texprep report's row)
-        if isinstance(found, str):
-            errors[model] = found
-            cells[:] = [CellResult(c.method, error=f"model could not be loaded: {found}") for c in cells]
-        else:
-            info[model] = found
+        if "error" in found:  # its cells failed on it too: the row says why once, each cell the same
+            cells[:] = [CellResult(c.method, error=f"model could not be loaded: {found['error']}",
+                                   seconds=c.seconds) for c in cells]
+        info[key] = found
     pack, _material = _pack(plan, ctx, options)
     tile = next((s.options.tile_size for c in plan.cells for s in c.stages
                  if s.name.startswith("uv.") and getattr(s.options, "tile_size", None) is not None), None)
     tile = tile or (pack or {}).get("tile_size_m") or 1.0
     aspect = next((s.options.texel_aspect for c in plan.cells for s in c.stages
                    if s.name.startswith("uv.") and getattr(s.options, "texel_aspect", None) is not None), None)
-    methods = list(dict.fromkeys(str(c.values.get("method")) for c in plan.cells if "method" in c.values))
-    run = report_from_cells([(m, path, info.get(m, {}), cells) for m, (path, cells) in rows.items()], methods,
-                            tile_size=tile, pack=pack, texel_aspect=aspect or (pack or {}).get("texel_aspect") or 1.0,
-                            errors=errors, seconds=seconds)
+    methods = (None if options.methods == "default" else list(options.methods) if options.methods else
+               list(dict.fromkeys(str(c.values.get("method")) for c in plan.cells if "method" in c.values)))
+    run = report_from_cells([(name, path, info.get(key, {}), cells) for key, (name, path, cells) in rows.items()],
+                            methods, tile_size=tile, pack=pack,
+                            texel_aspect=aspect or (pack or {}).get("texel_aspect") or 1.0)
     env = None
     if renders:
         from texprep.render.env import load_environment
@@ -156,15 +162,15 @@ def _measured(method: str, doc: dict[str, Any], glb: Path):
     return Measured(method, doc["metrics"], mesh.positions, mesh.indices, mesh.uvs)
 
 
-def _model_info(path: Path) -> dict[str, Any] | str:
-    """faces, vertices and has_uvs of the model file as loaded, or why it cannot be loaded."""
+def _model_info(path: Path) -> dict[str, Any]:
+    """faces, vertices and has_uvs of the model file as loaded, or ``error``: why it cannot be."""
     from texprep.geometry.io import load_mesh
     from texprep.select import error_text
 
     try:
         mesh = load_mesh(path)
     except Exception as exc:  # noqa: BLE001 - the row says why; its cells failed on it too
-        return error_text(exc)
+        return {"faces": None, "vertices": None, "has_uvs": False, "error": error_text(exc)}
     return {"faces": mesh.n_faces, "vertices": mesh.n_vertices, "has_uvs": mesh.uvs is not None}
 
 
