@@ -62,8 +62,11 @@ def report_plan(
             doc = report_recipe(model, group, key, tile_size=tile_size, texel_aspect=texel_aspect)
             plan = plan_from_dict(doc, base=Path.cwd(), out_dir=work)
             for c in plan.cells:
-                method = c.values["method"]
-                found[method] = replace(c, id=f"{key}__{c.id.rsplit('__', 1)[-1]}", values={**c.values, "model": key})
+                # the load stage reads the path as given: the row and its errors name it so
+                stages = tuple(replace(s, options=replace(s.options, path=model)) if s.name == "load" else s
+                               for s in c.stages)
+                found[c.values["method"]] = replace(c, id=f"{key}__{c.id.rsplit('__', 1)[-1]}", stages=stages,
+                                                    values={**c.values, "model": key})
         cells += [found[m] for m in cols]
     if plan is None:
         raise InputError("no models given")

@@ -1,8 +1,10 @@
 """The model x method grid: load, unwrap, measure, catch per-cell failures; then write DIR.
 
-``build_report`` returns the report dict (schema.json) plus the UV geometry of each cell for
-the figures; ``write_report`` writes report.json/.md/.html and images/; ``run_report`` does both.
-Each cell is ``texprep.select.measure_method``, the same cell best_projection and uv.auto measure.
+``run_report`` runs model files as a batch (texprep.report.batch: run_batch, then the step
+``report.write``, which builds the report with ``report_from_cells``). ``build_report`` measures
+in-memory meshes (``texprep.select.measure_method``, the cell best_projection and uv.auto
+measure) and returns the report dict (schema.json) plus the UV geometry of each cell for the
+figures; ``write_report`` writes report.json/.md/.html and images/.
 Wall-clock times and the build time go to timings.json, apart from the results, so the same
 inputs give byte-identical report files.
 """
