@@ -97,7 +97,8 @@ def test_report_records_the_crash_for_that_cell_only(models, tmp_path):
     cells = {(m["id"], c["method"]): c for m in report["models"] for c in m["cells"]}
     crash = cells.pop(("ico6", "xatlas"))
     assert crash["status"] == "error" and crash["error_type"] == "NativeCrash"
-    assert crash["error"] == "ico6: native crash (signal SIGSEGV)" and crash["metrics"] is None
+    # the cell is a batch cell: the crash is labelled with the model's file name, as unwrap labels it
+    assert crash["error"] == CRASH_LINE and crash["metrics"] is None
     assert set(cells) == {("ico6", "box"), ("ico1", "box"), ("ico1", "xatlas")}
     for cell in cells.values():
         assert cell["status"] == "ok" and cell["metrics"]["l2_stretch"] >= 1.0

@@ -70,6 +70,8 @@ def run_cell(cell: Cell, ctx: RunContext) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - a failing cell is data; the batch goes on
         record["error"] = one_line(exc)
         record["error_type"] = type(exc).__name__  # e.g. NativeCrash: a report's cell says which
+        if isinstance(exc, TexprepError) and exc.path:
+            record["error_file"] = exc.path  # the file the line starts with (a report's row names it already)
         if not isinstance(exc, TexprepError):
             record["traceback"] = "".join(traceback.format_exception(exc))
         marks.append(time.perf_counter())

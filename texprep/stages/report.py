@@ -112,8 +112,8 @@ def report_write(plan, records, ctx: RunContext, options: ReportOptions) -> dict
         rec = by_id.get(cell.id) or {}
         seconds = float((rec.get("timings") or {}).get("total_s") or 0.0)
         if rec.get("status") not in ("ok", "skipped"):
-            error = str(rec.get("error") or rec.get("status"))
-            cells.append(CellResult(method, error=error.removeprefix(f"{path}: ") if path else error,
+            error = str(rec.get("error") or rec.get("status"))  # without the file: the row names the model
+            cells.append(CellResult(method, error=error.removeprefix(f"{rec.get('error_file')}: "),
                                     error_type=rec.get("error_type"), seconds=seconds))
             continue
         doc = json.loads(cctx.output_path(metrics_stage.options.file).read_text("utf-8"))
