@@ -103,7 +103,8 @@ def _translate(exc: BaseException, target: Path, staging: Path | None) -> BaseEx
         # say "disk full" when it is (some image writers do not report ENOSPC themselves)
         if _full(target.parent):
             return os_error(OSError(errno.ENOSPC, "full"), target)
-        return InputError(f"cannot write: {exc.message}", target)
+        said = exc.message.startswith("cannot write: ")  # a nested writer's own os_error line
+        return InputError(exc.message if said else f"cannot write: {exc.message}", target)
     return exc
 
 

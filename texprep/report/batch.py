@@ -1,13 +1,15 @@
 """``texprep report`` as a batch: a cell per model x method (the stages of pipelines/report.toml),
 then the batch-level step ``report.write`` (texprep/stages/report.py) that aggregates them.
 
-``run_batch_report`` runs that batch with texprep.batch.run_batch in a work folder of its own
-and puts the report folder it wrote at OUT whole (the cells' glbs and metrics files stay behind).
+``run_batch_report`` runs that batch with texprep.batch.run_batch in a work folder inside OUT's
+staging folder and puts the report folder it wrote at OUT whole (the cells' glbs and metrics
+files are dropped).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 from collections.abc import Sequence
@@ -21,6 +23,7 @@ from texprep.geometry.unwrap import METHODS
 from texprep.report.best import AS_IS
 
 FOLDER = "report"  # report.write's folder inside the work folder
+WORK = "texprep-report-work"  # the batch's out_dir inside OUT's staging folder
 FILES = {"json": "report.json", "md": "report.md", "html": "report.html", "timings": "timings.json"}
 
 
@@ -96,7 +99,7 @@ def default_methods(models: Sequence[Path], wanted: tuple[str, ...] | None, say)
 def run_batch_report(models: list[Path], out: Path, wanted: tuple[str, ...] | None, *, tile_size: float,
                      texel_aspect: float, pack: Path | None, figures: bool, renders: bool, env: Path | None,
                      progress, overwrite: bool, ctx: RunContext | None) -> dict[str, Any]:
-    """Run the report batch in a work folder; put its report folder at ``out`` whole; the report.
+    """Run the report batch in OUT's staging folder; put its report folder at ``out`` whole; the report.
 
     InputError (nothing written at ``out``) when no cell at all could be measured."""
     from texprep.atomic import atomic_dir
@@ -108,9 +111,11 @@ def run_batch_report(models: list[Path], out: Path, wanted: tuple[str, ...] | No
     step = {"folder": FOLDER, "figures": figures, "renders": renders,
             "env": None if env is None else str(env), "sky": env is None,
             "pack": None if pack is None else str(pack), "methods": "default" if wanted is None else list(wanted)}
-    with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
-        plan = report_plan(models, methods, Path(tmp) / "run", tile_size=tile_size, texel_aspect=texel_aspect,
-                           ctx=ctx, step=step)
+    # the batch runs inside OUT's staging folder: OUT's file system, its errors name OUT, and
+    # the report folder is then renamed into place whole (texprep.atomic)
+    with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as stage:
+        work = stage / WORK
+        plan = report_plan(models, methods, work, tile_size=tile_size, texel_aspect=texel_aspect, ctx=ctx, step=step)
         total = len(plan.cells)
 
         def cell_done(done: int, _total: int, record: dict[str, Any]) -> None:
@@ -119,16 +124,15 @@ def run_batch_report(models: list[Path], out: Path, wanted: tuple[str, ...] | No
 
         say(0, total, "measuring")
         run_batch(plan, workers=1, resume=False, progress=cell_done)  # one process: xatlas isolated per cell
-        built = Path(plan.out_dir) / FOLDER
+        built = work / FOLDER
         report = json.loads((built / FILES["json"]).read_text("utf-8"))
         if report["summary"]["ok"] == 0:
             first = next((c["error"] for r in report["models"] for c in r["cells"] if c["error"]), "no cells")
             raise InputError(f"nothing could be measured: every model x method failed (first: {first})")
-        # report.write made the folder whole in the work folder; it goes to OUT whole too
-        with atomic_dir(out, verify=lambda: check_report_dir(out, overwrite=overwrite)) as stage:
-            for entry in built.iterdir():
-                (shutil.copytree if entry.is_dir() else shutil.copy2)(entry, stage / entry.name)
         timings = json.loads((built / FILES["timings"]).read_text("utf-8"))
+        for entry in built.iterdir():  # report.write's folder, ownership record included, is OUT's
+            os.replace(entry, stage / entry.name)
+        shutil.rmtree(work)  # the cells' glbs, metrics files and run.json: the report's drafts
     report["files"] = {k: str(out / v) for k, v in FILES.items()}
     report["timings"] = timings
     return report
