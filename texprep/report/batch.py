@@ -8,11 +8,12 @@ files are dropped).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -156,16 +157,14 @@ def pack_info(pack: str | Path) -> dict[str, Any]:
             "tiles": "gltf_material" not in material.manifest}  # a texture pack tiles; a glb's own atlas does not
 
 
-class remembered_pack:
-    """``with remembered_pack(pack, entry)``: report.write finds the entry run_report read."""
-
-    def __init__(self, pack: str | Path | None, entry: dict[str, Any] | None) -> None:
-        self.key, self.entry = (None if pack is None else str(pack)), entry
-
-    def __enter__(self) -> None:
-        if self.key is not None:
-            _PACKS[self.key] = self.entry
-
-    def __exit__(self, *_exc: object) -> None:
-        if self.key is not None:
-            _PACKS.pop(self.key, None)
+@contextlib.contextmanager
+def remembered_pack(pack: str | Path | None, entry: dict[str, Any] | None) -> Iterator[None]:
+    """While it lasts, report.write finds the pack entry run_report read (no second ingest)."""
+    if pack is None:
+        yield
+        return
+    _PACKS[str(pack)] = entry
+    try:
+        yield
+    finally:
+        _PACKS.pop(str(pack), None)
