@@ -1,8 +1,10 @@
 """The model x method grid: load, unwrap, measure, catch per-cell failures; then write DIR.
 
-``build_report`` returns the report dict (schema.json) plus the UV geometry of each cell for
-the figures; ``write_report`` writes report.json/.md/.html and images/; ``run_report`` does both.
-Each cell is ``texprep.select.measure_method``, the same cell best_projection and uv.auto measure.
+``run_report`` runs model files as a batch (texprep.report.batch: run_batch, then the step
+``report.write``, which builds the report with ``report_from_cells``). ``build_report`` measures
+in-memory meshes (``texprep.select.measure_method``, the cell best_projection and uv.auto
+measure) and returns the report dict (schema.json) plus the UV geometry of each cell for the
+figures; ``write_report`` writes report.json/.md/.html and images/.
 Wall-clock times and the build time go to timings.json, apart from the results, so the same
 inputs give byte-identical report files.
 """
@@ -202,23 +204,30 @@ def _model_row(model_id, name, path, mesh, err, cells, ok, cols, rule="unique") 
 @dataclass(frozen=True)
 class CellResult:
     """One model x method cell measured elsewhere (a batch cell): its metrics or its error,
-    and the UV geometry the figures draw (None: no figures for it)."""
+    the UV geometry the figures draw (None: no figures for it) and its seconds (timings.json)."""
 
     method: str
     metrics: dict[str, Any] | None = None
     error: str | None = None
     measured: Measured | None = None
+    error_type: str | None = None  # the exception's class (NativeCrash, InputError, ...)
+    seconds: float | None = None
 
 
 def report_from_cells(
     models: Sequence[tuple[str, str | None, dict[str, Any], Sequence[CellResult]]],
-    methods: Sequence[str], *, tile_size: float, pack: dict[str, Any] | None = None, texel_aspect: float = 1.0,
+    methods: Sequence[str] | None, *, tile_size: float, pack: dict[str, Any] | None = None,
+    texel_aspect: float = 1.0,
 ) -> ReportRun:
-    """The report of cells a batch measured: ``models`` = (name, path, {faces, vertices,
-    has_uvs}, cells) each; the same rows, ranking and recommendation as build_report."""
+    """The report of cells a batch measured (``report.write``, and so ``texprep report``):
+    ``models`` = (name, path, {faces, vertices, has_uvs, error}, cells) each, ``error``: why the
+    model could not be loaded; the same rows, ranking and recommendation as build_report."""
     from texprep import __version__
 
+    # a pack that says whether it tiles (texprep report --pack) picks the rule; else "unique"
+    rule = overlap_rule(pack) if pack and "tiles" in pack else "unique"
     run, rows, taken = ReportRun(report={}), [], set()
+    seconds: dict[str, dict[str, float]] = {}
     for name, path, info, cells in models:
         model_id = _slug(name, taken)
         out_cells, ok = [], {}
@@ -226,28 +235,37 @@ def report_from_cells(
             cell: dict[str, Any] = {"method": c.method, "status": "ok" if c.metrics is not None else "error",
                                     "metrics": None if c.metrics is None else plain(c.metrics),
                                     "error": None if c.metrics is not None else (c.error or "not run"), "images": {}}
+            if c.metrics is None and c.error_type:
+                cell["error_type"] = c.error_type
             out_cells.append(cell)
+            if c.seconds is not None:
+                seconds.setdefault(model_id, {})[c.method] = round(c.seconds, 3)
             if c.metrics is not None:
                 ok[c.method] = cell["metrics"]
                 if c.measured is not None:
                     run.cells[(model_id, c.method)] = c.measured
         cols = [c.method for c in cells]
         rows.append({"id": model_id, "name": name, "path": path, "faces": info.get("faces"),
-                     "vertices": info.get("vertices"), "has_uvs": bool(info.get("has_uvs")), "error": None,
-                     "cells": out_cells, "best": best_per_column(ok), "recommendation": recommend(ok, cols)})
+                     "vertices": info.get("vertices"), "has_uvs": bool(info.get("has_uvs")),
+                     "error": info.get("error"), "cells": out_cells, "best": best_per_column(ok, rule),
+                     "recommendation": recommend(ok, cols, rule), "overlap_rule": rule})
     total = sum(len(r["cells"]) for r in rows)
     n_ok = sum(c["status"] == "ok" for r in rows for c in r["cells"])
     run.report = {
         "schema_version": SCHEMA_VERSION,
         "generator": {"name": "texprep", "version": __version__},
-        "options": {"methods": list(methods), "tile_size": float(tile_size), "texel_aspect": float(texel_aspect),
-                    "pack": pack},
+        "options": {"methods": None if methods is None else list(methods), "tile_size": float(tile_size),
+                    "texel_aspect": float(texel_aspect), "pack": pack},
         "methods": list(dict.fromkeys(m for r in rows for m in (c["method"] for c in r["cells"]))),
+        "overlap_rule": {"rule": rule, "text": OVERLAP_RULES[rule]},
         "models": rows,
         "summary": {"models": len(rows), "cells": total, "ok": n_ok, "failed": total - n_ok,
                     "recommendations": {r["id"]: r["recommendation"]["method"] for r in rows}},
         "images": {},
     }
+    # the cells' own seconds (they ran as a batch; its wall time is in its run.json)
+    run.timings = {"created": datetime.now(UTC).isoformat(timespec="seconds"),
+                   "total_s": round(sum(v for cols in seconds.values() for v in cols.values()), 3), "cells": seconds}
     return run
 
 
@@ -317,16 +335,24 @@ def run_report(
 ) -> dict[str, Any]:
     """Build and write the report for ``models`` into ``out_dir``; returns the report dict.
 
+    Model files are a batch (``report_plan``: the cells of pipelines/report.toml, then the
+    batch-level step ``report.write``) run by texprep.batch.run_batch in a work folder; the
+    report folder it writes is then put at ``out_dir`` whole. In-memory meshes have no file for
+    a cell to load: they are measured here by the same cell (build_report).
+
     ``renders``: pbr and checker pictures per cell under ``env`` (None: the generated sky)
     and the screen-space metrics; skipped with a note in report["renders"] without EGL.
-
     ``pack`` (raw or ingested) is only read for its name and tile size; an explicit
     ``tile_size`` wins over the pack's.
     """
-    parse_methods(methods)  # fail on a bad list before loading anything
+    wanted = parse_methods(methods)  # fail on a bad list before loading anything
     for m in models:
         if not isinstance(m, Mesh) and not Path(m).is_file():
             raise InputError("not a file" if Path(m).exists() else "model file not found", m)
+    if not models:
+        raise InputError("no models given")
+    if tile_size is not None and not (np.isfinite(tile_size) and tile_size > 0):
+        raise InputError(f"tile_size must be a positive number, got {tile_size}")
     check_report_dir(Path(out_dir), overwrite=overwrite, inputs=[*(m for m in models if not isinstance(m, Mesh)), *([pack] if pack else []), *([env] if env else [])])
     environ = None
     if renders and env is not None:
@@ -337,27 +363,23 @@ def run_report(
         from texprep.errors import require
 
         require("matplotlib", "report")
-    pack_info = _pack_info(pack) if pack is not None else None
+    from texprep.report.batch import pack_info as read_pack
+
+    pack_info = read_pack(pack) if pack is not None else None
     size = tile_size if tile_size is not None else (pack_info or {}).get("tile_size_m") or 1.0
     aspect = (pack_info or {}).get("texel_aspect") or 1.0
-    run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress, texel_aspect=aspect,
-                       ctx=ctx)
-    paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite, renders=renders,
-                         env=environ)
-    run.report["files"] = {k: str(v) for k, v in paths.items()}
-    run.report["timings"] = run.timings
-    return run.report
+    if any(isinstance(m, Mesh) for m in models):
+        run = build_report(models, methods, tile_size=float(size), pack=pack_info, progress=progress,
+                           texel_aspect=aspect, ctx=ctx)
+        paths = write_report(run, out_dir, figures=figures, progress=progress, overwrite=overwrite, renders=renders,
+                             env=environ)
+        run.report["files"] = {k: str(v) for k, v in paths.items()}
+        run.report["timings"] = run.timings
+        return run.report
+    from texprep.report.batch import remembered_pack, run_batch_report
 
-
-def _pack_info(pack: str | Path) -> dict[str, Any]:
-    import tempfile
-
-    from texprep.unwrap_job import resolve_pack
-
-    with tempfile.TemporaryDirectory(prefix="texprep-report-") as tmp:
-        material = resolve_pack(pack, Path(tmp))
-    tile = material.tile_size_m
-    width, height = material.resolution
-    return {"name": material.name, "path": str(pack), "tile_size_m": None if tile is None else float(tile),
-            "texel_aspect": width / height if width and height else 1.0,
-            "tiles": "gltf_material" not in material.manifest}  # a texture pack tiles; a glb's own atlas does not
+    with remembered_pack(pack, pack_info):  # report.write records the entry without reading the pack again
+        return run_batch_report([Path(m) for m in models], Path(out_dir), wanted, tile_size=float(size),
+                                texel_aspect=float(aspect), pack=None if pack is None else Path(pack),
+                                figures=figures, renders=renders, env=None if env is None else Path(env),
+                                progress=progress, overwrite=overwrite, ctx=ctx)

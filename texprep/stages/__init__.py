@@ -11,6 +11,7 @@ from texprep.stages import (  # noqa: F401  (registers)
     load,
     material,
     metrics,
+    optimize,
     render,
     report,
     tangents,
@@ -19,4 +20,4 @@ from texprep.stages import (  # noqa: F401  (registers)
     web,
 )
 
-__all__ = ["ao", "bake", "export", "load", "material", "metrics", "render", "report", "tangents", "transfer", "uv", "web"]
+__all__ = ["ao", "bake", "export", "load", "material", "metrics", "optimize", "render", "report", "tangents", "transfer", "uv", "web"]
