@@ -237,6 +237,14 @@ class Metrics:
     screen: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class RenderInfo:
+    """What a render stage drew with: the environment's name (None: no pbr frame) and the GL renderer."""
+
+    environment: str | None
+    renderer: str
+
+
 @dataclass(frozen=True, eq=False)
 class Asset:
     """What flows through a pipeline: a mesh, an optional material and the stages' records."""
@@ -250,6 +258,7 @@ class Asset:
     bake: BakeInfo = BakeInfo()
     outputs: Outputs = Outputs()
     metrics: Metrics = Metrics()
+    render: RenderInfo | None = None  # the last render stage's
     notes: tuple[str, ...] = ()  # warnings and notes for the job's summary line
     parts: tuple[Part, ...] = ()  # a multi-material glTF's primitives, as the renderer draws them
 

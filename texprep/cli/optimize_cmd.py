@@ -45,15 +45,40 @@ def optimize(
     as_json: bool = typer.Option(False, "--json", help="Print the summary (sizes, errors, LOD figures) as JSON."),
 ) -> None:
     """Rewrite MODEL as a web-ready .glb and print its size before and after."""
-    from texprep.web.run import optimize_file
+    import dataclasses
+
+    from texprep.web.options import WebOptions
 
     with flag_errors(FLAGS):  # the flags shared with unwrap / bake / transfer --web: texprep/cli/flags.py
         options = flags.web_options(True, meshopt=meshopt, quantize=quantize, textures=textures,
                                     max_texture=max_texture, lod=lod, fallback=fallback, reorder=reorder,
                                     filters=filters, simplify_error=simplify_error or None, quality=quality,
                                     normal_quality=normal_quality or None)
-        summary = optimize_file(model, output, options, overwrite=overwrite)
+        web = {f.name: getattr(options, f.name) for f in dataclasses.fields(WebOptions)}
+        summary = optimize_stages_run(model, output, overwrite=overwrite, **web)
     if as_json:
         emit_json(summary)
         return
     console.print(summary["line"], markup=False, highlight=False)
+
+
+def optimize_stages_run(model: Path, output: Path, *, overwrite: bool, **web) -> dict:
+    """The stage list ``[web.optimize]`` through registry.run; its summary (Asset.outputs.web)."""
+    import os
+
+    from texprep import registry
+    from texprep.context import RunContext
+    from texprep.ownership import check_output_file, sha256_file
+    from texprep.stages.optimize import OptimizeOptions
+    from texprep.unwrap_job import literal
+
+    stage = registry.make("web.optimize", OptimizeOptions(path=model, name=literal(Path(output).name), **web))
+    if Path(output).suffix.lower() != ".glb":
+        from texprep.errors import InputError
+
+        raise InputError("output must be a .glb file", output)
+    check_output_file(output, "optimize", inputs=[model], overwrite=overwrite)  # the command's wording first
+    # an earlier `texprep optimize` output (its stamp proven just now) is the run's to replace
+    owned = {os.path.abspath(output): sha256_file(output)} if Path(output).is_file() and not overwrite else {}
+    ctx = RunContext(out_dir=Path(output).parent, overwrite=overwrite, label=Path(model).name)
+    return registry.run([stage], None, ctx, owned=owned).outputs.web
