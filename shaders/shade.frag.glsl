@@ -52,11 +52,17 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
     vec3 r = reflect(-v, n);
     vec3 pre = textureLod(specular_map, equirect_uv(r), rough * spec_max_lod).rgb;
     vec2 ab = texture(brdf_lut, vec2(nv, rough)).rg;
-    vec3 spec = pre * (f0 * ab.x + ab.y) * specular_f;
+    vec3 fss = (f0 * ab.x + ab.y) * specular_f;  // single scattering: F0 A + B
+    vec3 spec = pre * fss;
+    // multiple scattering: the energy 1 - (A + B) that single-scattering GGX loses (rough metals
+    // go dark), returned with the lobe's mean Fresnel, spread like diffuse light (Fdez-Aguera 2019)
+    float ems = 1.0 - ab.x - ab.y;
+    vec3 favg = f0 + (1.0 - f0) / 21.0;
+    vec3 fms = fss * favg / (1.0 - ems * favg) * ems;
     // AO darkens indirect light only; specular by the occlusion a lobe of this roughness sees
     // at this angle (Lagarde & de Rousiers 2014): exactly 1 where ao = 1
     float so = clamp(pow(nv + ao, exp2(-16.0 * rough - 1.0)) - 1.0 + ao, 0.0, 1.0);
-    vec3 color = diffuse * ao + spec * so + emissive;
+    vec3 color = (diffuse + fms * irradiance(n) / PI) * ao + spec * so + emissive;
     // direct: Cook-Torrance GGX from the sun
     vec3 l = -normalize(light_dir);
     float nl = dot(n, l);

@@ -19,12 +19,13 @@ import numpy as np
 
 from texprep.errors import InputError
 
-IBL_VERSION = "1"  # part of the cache key: bump when the precompute changes
+IBL_VERSION = "2"  # part of the cache key: bump when the precompute changes
 SPEC_WIDTH = 512  # level 0 of the prefiltered chain (512 x 256); level i has roughness i / (L-1)
 SPEC_LEVELS = 6
 LUT_SIZE = 128
 SAMPLES = 512
 MAX_ENV_PIXELS = 64 * 1024 * 1024
+SH_MIN_ROWS = 32  # rows the SH quadrature integrates at least (2 rows leave band 2 at -0.5)
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,10 +172,14 @@ def load_cubemap(folder: str | Path) -> Environment:
 def sh9(env: Environment) -> np.ndarray:
     """The 9 spherical-harmonic coefficients (9, 3) of the radiance, solid-angle weighted."""
     px = env.pixels
+    k = -(-SH_MIN_ROWS // px.shape[0])  # a tiny map is integrated as the piecewise-constant one it is
+    if k > 1:
+        px = np.repeat(np.repeat(px, k, axis=0), k, axis=1)
     h, w = px.shape[:2]
     d = directions(h, w)
     theta = np.pi * (np.arange(h) + 0.5) / h
     dw = (2 * np.pi / w) * (np.pi / h) * np.sin(theta)[:, None]  # solid angle of each pixel
+    dw = dw * (4 * np.pi / (w * dw.sum()))  # the solid angles sum to 4 pi exactly (2 rows: 11 % over)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
     basis = np.stack([
         0.282095 * np.ones_like(x), 0.488603 * y, 0.488603 * z, 0.488603 * x,
