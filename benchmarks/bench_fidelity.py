@@ -27,6 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))  # measure this checkout's texprep, not whichever one is installed
+
 BLENDER_SCRIPT = r"""
 import json, math, sys, time
 import bpy, mathutils

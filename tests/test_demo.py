@@ -1,9 +1,9 @@
 """`texprep demo` runs every stage on procedural assets; its .glb files pass the validator."""
 
 import json
-from pathlib import Path
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from gltf_validator import problems, validate_many

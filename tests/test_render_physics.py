@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from render_scenes import blob_environment, plane, sphere, to_linear
 
 from texprep.geometry.tangents import compute_tangents
@@ -32,6 +33,18 @@ def test_furnace_white_lambertian_sphere_is_uniform(tmp_path):
     # radiance = albedo * L = 1, times the exposure 0.5; 8-bit steps are 0.4 % at this level
     assert abs(lin.mean() - 0.5) < 0.01
     assert (np.abs(lin - lin.mean()) / lin.mean()).max() < 0.02
+
+
+@pytest.mark.parametrize("roughness", [0.5, 1.0])
+def test_furnace_white_rough_metal_sphere_loses_no_energy(tmp_path, roughness):
+    # single-scattering GGX alone reflects A + B < 1 of a rough lobe's light (a grey, darker rim);
+    # the multiple-scattering term gives back the rest: a white metal reflects the furnace whole
+    opts = RenderOptions(size=256, camera=Camera.view("three-quarter"), light=DARK, exposure=0.5, tonemap=False,
+                         background=False, metallic=1.0, roughness=roughness, samples=0)
+    img = render(sphere(4), uniform_environment(), opts, cache_dir=tmp_path).image
+    lin = to_linear(img[_interior(img.sum(axis=2) > 0)])
+    assert abs(lin.mean() - 0.5) < 0.01
+    assert (np.abs(lin - lin.mean()) / lin.mean()).max() < 0.03
 
 
 def test_furnace_fails_with_a_directional_light(tmp_path):
