@@ -2,7 +2,8 @@
 
 Every control is driven, the camera orbits by mouse drags, a broken model shows its error, and a
 URL state's frame agrees with `texprep render` of the same glb with the same arguments
-(SSIM >= 0.95, mean absolute difference <= 4/255 per channel; docs/view.md).
+(SSIM >= 0.95, mean absolute difference <= 4/255 per channel; docs/view.md), a baked AO on
+TEXCOORD_1 included.
 """
 
 from __future__ import annotations
@@ -19,6 +20,22 @@ pytestmark = pytest.mark.slow
 SIZE = 256  # the control tests' frames (the agreement test draws 512)
 
 
+def _torus_glbs(tmp) -> list:
+    """A torus unwrapped with and without a baked geometry AO on TEXCOORD_1 (its hole darkens)."""
+    from texprep.samples.models import torus
+
+    m = torus()
+    obj = tmp / "torus.obj"
+    with open(obj, "w") as f:
+        f.writelines(f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in m.positions)
+        f.writelines(f"f {a} {b} {c}\n" for a, b, c in m.indices + 1)
+    out = [tmp / "torus_ao.glb", tmp / "torus_plain.glb"]
+    for glb, extra in zip(out, (["--bake-ao", "--ao-rays", "16"], []), strict=True):
+        subprocess.run([sys.executable, "-m", "texprep", "unwrap", str(obj), "--method", "box", *extra, "-o", str(glb)],
+                       check=True, capture_output=True)
+    return out
+
+
 @pytest.fixture(scope="module")
 def viewer(data_dir, tmp_path_factory):
     from playwright.sync_api import sync_playwright
@@ -29,6 +46,7 @@ def viewer(data_dir, tmp_path_factory):
     args = [data_dir / "models" / "suzanne.obj", data_dir / "gltf-reference" / "BoxTextured.glb", broken,
             "--pack", data_dir / "textures" / "metal_plate", "--env", data_dir / "envmaps" / "royal_esplanade_1k.hdr",
             "--method", "as-is", "--method", "spherical", "--method", "box", "--method", "cylindrical"]
+    args += _torus_glbs(tmp)
     cache = tmp / "cache"
     proc, url = start_server(args, cache)
     pw = sync_playwright().start()
@@ -156,7 +174,29 @@ def test_frame_matches_texprep_render(viewer, tmp_path, model, pack, method, mod
     shot = canvas_shot(page)
     base = page.evaluate(f"fetch('/api/asset?model={model}&pack={pack}&method={method}').then(r => r.json())")["url"]
     glb = viewer["cache"] / base.strip("/").split("/", 1)[1] / "asset.glb"
-    out = tmp_path / "render.png"
+    ref = _render(viewer, glb, mode, az, el, size, tmp_path / "render.png")
+    s, mad = ssim(shot, ref), mean_abs_diff(shot, ref)
+    print(f"\n{model} {method} {mode}: SSIM {s:.4f}, MAD per channel {np.round(mad, 3)} (of 255)")
+    assert s >= 0.95 and mad.max() <= 4.0, (s, mad)
+
+
+def test_baked_ao_on_texcoord_1_is_drawn_as_texprep_render_draws_it(viewer, tmp_path):
+    # the viewer's frame of the AO glb is texprep render's of the same file, and nearer to it than
+    # to the render of the same torus without the AO (so the occlusion1_map path is exercised)
+    az, el, size = 30.0, 50.0, 512
+    page = goto(viewer, f"model=torus_ao&pack=&env=royal_esplanade_1k&method=as-is&mode=pbr&azimuth={az}"
+                        f"&elevation={el}&size={size}")
+    shot = canvas_shot(page)
+    tmp = viewer["cache"].parent
+    ao = _render(viewer, tmp / "torus_ao.glb", "pbr", az, el, size, tmp_path / "ao.png")
+    plain = _render(viewer, tmp / "torus_plain.glb", "pbr", az, el, size, tmp_path / "plain.png")
+    s, mad, mad_plain = ssim(shot, ao), mean_abs_diff(shot, ao), mean_abs_diff(shot, plain)
+    print(f"\ntorus_ao: SSIM {s:.4f}, MAD {np.round(mad, 3)}; against the torus without AO {np.round(mad_plain, 3)}")
+    assert s >= 0.95 and mad.max() <= 4.0, (s, mad)
+    assert mad_plain.mean() > 2 * mad.mean() and mad_plain.mean() > 1.0, (mad, mad_plain)
+
+
+def _render(viewer, glb, mode: str, az: float, el: float, size: int, out) -> np.ndarray:
     cmd = [sys.executable, "-m", "texprep", "render", str(glb), "--mode", mode, "--azimuth", str(az),
            "--elevation", str(el), "--size", str(size), "-o", str(out)]
     if mode == "pbr":
@@ -164,7 +204,4 @@ def test_frame_matches_texprep_render(viewer, tmp_path, model, pack, method, mod
     subprocess.run(cmd, check=True, capture_output=True)
     from PIL import Image
 
-    ref = np.asarray(Image.open(out).convert("RGB"))
-    s, mad = ssim(shot, ref), mean_abs_diff(shot, ref)
-    print(f"\n{model} {method} {mode}: SSIM {s:.4f}, MAD per channel {np.round(mad, 3)} (of 255)")
-    assert s >= 0.95 and mad.max() <= 4.0, (s, mad)
+    return np.asarray(Image.open(out).convert("RGB"))
