@@ -45,7 +45,7 @@ def transfer(
     padding: int = typer.Option(8, "--padding", help="Texels between charts."),
     bake_ao: bool = typer.Option(False, "--bake-ao", help="Multiply the model's own ambient occlusion into the occlusion map."),
     ao_rays: int = typer.Option(64, "--ao-rays", help="AO: hemisphere directions (depth maps) per texel."),
-    ao_distance: float | None = typer.Option(None, "--ao-distance", help="AO: occluders farther than this (model units) do not count (default: 1/4 of the model's radius)."),
+    ao_distance: float | None = typer.Option(None, "--ao-distance", help="AO: occluders farther than this (model units) do not count (default: no limit, every occluder counts)."),
     no_measure: bool = typer.Option(False, "--no-measure", help="Skip rendering old vs new (6 views, pbr + normals)."),
     measure_size: int = typer.Option(384, "--measure-size", help="Pixels of the measuring renders."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output texprep did not write (never an input)."),

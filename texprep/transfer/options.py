@@ -19,8 +19,8 @@ def _whole(v: object) -> bool:
 class TransferOptions:
     """``size`` (texels, a power of two) or ``texel_density`` (texels per model unit) or, with
     neither, the source's own median density; ``padding`` texels between charts; ``bake_ao``
-    multiplies geometry AO (``ao_rays`` directions, ``ao_distance`` model units, None: 1/4 of
-    the bounding radius) into the occlusion; ``measure`` renders old vs new (6 views)."""
+    multiplies geometry AO (``ao_rays`` directions, ``ao_distance`` model units, None: no
+    limit) into the occlusion; ``measure`` renders old vs new (6 views)."""
 
     method: str = "atlas"
     size: int | None = None
