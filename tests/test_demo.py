@@ -129,3 +129,20 @@ def test_a_second_demo_resumes_and_a_users_folder_is_refused(tmp_path):
                          timeout=300)
     assert res.returncode == 4 and "exists and was not written by texprep" in res.stderr + res.stdout
     assert (mine / "glb" / "bust_box.glb").read_bytes() == b"my model"
+
+
+@pytest.mark.slow
+def test_without_the_web_extra_the_bake_recipe_leaves_out_its_web_glb(tmp_path):
+    # a plain `pip install texprep` has no meshoptimizer: the demo's bake still runs, without export.web
+    from texprep.batch import run_batch
+    from texprep.demo import STEPS, step_plan
+
+    plan = step_plan(STEPS[0], tmp_path, web=False)
+    (cell,) = plan.cells
+    assert "export.web" not in [s.name for s in cell.stages]
+    assert not any(p.name.endswith("_web.glb") for p in cell.outputs)
+    summary = run_batch(plan, workers=1)
+    assert summary["exit_code"] == 0
+    assert sorted(p.name for p in (tmp_path / "bake").glob("*.glb")) == ["bust_displaced.glb"]
+    with_web = step_plan(STEPS[0], tmp_path / "w")
+    assert "export.web" in [s.name for s in with_web.cells[0].stages]

@@ -66,14 +66,30 @@ def demo_plan(out_dir: str | Path, *, methods: tuple[str, ...] = METHODS, models
     return _with(plan, overwrite)
 
 
-def step_plan(step: Step, out_dir: str | Path, *, overwrite: bool = False):
-    """The RecipePlan of one of the demo's later recipes into ``out_dir``/``step.folder``."""
+def step_plan(step: Step, out_dir: str | Path, *, overwrite: bool = False, web: bool = True):
+    """The RecipePlan of one of the demo's later recipes into ``out_dir``/``step.folder``;
+    without ``web`` its export.web stages are left out (no web extra installed)."""
     from texprep.recipe import load_recipe
 
     out = Path(out_dir)
     sets = [] if step.source is None else [f"inputs.model={json.dumps(str((out / step.source).resolve()))}"]
     plan = load_recipe(step.path(), sets, out_dir=out / step.folder)
+    if not web:
+        plan = replace(plan, cells=tuple(_without_web(plan, c) for c in plan.cells))
     return _with(plan, overwrite, cache_dir=out / ".texprep-cache")
+
+
+def _without_web(plan, cell):
+    stages = tuple(s for s in cell.stages if s.name != "export.web")
+    ctx = plan.ctx.with_values(**cell.values)
+    return replace(cell, stages=stages, outputs=tuple(p for s in stages for p in s.outputs(ctx)))
+
+
+def have_web() -> bool:
+    """The web extra (meshoptimizer) is installed: the demo's web-ready glb can be written."""
+    import importlib.util
+
+    return importlib.util.find_spec("meshoptimizer") is not None
 
 
 def run_demo(
@@ -106,12 +122,15 @@ def run_demo(
     steps = summary.get("batch", {})
     pack_json = json.loads((out / "sample-pack" / "material.json").read_text("utf-8"))
     notes = [] if have_matplotlib() or not report else ["the report has no figures: pip install 'texprep[report]' for them"]
+    web = have_web()
+    if extras and not web:
+        notes.append("the web-ready glb and its pictures are left out: pip install 'texprep[web]' for them")
     exit_code = summary["exit_code"]
     done: list[dict[str, Any]] = []
     for step in STEPS if extras else ():
         if step.source is not None and not (out / step.source).is_file():
-            continue  # e.g. no bust x atlas cell in this matrix: nothing to transfer
-        sub = step_plan(step, out, overwrite=overwrite)
+            continue  # e.g. no bust x atlas cell in this matrix, or no web glb: nothing to read
+        sub = step_plan(step, out, overwrite=overwrite, web=web)
         say(f"{sub.name} ({step.folder}/)")
         # one cell: a plain loop here (workers=1) spares a process pool's start
         res = run_batch(sub, workers=1)
