@@ -70,7 +70,8 @@ def headless_fps(glb: Path, size: int, frames: int) -> float:
     with tempfile.TemporaryDirectory() as work:
         asset = load_asset(glb, work)
         opts = RenderOptions(size=size)
-        render(asset, env, opts)  # warm-up: the IBL, buffers, programs
+        for az in (0, 180):  # warm-up: the IBL, buffers, programs, and llvmpipe's first frames
+            render(asset, env, replace(opts, camera=Camera(az, 25)))
         t = time.perf_counter()
         for i in range(frames):
             render(asset, env, replace(opts, camera=Camera(45 + 360 * i / frames, 25)))
