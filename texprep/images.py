@@ -46,20 +46,28 @@ def dimensions(data: bytes) -> tuple[int, int] | None:
     return None
 
 
-def _jpeg_size(raw: bytes) -> tuple[int, int] | None:
+def jpeg_sof(raw: bytes) -> int | None:
+    """Where a JPEG's frame header (SOF marker, with its components byte) starts; None if absent."""
     pos = 2
     while pos + 4 <= len(raw) and raw[pos] == 0xFF:
         marker = raw[pos + 1]
         if marker == 0xFF:  # fill byte before a marker
             pos += 1
             continue
-        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC) and pos + 9 <= len(raw):
-            height, width = struct.unpack(">HH", raw[pos + 5 : pos + 9])
-            return width, height
-        if marker == 0xDA:
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC) and pos + 10 <= len(raw):
+            return pos
+        if marker == 0xDA:  # start of scan before any frame header
             return None
         pos += 2 + int.from_bytes(raw[pos + 2 : pos + 4], "big")
     return None
+
+
+def _jpeg_size(raw: bytes) -> tuple[int, int] | None:
+    pos = jpeg_sof(raw)
+    if pos is None:
+        return None
+    height, width = struct.unpack(">HH", raw[pos + 5 : pos + 9])
+    return width, height
 
 
 def open_encoded(data: bytes, path: str | Path, what: str, max_pixels: int = MAX_PIXELS) -> Any:

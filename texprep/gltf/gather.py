@@ -24,6 +24,7 @@ from texprep.gltf.model import (
     Blob,
     GltfModel,
 )
+from texprep.images import jpeg_sof
 from texprep.types import Asset, MaterialPack, Mesh, TextureMap
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -344,18 +345,8 @@ def strip_png_colour(raw: bytes, tmap: TextureMap) -> bytes:
 
 def jpeg_frame(raw: bytes) -> tuple[int, int, int] | None:
     """(SOF marker, sample precision, components) from a JPEG's frame header; None if absent."""
-    pos = 2
-    while pos + 4 <= len(raw) and raw[pos] == 0xFF:
-        marker = raw[pos + 1]
-        if marker == 0xFF:  # fill byte before a marker
-            pos += 1
-            continue
-        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC) and pos + 10 <= len(raw):
-            return marker, raw[pos + 4], raw[pos + 9]
-        if marker == 0xDA:  # start of scan before any frame header
-            return None
-        pos += 2 + int.from_bytes(raw[pos + 2 : pos + 4], "big")
-    return None
+    pos = jpeg_sof(raw)
+    return None if pos is None else (raw[pos + 1], raw[pos + 4], raw[pos + 9])
 
 
 def strip_jpeg_icc(raw: bytes, tmap: TextureMap) -> bytes:
