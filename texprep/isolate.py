@@ -40,6 +40,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 from texprep.errors import InputError, NativeCrash, TexprepError
+from texprep.process import LOCK, sweep_stale
 
 _PROTOCOL = 5
 _WAIT_S = 5.0  # how long a child that sent its result (or died) may take to be reaped
@@ -134,33 +135,10 @@ def _boot(argv: list[str]) -> None:
 
 
 def _sweep_stale() -> None:
-    """Remove the temporary folders of children that are all gone (a killed process group).
-
-    A folder is in use while someone holds the flock on its ``.lock`` (the parent, the guard
-    and the worker share it), which also holds across PID namespaces sharing one /tmp.
-    """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        return
-    root = tempfile.gettempdir()
-    try:
-        names = [n for n in os.listdir(root) if n.startswith(_TMP_PREFIX)]
-    except OSError:
-        return
-    for name in names:
-        folder = os.path.join(root, name)
-        try:
-            fd = os.open(os.path.join(folder, ".lock"), os.O_RDWR)
-        except OSError:
-            continue  # being set up, or not a folder of ours
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            continue  # held: its child is alive
-        finally:
-            os.close(fd)  # closing releases a lock we got
-        shutil.rmtree(folder, ignore_errors=True)
+    """Remove the temporary folders of children that are all gone (a killed process group): the
+    parent, the guard and the worker share the flock on a folder's ``.lock`` while any lives."""
+    if os.name == "posix":
+        sweep_stale(tempfile.gettempdir(), _TMP_PREFIX)
 
 
 _STOPS = ("SIGINT", "SIGTERM", "SIGHUP")
@@ -198,7 +176,7 @@ def _lock_folder(tmp: str) -> int:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
         return -1
-    fd = os.open(os.path.join(tmp, ".lock"), os.O_CREAT | os.O_RDWR, 0o600)
+    fd = os.open(os.path.join(tmp, LOCK), os.O_CREAT | os.O_RDWR, 0o600)
     fcntl.flock(fd, fcntl.LOCK_EX)
     return fd
 

@@ -28,18 +28,19 @@ PROC_PREFIX = "texprep-proc-"  # + pid: one folder per texprep process, holding 
 LOCK = ".lock"  # flocked by the process while it lives: a folder nobody locks is stale
 
 
-def sweep_stale(root: str) -> list[str]:
+def sweep_stale(root: str, prefix: str = PROC_PREFIX) -> list[str]:
     """Remove the temp folders of texprep processes that are gone (killed: SIGKILL, OOM, power).
 
-    A folder is ours only if it has our prefix and our lock file; it is stale when no process
-    holds the lock (which also holds across PID namespaces sharing one /tmp). Returns the removed.
+    A folder is ours only if it has ``prefix`` (a process's, or texprep.isolate's children's)
+    and our lock file; it is stale when no process holds the lock (which also holds across PID
+    namespaces sharing one /tmp). Returns the removed.
     """
     import fcntl
     import shutil
 
     removed = []
     try:
-        names = [n for n in os.listdir(root) if n.startswith(PROC_PREFIX)]
+        names = [n for n in os.listdir(root) if n.startswith(prefix)]
     except OSError:
         return removed
     for name in names:
