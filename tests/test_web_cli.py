@@ -6,11 +6,12 @@ import subprocess
 import sys
 
 import pytest
+from python_deps import require_package
 from web_assets import write_plain, write_web
 
 from texprep.ownership import glb_record
 
-pytest.importorskip("meshoptimizer")
+require_package("meshoptimizer")
 
 
 def optimize(*args, cwd=None):

@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 from gltf_validator import problems, validate_many
+from python_deps import require_package
 from web_assets import write_plain
 
 from texprep import registry
@@ -23,7 +24,7 @@ from texprep.unwrap_job import unwrap_stages
 from texprep.uv_options import uv_options
 from texprep.web.options import WebOptions
 
-pytest.importorskip("meshoptimizer")
+require_package("meshoptimizer")
 
 # flags -> the extensions the web glb must require (and, where listed, must not use)
 UNWRAP_CASES = {

@@ -11,6 +11,7 @@ from __future__ import annotations
 import signal
 
 import pytest
+from python_deps import require_package
 from typer.testing import CliRunner
 from web_assets import textured_stages, write_plain
 
@@ -20,7 +21,7 @@ from texprep.context import RunContext
 from texprep.errors import NativeCrash
 from texprep.web.run import WORKER_MODULE, optimize_file
 
-pytest.importorskip("meshoptimizer")
+require_package("meshoptimizer")
 
 
 @pytest.fixture

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gltf_validator import assert_valid
+from python_deps import require_package
 
 from texprep import registry
 from texprep.context import RunContext
@@ -12,7 +13,7 @@ from texprep.gltf.read import Buffers, accessor, read_document
 from texprep.metrics.charts import seam_vertex_count
 from texprep.metrics.distortion import l2_and_flips
 
-pytest.importorskip("meshoptimizer")
+require_package("meshoptimizer")
 
 RATIOS = (0.5, 0.25)
 

@@ -8,13 +8,14 @@ import struct
 import numpy as np
 import pytest
 from gltf_validator import problems, validate_many
+from python_deps import require_package
 from web_assets import write_plain, write_web
 
 from texprep.geometry.io import load_mesh
 from texprep.gltf.read import read_glb, read_primitives
 from texprep.web.options import WebOptions
 
-pytest.importorskip("meshoptimizer")
+require_package("meshoptimizer")
 
 OPTIONS = {
     "plain": {"meshopt": False, "quantize": False, "reorder": False, "textures": "keep"},

@@ -15,13 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from python_deps import require_package
 from web_assets import write_plain, write_web
 
 from texprep.errors import InputError
 from texprep.geometry.io import load_mesh
 from texprep.gltf.read import read_primitives
 
-mo = pytest.importorskip("meshoptimizer")
+mo = require_package("meshoptimizer")
 
 FIXTURE = Path(__file__).parent / "golden" / "web_torus_gltf_transform.glb"
 
