@@ -25,8 +25,9 @@ uniform float metallic_f;
 uniform float roughness_f;
 uniform float occlusion_f;
 uniform float normal_scale;
+uniform vec3 cam_pos;  // g_normal.a: the distance to the eye (shade.frag's REFLECTIONS marches it)
 layout(location = 0) out vec4 g_albedo;    // sRGB8_A8: linear albedo, coverage
-layout(location = 1) out vec4 g_normal;    // RGBA16F: world shading normal (alpha unused)
+layout(location = 1) out vec4 g_normal;    // RGBA16F: world shading normal, distance to the eye
 layout(location = 2) out vec4 g_material;  // RGBA8: roughness, metalness, AO (indirect only)
 #ifdef EMISSION
 layout(location = 3) out vec4 g_emissive;  // sRGB8_A8: emitted radiance
@@ -47,7 +48,7 @@ void main() {
     arm = texture(arm_map, v_uv).rgb;
 #endif
     g_albedo = vec4(albedo.rgb, 1.0);
-    g_normal = vec4(n, 0.0);
+    g_normal = vec4(n, distance(v_world, cam_pos));
 #ifdef OCCLUSION1_MAP
     arm.r = texture(occlusion1_map, v_uv1).r;
 #endif

@@ -2,7 +2,8 @@
 // deferred pbr, pass 2: light the resolved G-buffer (gbuffer.frag) once per pixel; an edge
 // pixel's attributes are coverage-weighted sums (divided out here) and its colour is blended
 // over the background. Variants (texprep.render.gl.program defines): EMISSION (the emissive
-// target was drawn), BACKGROUND (the environment behind the model, else black)
+// target was drawn), BACKGROUND (the environment behind the model, else black), REFLECTIONS
+// (smooth surfaces reflect the model itself where a ray marched in the G-buffer meets it)
 in vec2 v_ndc;
 uniform mat4 inv_vp;
 uniform vec3 cam_pos;
@@ -41,7 +42,9 @@ float smith_g(float nv, float nl, float r) {
     return nv / (nv * (1.0 - k) + k) * nl / (nl * (1.0 - k) + k);
 }
 
-vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 emissive) {
+// refl: what the traced mirror ray (REFLECTIONS) says of the lobe, with weight refl.a: the
+// radiance it met on the model (rgb), or rgb < 0 where it left unblocked (the environment, no SO)
+vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 emissive, vec4 refl) {
     vec3 f0 = mix(vec3(0.04), albedo, metal);
     float nv = max(dot(n, v), 1e-4);
     // indirect: diffuse from SH, specular from the prefiltered chain and the split-sum table
@@ -62,7 +65,8 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
     // AO darkens indirect light only; specular by the occlusion a lobe of this roughness sees
     // at this angle (Lagarde & de Rousiers 2014): exactly 1 where ao = 1
     float so = clamp(pow(nv + ao, exp2(-16.0 * rough - 1.0)) - 1.0 + ao, 0.0, 1.0);
-    vec3 color = (diffuse + fms * irradiance(n) / PI) * ao + spec * so + emissive;
+    spec = mix(spec * so, refl.r < 0.0 ? spec : refl.rgb * fss, refl.a);
+    vec3 color = (diffuse + fms * irradiance(n) / PI) * ao + spec + emissive;
     // direct: Cook-Torrance GGX from the sun
     vec3 l = -normalize(light_dir);
     float nl = dot(n, l);
@@ -77,6 +81,71 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
     }
     return color;
 }
+
+#ifdef REFLECTIONS
+uniform mat4 vp;            // world -> clip, to find where a point of the reflected ray is drawn
+const int REFLECT_STEPS = 32;
+const float REFLECT_ROUGH = 0.7;  // rougher lobes are left to the environment and the AO
+
+// the G-buffer's surface at pixel q (attributes divided by coverage); false where nothing is drawn
+bool surface_at(ivec2 q, out vec3 albedo, out vec3 n, out vec3 m, out vec3 e) {
+    vec4 a = texelFetch(g_albedo, q, 0);
+    if (a.a < 0.5) return false;
+    albedo = a.rgb / a.a;
+    n = texelFetch(g_normal, q, 0).xyz;
+    m = texelFetch(g_material, q, 0).rgb / a.a;
+    e = vec3(0.0);
+#ifdef EMISSION
+    e = texelFetch(g_emissive, q, 0).rgb / a.a;
+#endif
+    return true;
+}
+
+// how far the point q lies behind the surface drawn where q projects (eye distance, g_normal.a);
+// -1 off screen or where nothing is drawn. px: that pixel
+float behind_surface(vec3 q, vec2 size, out ivec2 px) {
+    vec4 c = vp * vec4(q, 1.0);
+    vec2 uv = c.xy / c.w * 0.5 + 0.5;
+    px = ivec2(uv * size);
+    if (c.w <= 0.0 || any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) return -2.0;
+    float cov = texelFetch(g_albedo, px, 0).a;
+    return cov < 0.5 ? -1.0 : distance(q, cam_pos) - texelFetch(g_normal, px, 0).a / cov;
+}
+
+// the model seen along the mirror direction r from p: march p + t r (steps growing 8 % each) in
+// the G-buffer's depth; the first point behind a drawn surface by less than two steps is a hit,
+// refined by bisection, and that surface is lit as seen along -r (environment light only: one
+// bounce). rgb < 0 where the ray leaves unblocked; a: the lobe's share the mirror ray stands for
+vec4 reflected(vec3 p, vec3 r, float rough) {
+    float w = 1.0 - smoothstep(0.6 * REFLECT_ROUGH, REFLECT_ROUGH, rough);
+    if (w <= 0.0) return vec4(0.0);
+    vec2 size = vec2(textureSize(g_normal, 0));
+    float t0 = 0.0, t = 0.02, step = 0.02;
+    ivec2 px;
+    for (int i = 0; i < REFLECT_STEPS; i++) {
+        float b = behind_surface(p + r * t, size, px);
+        if (b < -1.5) break;  // off screen: no more to learn
+        if (b > 0.0 && b < max(2.0 * step, 0.03)) {
+            float lo = t0, hi = t;
+            for (int k = 0; k < 5; k++) {
+                float mid = 0.5 * (lo + hi);
+                if (behind_surface(p + r * mid, size, px) > 0.0) hi = mid; else lo = mid;
+            }
+            behind_surface(p + r * hi, size, px);
+            vec3 al, nh, m, e;
+            if (!surface_at(px, al, nh, m, e)) break;
+            nh = normalize(nh);
+            if (dot(nh, r) > 0.0) nh = -nh;  // met from behind: the side facing the ray
+            vec2 edge = min(vec2(px), size - vec2(px)) / size;
+            return vec4(pbr(al, nh, -r, m.r, m.g, m.b, e, vec4(0.0)), w * smoothstep(0.0, 0.05, min(edge.x, edge.y)));
+        }
+        t0 = t;
+        step *= 1.12;
+        t += step;
+    }
+    return vec4(-1.0, -1.0, -1.0, w);
+}
+#endif
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
@@ -101,6 +170,11 @@ void main() {
 #endif
     vec3 nr = texelFetch(g_normal, px, 0).xyz;
     vec3 n = length(nr) > 1e-6 ? normalize(nr) : -d;  // opposite normals may cancel
-    vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive), exposure, tonemap);
+    vec4 refl = vec4(0.0);
+#ifdef REFLECTIONS
+    float dist = texelFetch(g_normal, px, 0).a / cov;
+    refl = reflected(cam_pos + d * dist + n * 0.002, reflect(d, n), m.r);
+#endif
+    vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive, refl), exposure, tonemap);
     frag = vec4(mix(bg, c, min(cov, 1.0)), 1.0);  // as an MSAA resolve of the display colours
 }

@@ -112,6 +112,7 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
     emits = any(any(emissive_factor(m)) for _, _, m in parts)
     t = targets(size, samples, emits)
     view, proj = options.camera.matrices()
+    eye = tuple(float(c) for c in options.camera.eye())
     vaos: dict = {}  # id(program variant) -> its vertex array
     quad = None
     try:
@@ -129,6 +130,7 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
                 gprog["mvp"].write(vp.T.tobytes())
                 vaos[id(gprog)] = ctx.vertex_array(gprog, vertex_content(gprog, vbo, part),
                                                index_buffer=ibo, index_element_size=4)
+            set_uniform(gprog, "cam_pos", eye)
             bind_surface(ctx, gprog, part, options, None, [])
             vaos[id(gprog)].render(moderngl.TRIANGLES, vertices=count * 3, first=first * 3)
         mark("gbuffer")
@@ -139,7 +141,8 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
         ctx.disable_direct(FRAMEBUFFER_SRGB)
         mark("resolve")
         shade = gl.program("quad.vert", "shade.frag", (("EMISSION",) if emits else ())
-                           + (("BACKGROUND",) if options.background else ()))
+                           + (("BACKGROUND",) if options.background else ())
+                           + (("REFLECTIONS",) if options.reflections else ()))
         unit = bind_lighting(shade, options, light, 0)
         for name, tex in zip(t.names, t.flat, strict=True):
             tex.use(unit)
@@ -149,7 +152,9 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
             background_texture(env).use(unit)
             set_uniform(shade, "env_map", unit)
         shade["inv_vp"].write(np.linalg.inv(proj @ view).astype(np.float32).T.tobytes())
-        set_uniform(shade, "cam_pos", tuple(float(c) for c in options.camera.eye()))
+        set_uniform(shade, "cam_pos", eye)
+        if "vp" in shade:
+            shade["vp"].write(vp.astype(np.float32).T.tobytes())
         t.out.use()
         quad = ctx.vertex_array(shade, [(gl.quad(), "2f", "in_pos")])
         quad.render()

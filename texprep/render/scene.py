@@ -58,6 +58,7 @@ class RenderOptions:
     roughness: float = 1.0
     specular: float = 1.0
     occlusion: float = 1.0
+    reflections: bool = False  # pbr: smooth surfaces reflect the model itself (screen-space rays)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
