@@ -3,7 +3,7 @@
 Every control is driven, the camera orbits by mouse drags, a broken model shows its error, and a
 URL state's frame agrees with `texprep render` of the same glb with the same arguments
 (SSIM >= 0.95, mean absolute difference <= 4/255 per channel; docs/view.md), a baked AO on
-TEXCOORD_1 included.
+TEXCOORD_1 and screen-space reflections included.
 """
 
 from __future__ import annotations
@@ -196,9 +196,27 @@ def test_baked_ao_on_texcoord_1_is_drawn_as_texprep_render_draws_it(viewer, tmp_
     assert mad_plain.mean() > 2 * mad.mean() and mad_plain.mean() > 1.0, (mad, mad_plain)
 
 
-def _render(viewer, glb, mode: str, az: float, el: float, size: int, out) -> np.ndarray:
+def test_reflections_are_drawn_as_texprep_render_draws_them(viewer, tmp_path):
+    # ?reflections=1 is texprep render --reflections: the same frame, and not the frame without
+    az, el, size = 30.0, 20.0, 512
+    q = f"model=suzanne&pack=metal_plate&env=royal_esplanade_1k&method=spherical&mode=pbr&azimuth={az}&elevation={el}&size={size}"
+    plain_shot = canvas_shot(goto(viewer, q))
+    page = goto(viewer, q + "&reflections=1")
+    assert page.is_checked("#reflections")
+    shot = canvas_shot(page)
+    base = page.evaluate("fetch('/api/asset?model=suzanne&pack=metal_plate&method=spherical').then(r => r.json())")["url"]
+    glb = viewer["cache"] / base.strip("/").split("/", 1)[1] / "asset.glb"
+    ref = _render(viewer, glb, "pbr", az, el, size, tmp_path / "refl.png", "--reflections")
+    s, mad = ssim(shot, ref), mean_abs_diff(shot, ref)
+    moved = np.abs(shot.astype(float) - plain_shot).max(axis=2) > 8
+    print(f"\nsuzanne reflections: SSIM {s:.4f}, MAD {np.round(mad, 3)}; {moved.sum()} pixels moved by reflections")
+    assert s >= 0.95 and mad.max() <= 4.0, (s, mad)
+    assert moved.sum() > 200
+
+
+def _render(viewer, glb, mode: str, az: float, el: float, size: int, out, *extra: str) -> np.ndarray:
     cmd = [sys.executable, "-m", "texprep", "render", str(glb), "--mode", mode, "--azimuth", str(az),
-           "--elevation", str(el), "--size", str(size), "-o", str(out)]
+           "--elevation", str(el), "--size", str(size), "-o", str(out), *extra]
     if mode == "pbr":
         cmd += ["--env", str(viewer["data"] / "envmaps" / "royal_esplanade_1k.hdr")]
     subprocess.run(cmd, check=True, capture_output=True)

@@ -11,7 +11,7 @@ from texprep.cli.app import app, console, emit_json, handle_errors
 from texprep.cli.flags import flag_errors
 
 FLAGS = {"views": "--view", "modes": "--mode", "size": "--size", "turntable": "--turntable", "fov": "--fov", "exposure": "--exposure",
-         "samples": "--samples", "azimuth": "--azimuth", "elevation": "--elevation", "distance": "--distance",
+         "samples": "--samples", "supersample": "--supersample", "reflections": "--reflections", "azimuth": "--azimuth", "elevation": "--elevation", "distance": "--distance",
          "light_dir": "--light-dir", "light_color": "--light-color", "light_intensity": "--light-intensity"}
 
 EXAMPLES = """
@@ -24,6 +24,8 @@ Examples:
   texprep render out/suzanne.glb --turntable 12 -o spin.png
 
   texprep render out/suzanne.glb --azimuth 120 --elevation 10 --distance 2.5 -o orbit.png
+
+  texprep render helmet.glb --env sunset.hdr --supersample 4 --samples 0 --reflections -o helmet_hq.png
 """
 
 
@@ -56,6 +58,8 @@ def render(
     light_color: str = typer.Option("1,0.97,0.92", "--light-color", help="The sun's linear colour, r,g,b."),
     light_intensity: float = typer.Option(2.0, "--light-intensity", help="The sun's intensity (0: image-based light only)."),
     samples: int = typer.Option(4, "--samples", help="Multisampling: 0, 1, 2, 4, 8 or 16."),
+    supersample: int = typer.Option(1, "--supersample", help="Draw at K x the size, each pixel the mean of K x K shaded samples (1-4; K² the time). With K > 1, --samples 0 shades every sample."),
+    reflections: bool = typer.Option(False, "--reflections/--no-reflections", help="pbr: smooth surfaces reflect the model itself (screen-space rays), not only the environment."),
     overwrite: bool = flags.overwrite(help="Replace existing PNGs (never an input)."),
     as_json: bool = flags.as_json(help="Print the summary and the screen-space metrics as JSON."),
 ) -> None:
@@ -69,7 +73,8 @@ def render(
         camera = Camera(named.azimuth if azimuth is None else azimuth, named.elevation if elevation is None else elevation,
                         distance, fov)
         light = Light(_triple(light_dir, "light_dir"), _triple(light_color, "light_color"), light_intensity)
-        options = RenderOptions(mode=mode, size=size, camera=camera, light=light, exposure=exposure, samples=samples)
+        options = RenderOptions(mode=mode, size=size, camera=camera, light=light, exposure=exposure, samples=samples,
+                                supersample=supersample, reflections=reflections)
         summary = render_file(model, output, options, env=env, turntable=turntable, overwrite=overwrite,
                               metrics=as_json, view=view)
     if as_json:

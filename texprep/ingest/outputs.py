@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from texprep.color import srgb_encode
 from texprep.errors import InputError
 from texprep.ingest import imageio
 from texprep.ingest.budget import arm_workers
@@ -80,12 +81,6 @@ def _native_ext(arr: np.ndarray) -> str:
     return ".exr" if arr.dtype.kind == "f" else ".png"
 
 
-def _srgb_encode(linear: np.ndarray) -> np.ndarray:
-    """Float (scene-linear, e.g. EXR) albedo to sRGB-encoded [0, 1] before 8-bit rounding."""
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
 def write_albedo(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[str, Any]:
     # web RGB JPEG and 8-bit RGB(A) PNG pass through byte for byte; the rest becomes 8-bit sRGB PNG
     if copyable(c.info, "albedo"):
@@ -93,7 +88,7 @@ def write_albedo(c: Candidate, out: Path, stem: str, max_pixels: int) -> dict[st
     arr, info = imageio.read(c.file.path, max_pixels, channels=4)  # OIIO gives CMYK JPEGs as RGB
     if info.is_float:  # colour only: alpha is linear coverage, never sRGB-encoded
         n = 1 if arr.shape[2] in (1, 2) else 3
-        arr = np.concatenate([_srgb_encode(arr[..., :n]), np.clip(arr[..., n:], 0.0, 1.0)], axis=2)
+        arr = np.concatenate([srgb_encode(arr[..., :n]), np.clip(arr[..., n:], 0.0, 1.0)], axis=2)
     if arr.shape[2] < 3:  # grey (with or without alpha) -> RGB, alpha kept
         rgb = np.repeat(arr[..., :1], 3, axis=2)
         arr = np.concatenate([rgb, arr[..., 1:2]], axis=2) if arr.shape[2] == 2 else rgb

@@ -116,15 +116,18 @@ def stage_options(options: RenderOptions, output: Path, *, env: str | Path | Non
     from texprep.unwrap_job import literal
 
     fixed = RenderOptions(mode=options.mode, size=options.size, camera=options.camera, light=options.light,
-                          exposure=options.exposure, samples=options.samples)
+                          exposure=options.exposure, samples=options.samples, supersample=options.supersample,
+                          reflections=options.reflections)
     if fixed != options:  # the rest (tonemap, factors, background) are not the command's to change
-        raise ValueError("render_file takes mode, size, camera, light, exposure and samples of RenderOptions")
+        raise ValueError("render_file takes mode, size, camera, light, exposure, samples, supersample and "
+                         "reflections of RenderOptions")
     cam, light = options.camera, options.light
     return get("render").options(
         views=(view,), modes=(options.mode,), size=options.size, env=None if env is None else Path(env),
         file=literal(output.name), metrics=metrics, azimuth=cam.azimuth, elevation=cam.elevation,
         distance=cam.distance, fov=cam.fov, light_dir=tuple(light.direction), light_color=tuple(light.color),
-        light_intensity=light.intensity, exposure=options.exposure, samples=options.samples, turntable=turntable)
+        light_intensity=light.intensity, exposure=options.exposure, samples=options.samples,
+        supersample=options.supersample, reflections=options.reflections, turntable=turntable)
 
 
 def render_stages(model: str | Path, render_options: Any) -> list:

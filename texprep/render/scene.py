@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import functools
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,6 +20,7 @@ MODES = {"pbr": 0, "checker": 1, "stretch": 4, "angle": 4, "area": 4, "density":
          "normals": 2, "tangents": 3, "faces": 4}
 NEEDS_UV = ("checker", "stretch", "angle", "area", "density", "seams")
 MAX_SIZE = 8192
+SUPERSAMPLE = (1, 2, 3, 4)
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,7 @@ class RenderOptions:
     specular: float = 1.0
     occlusion: float = 1.0
     reflections: bool = False  # pbr: smooth surfaces reflect the model itself (screen-space rays)
+    supersample: int = 1  # k: drawn at k x size, every pixel the linear-light mean of k x k
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -69,6 +71,12 @@ class RenderOptions:
             raise InputError(f"samples must be 0, 1, 2, 4, 8 or 16, got {self.samples}")
         if not self.exposure > 0:
             raise InputError(f"exposure must be positive, got {self.exposure}")
+        if type(self.supersample) is not int or self.supersample not in SUPERSAMPLE:  # not True, not 2.0
+            raise InputError(f"supersample must be 1, 2, 3 or 4, got {self.supersample!r}")
+        if self.size * self.supersample > MAX_SIZE:
+            raise InputError(f"size x supersample must be at most {MAX_SIZE} pixels, got {self.size} x {self.supersample}")
+        if not isinstance(self.reflections, bool):
+            raise InputError(f"reflections must be true or false, got {self.reflections!r}")
 
 
 @dataclass(frozen=True)
@@ -245,11 +253,24 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
         raise InputError("mode faces needs one colour per face", mesh.name)
     if options.mode == "pbr" and env is None:
         raise InputError("a pbr render needs an environment")
+    k = options.supersample
+    drawn = replace(options, size=options.size * k, supersample=1) if k > 1 else options
     with resources.frame():  # nothing this frame holds is released before it is drawn
-        return _draw(asset, env, options, ibl, cache_dir, face_colors, timings)
+        data = _draw(asset, env, drawn, ibl, cache_dir, face_colors, timings)
+    return _finish(downsample(data, k) if k > 1 else data, options)
 
 
-def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors, timings) -> Frame:
+def downsample(image: np.ndarray, k: int) -> np.ndarray:
+    """(k H, k W, 3) uint8 sRGB -> (H, W, 3): each pixel the mean of its k x k block in linear
+    light (a box filter: what an MSAA resolve does, over every shaded sample)."""
+    from texprep.color import srgb_decode_u8, srgb_encode
+
+    h, w = image.shape[0] // k, image.shape[1] // k
+    lin = srgb_decode_u8(image).reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32)
+    return np.clip(np.rint(srgb_encode(lin) * 255.0), 0, 255).astype(np.uint8)
+
+
+def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors, timings) -> np.ndarray:
     import moderngl
 
     from texprep.render import gl
@@ -269,7 +290,7 @@ def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors
         if options.mode == "pbr":  # deferred: lit once per pixel after the MSAA resolve
             from texprep.render.deferred import render_pbr
 
-            return _finish(render_pbr(asset, env, options, light, vp, vbo, ibo, timings), options)
+            return render_pbr(asset, env, options, light, vp, vbo, ibo, timings)
         fbo, resolved = _targets(size, options.samples)
         fbo.use()
         # no background: black; the views sit on grey (pbr draws the environment in shade.frag)
@@ -294,7 +315,7 @@ def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors
         ctx.disable(moderngl.CULL_FACE)
         for o in frame_objects:
             o.release()
-    return _finish(data, options)
+    return data
 
 
 def with_tangents(asset: Asset) -> Asset:

@@ -32,7 +32,8 @@ class RenderStageOptions:
 
     ``azimuth``, ``elevation``, ``distance`` (None: each view's own; distance None fits the
     model), ``fov``, the sun (``light_dir``, ``light_color``, ``light_intensity``), ``exposure``
-    and ``samples`` are texprep.render's camera and RenderOptions; ``turntable`` N > 0 draws N
+    ``samples``, ``supersample`` and ``reflections`` are texprep.render's camera and RenderOptions
+    (docs/render.md, "Supersampling" and "Reflections"); ``turntable`` N > 0 draws N
     frames around each view, FILE_000.png ... and an animated FILE.webp instead of FILE.png."""
 
     views: tuple[str, ...] = ("three-quarter",)
@@ -54,6 +55,8 @@ class RenderStageOptions:
     light_intensity: float = 2.0
     exposure: float = 1.0
     samples: int = 4
+    supersample: int = 1
+    reflections: bool = False
     turntable: int = 0
 
     def __post_init__(self) -> None:
@@ -111,7 +114,7 @@ class RenderStageOptions:
 
         light = Light(tuple(self.light_dir), tuple(self.light_color), self.light_intensity)
         return RenderOptions(mode=mode, size=self.size, camera=camera or Camera(), light=light, exposure=self.exposure,
-                             samples=self.samples)
+                             samples=self.samples, supersample=self.supersample, reflections=self.reflections)
 
 
 def frame_files(path: Path, turntable: int) -> list[Path]:

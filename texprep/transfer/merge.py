@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from texprep.color import srgb_encode
 from texprep.transfer.raster import Maps
 from texprep.transfer.source import MaterialRecord, Source
 from texprep.types import MaterialPack, TextureMap
@@ -60,11 +61,6 @@ def describe(src: Source, gs: list[Group]) -> str | None:
 
     return f"{len(gs)} materials kept apart (alpha mode / double-sidedness differ; one atlas shared): " + "; ".join(
         name(g) for g in gs)
-
-
-def srgb_encode(linear: np.ndarray) -> np.ndarray:
-    c = np.clip(linear, 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
 
 
 def to_u8(x: np.ndarray) -> np.ndarray:

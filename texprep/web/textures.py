@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from texprep.color import srgb_decode, srgb_encode
 from texprep.errors import InputError
 from texprep.gltf.model import GltfModel
 from texprep.web.decode import IMAGE_EXTENSIONS, texture_source
@@ -69,15 +70,6 @@ def roles(model: GltfModel) -> dict[int, str]:
     return out
 
 
-def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-def _linear_to_srgb(c: np.ndarray) -> np.ndarray:
-    c = np.clip(c, 0.0, 1.0)
-    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
-
-
 def target_size(size: tuple[int, int], max_texture: int | None) -> tuple[int, int]:
     """``size`` if it fits ``max_texture``, else power-of-two sides with the longest at most the limit."""
     w, h = size
@@ -97,14 +89,14 @@ def _resize(px: np.ndarray, size: tuple[int, int], role: str) -> np.ndarray:
     from PIL import Image
 
     if role == "srgb":
-        px = np.concatenate([_srgb_to_linear(px[..., :3]), px[..., 3:]], axis=2)
+        px = np.concatenate([srgb_decode(px[..., :3]), px[..., 3:]], axis=2)
     elif role == "normal":
         px = px * 2.0 - 1.0
     chans = [np.asarray(Image.fromarray(np.ascontiguousarray(px[..., c], np.float32), "F")
                         .resize(size, Image.Resampling.LANCZOS)) for c in range(px.shape[2])]
     out = np.stack(chans, axis=2).astype(np.float64)
     if role == "srgb":
-        out[..., :3] = _linear_to_srgb(out[..., :3])
+        out[..., :3] = srgb_encode(out[..., :3])
     elif role == "normal":
         xyz = out[..., :3]
         xyz /= np.maximum(np.linalg.norm(xyz, axis=2, keepdims=True), 1e-12)

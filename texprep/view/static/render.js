@@ -109,12 +109,12 @@ export class Renderer {
   }
 
   // the programs a frame of `mode` needs for `scene` (started early: view.js calls it on scene.json)
-  programsFor(scene, mode) {
+  programsFor(scene, mode, reflections = false) {
     const emits = scene.parts.some((p) => p.emissive_f.some((c) => c !== 0));
     const em = emits ? ["EMISSION"] : [];
     if (mode !== "pbr") return Promise.all([this.program("mesh.vert", "surface.frag", [], true)]);
     return Promise.all([...scene.parts.map((p) => this.program("mesh.vert", "gbuffer.frag", [...p.defines, ...em])),
-      this.program("quad.vert", "shade.frag", [...em, "BACKGROUND"])]);
+      this.program("quad.vert", "shade.frag", [...em, "BACKGROUND", ...(reflections ? ["REFLECTIONS"] : [])])]);
   }
 
   set(prog, name, v) {
@@ -351,7 +351,8 @@ export class Renderer {
     this.coarse = !!(state.moving && a.lod && a.scene.parts.length <= 1); // and a coarser mesh
     const t = this.gbuffer(rs, emits, state.moving ? 0 : SAMPLES);
     // compile first: a draw never waits half-way
-    const progs = await this.programsFor(a.scene, state.mode);
+    // screen-space reflections on settled frames only (a motion frame keeps its pace)
+    const progs = await this.programsFor(a.scene, state.mode, !!state.reflections && !state.moving);
     if (this.onCompiled) this.onCompiled();
     gl.viewport(0, 0, rs, rs);
     gl.enable(gl.DEPTH_TEST);
@@ -425,6 +426,7 @@ export class Renderer {
       const prog = progs[i];
       gl.useProgram(prog.p);
       this.set(prog, "mvp", vpm);
+      this.set(prog, "cam_pos", eye);
       this.bindMaps(prog, part, 0);
       this.set(prog, "emissive_f", part.emissive_f);
       this.set(prog, "base_color", part.base_color);
@@ -471,6 +473,7 @@ export class Renderer {
     for (let i = 0; i < t.count; i++) bind(t.resolved[i].t, names[i], 2 + i);
     bind(env.bg, "env_map", 2 + t.count);
     this.set(shade, "inv_vp", columnMajor(inverse(mul(proj, view))));
+    this.set(shade, "vp", vpm);
     this.set(shade, "cam_pos", eye);
     this.drawQuad(shade);
     this.mark("shade");

@@ -1,4 +1,4 @@
-// The page: its state is its URL (?model=&pack=&env=&method=&mode=&azimuth=&elevation=&distance=&fov=&size=),
+// The page: its state is its URL (?model=&pack=&env=&method=&mode=&azimuth=&elevation=&distance=&fov=&size=&reflections=1),
 // with `texprep render`'s names and defaults; <html data-ready="true"> once that state's frame is drawn.
 import { Renderer, shaderText } from "./render.js";
 
@@ -27,6 +27,7 @@ function readUrl() {
     method: q.get("method") || model.default_method,
     mode: q.get("mode") || "pbr",
     split: q.get("split") || "",
+    reflections: q.get("reflections") === "1",
     size: Math.round(num(q.get("size"), 512)),
     camera: { azimuth: num(q.get("azimuth"), CAMERA.azimuth), elevation: num(q.get("elevation"), CAMERA.elevation),
       distance: q.has("distance") ? num(q.get("distance"), null) : null, fov: num(q.get("fov"), CAMERA.fov) },
@@ -40,6 +41,7 @@ function writeUrl() {
   for (const k of ["azimuth", "elevation", "distance", "fov"]) if (state.camera[k] !== null) q.set(k, +state.camera[k].toFixed(3));
   q.set("size", state.size);
   if (state.split) q.set("split", state.split);
+  if (state.reflections) q.set("reflections", "1");
   history.replaceState(null, "", `?${q}`);
 }
 
@@ -266,6 +268,7 @@ function syncControls() {
   fill($("mode"), catalog.modes, state.mode);
   fill($("method2"), catalog.methods, state.split || catalog.methods.find((m) => m !== state.method) || state.method);
   $("split").checked = !!state.split;
+  $("reflections").checked = !!state.reflections;
   $("second").hidden = !state.split;
 }
 
@@ -280,6 +283,7 @@ function bindControls() {
   on("method", (v) => { state.method = v; });
   on("mode", (v) => { state.mode = v; });
   on("method2", (v) => { if (state.split) state.split = v; });
+  $("reflections").addEventListener("change", () => { state.reflections = $("reflections").checked; syncControls(); redraw(); });
   $("split").addEventListener("change", () => { state.split = $("split").checked ? $("method2").value : ""; syncControls(); redraw(); });
   $("reset").addEventListener("click", () => { state.camera = { ...CAMERA }; state.pan = [0, 0, 0]; redraw(); });
   for (const id of ["view", "view2"]) bindOrbit($(id));
