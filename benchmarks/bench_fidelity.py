@@ -1,13 +1,14 @@
 """Fidelity against a path tracer: DamagedHelmet and metal_tool_chest under venice_sunset_1k.hdr,
 texprep (the file's own AO, and with geometry AO baked by texprep transfer) vs Cycles.
 
-usage: python benchmarks/bench_fidelity.py [--size 512] [--samples 64] [--models helmet,chest] [--venv DIR]
+usage: python benchmarks/bench_fidelity.py [--size 512] [--samples 64] [--models helmet,chest] [--supersample 4] [--venv DIR]
 
 Installs the ``bpy`` wheel (Blender as a module, with numpy<2) into its own venv (default
 ~/.cache/texprep/bpy-venv; never a test dependency), renders the same camera in Cycles and
 prints SSIM and PSNR of texprep's frame against it (target SSIM >= 0.9), SSIM and mean absolute
 difference on the object's own pixels (background masked by texprep's coverage; target 0.95),
-plus both timings.
+plus both timings; each for texprep's default frame and for ``--supersample K --samples 0
+--reflections`` (docs/render.md, "Supersampling" and "Reflections").
 Both sides use the "Standard" view (no tone curve: texprep with tonemap off), no extra light.
 Conventions matched: glTF Y-up is Blender's Z-up with (x, y, z) -> (x, -z, y); texprep's
 equirect lookup, u = atan2(z, x) / 2pi + 1/2, is Cycles' 1/2 - atan2(y_b, x_b) / 2pi unrotated; the camera's vertical fov and the
@@ -23,9 +24,11 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from timing import data_root
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # measure this checkout's texprep, not whichever one is installed
@@ -121,9 +124,10 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--models", default="helmet,chest", help=f"comma-separated: {', '.join(MODELS)}")
     ap.add_argument("--ao-rays", type=int, default=64, help="the baked-AO variant's directions per hemisphere")
+    ap.add_argument("--supersample", type=int, default=4, help="K of the second setting (K x K samples a pixel)")
     ap.add_argument("--venv", default=str(Path.home() / ".cache" / "texprep" / "bpy-venv"))
     a = ap.parse_args()
-    data = Path(os.environ.get("TEXPREP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+    data = data_root()
     envp = data / "envmaps" / "venice_sunset_1k.hdr"
     from PIL import Image
 
@@ -135,19 +139,25 @@ def main() -> None:
     cam = Camera.view("front")
     py = bpy_python(Path(a.venv))
     print(f"load average {os.getloadavg()}")
+    base = RenderOptions(size=a.size, camera=cam, light=Light(intensity=0.0), tonemap=False)
+    # texprep's default frame, and the one that spends more to come nearer a path tracer:
+    # K x K shaded samples a pixel (MSAA off: every sample shaded) and screen-space reflections
+    settings = {"default": base,
+                f"supersample {a.supersample} + reflections": replace(base, samples=0, supersample=a.supersample,
+                                                                      reflections=True)}
     for name in a.models.split(","):
         model = data / MODELS[name]
         with tempfile.TemporaryDirectory() as work:
             env = load_environment(envp)
-            opts = RenderOptions(size=a.size, camera=cam, light=Light(intensity=0.0), tonemap=False)
             variants = {"material AO": model, "baked AO": with_baked_ao(model, Path(work), a.ao_rays)}
-            frames, t_ours = {}, 0.0
+            frames, times = {}, {}
             for label, path in variants.items():
                 asset = load_asset(path, Path(work) / label.replace(" ", "_"))
-                render(asset, env, opts, cache_dir=Path(work) / "ibl")
-                t = time.perf_counter()
-                frames[label] = render(asset, env, opts, cache_dir=Path(work) / "ibl").image
-                t_ours = t_ours or time.perf_counter() - t
+                for sname, opts in settings.items():
+                    render(asset, env, opts, cache_dir=Path(work) / "ibl")
+                    t = time.perf_counter()
+                    frames[label, sname] = render(asset, env, opts, cache_dir=Path(work) / "ibl").image
+                    times.setdefault(sname, time.perf_counter() - t)
                 if label == "material AO":
                     mask = object_mask(asset, cam, a.size)
             out = Path(work) / "cycles.png"
@@ -162,13 +172,14 @@ def main() -> None:
             theirs = np.asarray(Image.open(out).convert("RGB"))
             side = Path(tempfile.gettempdir()) / f"texprep_vs_cycles_{name}.png"
             Image.fromarray(np.hstack([*frames.values(), theirs])).save(side)
-        print(f"{name}: texprep {t_ours:.3f} s, Cycles ({a.samples} spp, denoised) {t_cycles:.1f} s; "
-              f"ratio {t_cycles / t_ours:.0f}x; side by side: {side}")
-        for label, ours in frames.items():
+        print(f"{name}: Cycles ({a.samples} spp, denoised) {t_cycles:.1f} s; side by side: {side}")
+        for sname, t_ours in times.items():
+            print(f"  texprep {sname}: {t_ours:.3f} s a frame, {t_cycles / t_ours:.0f}x faster")
+        for (label, sname), ours in frames.items():
             mse = float(np.mean((ours.astype(float) - theirs.astype(float)) ** 2))
             psnr = 10 * np.log10(255 ** 2 / mse) if mse > 0 else float("inf")
             mad = np.abs(ours.astype(float) - theirs.astype(float)).mean(-1) / 255
-            print(f"  {label:12s} frame SSIM {ssim(ours, theirs):.4f} (target 0.9), PSNR {psnr:.2f} dB, "
+            print(f"  {label:12s} {sname:28s} frame SSIM {ssim(ours, theirs):.4f} (target 0.9), PSNR {psnr:.2f} dB, "
                   f"MAD {mad.mean():.4f}; object SSIM {ssim(ours, theirs, mask):.4f} (target 0.95), "
                   f"object MAD {mad[mask].mean():.4f} ({int(mask.sum())} px)")
 
