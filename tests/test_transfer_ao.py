@@ -81,6 +81,25 @@ def furnace(glb, work):
     return lin[inside], seen[inside]
 
 
+def test_baked_ao_and_the_files_own_occlusion_take_the_darker(tmp_path, own=0.8):
+    # both estimate the same occlusion: min(own, geometry), not own x geometry (counted twice)
+    m = torus(sections=32, rings=16)
+    opts = TransferOptions(size=128, padding=4, measure=False, bake_ao=True, ao_rays=16)
+    baked = []
+    for occlusion in (None, own):
+        s = Scene()
+        mat = {"pbrMetallicRoughness": {"metallicFactor": 0.0}}
+        if occlusion is not None:
+            mat["occlusionTexture"] = {"index": s.texture(np.full((4, 4, 3), round(own * 255), np.uint8))}
+        s.primitive(m.positions, m.indices, np.zeros((len(m.positions), 2)), s.material(mat), m.normals)
+        out = tmp_path / f"torus_{occlusion}.glb"
+        transfer_file(s.write(tmp_path / f"src_{occlusion}.glb"), out, opts)
+        baked.append(baked_image(out, "occlusionTexture")[..., 0].astype(float) / 255)
+    geometry, both = baked
+    assert (geometry < own - 0.05).any() and (geometry > own + 0.05).any()  # each wins somewhere
+    assert np.abs(both - np.minimum(geometry, round(own * 255) / 255)).max() <= 1.5 / 255
+
+
 @pytest.mark.slow
 def test_white_furnace_is_uniform_apart_from_the_baked_ao(tmp_path):
     m = torus(sections=48, rings=24)

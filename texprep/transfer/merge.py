@@ -102,8 +102,8 @@ def encode(src: Source, maps: Maps, ao: np.ndarray | None = None) -> Images:
     orm = None
     if has_occ or any("mr" in m.slots for m in mats) or len({(m.metallic, m.roughness) for m in mats}) > 1:
         orm = maps.orm[..., :3].copy()
-        if ao is not None:
-            orm[..., 0] *= ao
+        if ao is not None:  # the file's own AO (baked from this model) and the geometry's: the darker
+            orm[..., 0] = np.minimum(orm[..., 0], ao)  # (a product would count the same shadow twice)
     normal = (maps.normal[..., :3] * 0.5 + 0.5) if any("normal" in m.slots for m in mats) else None
     emissive, factor = None, (0.0, 0.0, 0.0)
     if any(any(m.emissive) for m in mats):  # glTF caps emissiveFactor at 1: brighter is clipped (docs)
