@@ -48,20 +48,23 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
     vec3 f0 = mix(vec3(0.04), albedo, metal);
     float nv = max(dot(n, v), 1e-4);
     // indirect: diffuse from SH, specular from the prefiltered chain and the split-sum table
-    vec3 fr = f0 + (max(vec3(1.0 - rough), f0) - f0) * pow(1.0 - nv, 5.0);
-    fr *= specular_f;
-    vec3 kd = (1.0 - fr) * (1.0 - metal);
-    vec3 diffuse = kd * albedo * irradiance(n) / PI;
     vec3 r = reflect(-v, n);
     vec3 pre = textureLod(specular_map, equirect_uv(r), rough * spec_max_lod).rgb;
-    vec2 ab = texture(brdf_lut, vec2(nv, rough)).rg;
-    vec3 fss = (f0 * ab.x + ab.y) * specular_f;  // single scattering: F0 A + B
+    vec3 ab = texture(brdf_lut, vec2(nv, rough)).rgb;
+    // single scattering: metals F0 A + B (Schlick), dielectrics the table's exact Fresnel of IOR 1.5
+    // (Schlick's curve is up to 25 % low between 45 and 75 degrees), mixed as the metalness mixes
+    vec3 fss = mix(vec3(ab.z), albedo * ab.x + ab.y, metal) * specular_f;
     vec3 spec = pre * fss;
     // multiple scattering: the energy 1 - (A + B) that single-scattering GGX loses (rough metals
-    // go dark), returned with the lobe's mean Fresnel, spread like diffuse light (Fdez-Aguera 2019)
+    // go dark), returned with the lobe's mean Fresnel, spread like diffuse light (Fdez-Aguera 2019);
+    // the cosine-weighted mean of the exact Fresnel of IOR 1.5 is 0.0918
     float ems = 1.0 - ab.x - ab.y;
-    vec3 favg = f0 + (1.0 - f0) / 21.0;
+    vec3 favg = mix(vec3(0.0918), albedo + (1.0 - albedo) / 21.0, metal);
     vec3 fms = fss * favg / (1.0 - ems * favg) * ems;
+    // the diffuse base under the dielectric coat gets what the coat does not reflect at this angle,
+    // 1 - E(N.V) with its multiple scattering (Cycles' Principled BSDF layering)
+    float e_coat = ab.z * (1.0 + 0.0918 * ems / (1.0 - ems * 0.0918)) * specular_f;
+    vec3 diffuse = (1.0 - e_coat) * (1.0 - metal) * albedo * irradiance(n) / PI;
     // AO darkens indirect light only; specular by the occlusion a lobe of this roughness sees
     // at this angle (Lagarde & de Rousiers 2014): exactly 1 where ao = 1
     float so = clamp(pow(nv + ao, exp2(-16.0 * rough - 1.0)) - 1.0 + ao, 0.0, 1.0);

@@ -30,7 +30,7 @@ def test_lighting_is_cached_on_disk_by_content(tmp_path):
     envmod.lighting(envmod.uniform_environment(), tmp_path)
     assert len(list(tmp_path.glob("ibl-*.npz"))) == 2
     # the split-sum table: at roughness 0 and N.V = 1 the scale is 1 and the bias 0
-    assert first.lut[0, -1] == pytest.approx([1.0, 0.0], abs=0.02)
+    assert first.lut[0, -1, :2] == pytest.approx([1.0, 0.0], abs=0.02)
 
 
 def test_real_hdr_loads_as_an_equirectangular_map(data_dir):

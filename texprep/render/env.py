@@ -19,7 +19,7 @@ import numpy as np
 
 from texprep.errors import InputError
 
-IBL_VERSION = "2"  # part of the cache key: bump when the precompute changes
+IBL_VERSION = "3"  # part of the cache key: bump when the precompute changes
 SPEC_WIDTH = 512  # level 0 of the prefiltered chain (512 x 256); level i has roughness i / (L-1)
 SPEC_LEVELS = 6
 LUT_SIZE = 128
@@ -195,7 +195,7 @@ class Lighting:
 
     sh: np.ndarray
     specular: tuple[np.ndarray, ...]  # level i: (256 >> i, 512 >> i, 3), roughness i / (L - 1)
-    lut: np.ndarray  # (LUT_SIZE, LUT_SIZE, 2): rows = roughness, cols = N.V
+    lut: np.ndarray  # (LUT_SIZE, LUT_SIZE, 3): rows = roughness, cols = N.V; F0 scale, bias, IOR 1.5
 
 
 def _render_quad(fragment: str, size: tuple[int, int], uniforms: dict, textures: dict | None = None) -> np.ndarray:
@@ -252,7 +252,7 @@ def _compute(env: Environment) -> Lighting:
             levels.append(out[:, :, :3].copy())
     finally:
         src.release()
-    lut = _render_quad("brdf_lut.frag", (LUT_SIZE, LUT_SIZE), {"n_samples": SAMPLES})[::-1, :, :2].copy()
+    lut = _render_quad("brdf_lut.frag", (LUT_SIZE, LUT_SIZE), {"n_samples": SAMPLES})[::-1, :, :3].copy()
     return Lighting(sh9(env).astype(np.float32), tuple(levels), lut)
 
 

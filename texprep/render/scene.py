@@ -586,7 +586,7 @@ def lighting_textures(light: Lighting) -> tuple[object, object]:
 
 
 def _lut_texture(ctx, light: Lighting):
-    lut = ctx.texture(light.lut.shape[1::-1], 2, np.ascontiguousarray(light.lut, np.float32).tobytes(), dtype="f4")
+    lut = ctx.texture(light.lut.shape[1::-1], light.lut.shape[2], np.ascontiguousarray(light.lut, np.float32).tobytes(), dtype="f4")
     lut.repeat_x = lut.repeat_y = False
     return lut
 

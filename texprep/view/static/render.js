@@ -158,7 +158,7 @@ export class Renderer {
       doc: env.doc,
       bg: this.floatTexture(env.bg, bw, bh, 3, { repeatX: true }),
       spec: this.floatTexture(null, 0, 0, 3, { repeatX: true, mipLevels: env.spec.map((d, i) => ({ data: d, w: env.doc.specular[i][1], h: env.doc.specular[i][0] })) }),
-      lut: this.floatTexture(env.lut, env.doc.lut[1], env.doc.lut[0], 2),
+      lut: this.floatTexture(env.lut, env.doc.lut[1], env.doc.lut[0], 3),  // F0 scale, bias, IOR 1.5 albedo
       sh: new Float32Array(env.doc.sh),
     };
   }
