@@ -33,11 +33,37 @@ layout(location = 2) out vec4 g_material;  // RGBA8: roughness, metalness, AO (i
 layout(location = 3) out vec4 g_emissive;  // sRGB8_A8: emitted radiance
 #endif
 
+// a mapped normal n whose mirror reflection of the eye direction i points into the surface (ng:
+// the triangle's normal, facing the eye) raised towards ng just enough that the reflection leaves
+// at a grazing angle t (Cycles' ensure_valid_specular_reflection: the reflection cannot pass
+// through the surface, which would show light the surface itself blocks)
+vec3 valid_reflection(vec3 ng, vec3 i, vec3 n) {
+    float iz = dot(i, ng);
+    float t = min(0.9 * iz, 0.01);
+    if (dot(ng, 2.0 * dot(n, i) * n - i) >= t) return n;
+    vec3 x = n - dot(n, ng) * ng;
+    x = dot(x, x) > 1e-12 ? normalize(x) : n;
+    float ix = dot(i, x);
+    float a = ix * ix + iz * iz, b = 2.0 * (a + iz * t), c = (t + iz) * (t + iz);
+    float s = sqrt(max(b * b - 4.0 * a * c, 0.0));
+    float nz2 = 0.25 * (ix < 0.0 ? b + s : b - s) / a;
+    return sqrt(max(1.0 - nz2, 0.0)) * x + sqrt(max(nz2, 0.0)) * ng;
+}
+
 void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;  // open meshes: light the inside as a surface too
 #ifdef NORMAL_MAP
-    if (v_tangent.w != 0.0) n = normal_mapped(n, v_tangent, texture(normal_map, v_uv).xyz, normal_scale);
+    if (v_tangent.w != 0.0) {
+        n = normal_mapped(n, v_tangent, texture(normal_map, v_uv).xyz, normal_scale);
+        vec3 i = normalize(cam_pos - v_world);
+        vec3 ng = cross(dFdx(v_world), dFdy(v_world));
+        if (dot(ng, ng) > 1e-20) {
+            ng = normalize(ng);
+            if (dot(ng, i) < 0.0) ng = -ng;
+            n = valid_reflection(ng, i, n);
+        }
+    }
 #endif
     vec4 albedo = base_color;
 #ifdef ALBEDO_MAP
