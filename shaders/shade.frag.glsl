@@ -3,7 +3,7 @@
 // pixel's attributes are coverage-weighted sums (divided out here) and its colour is blended
 // over the background. Variants (texprep.render.gl.program defines): EMISSION (the emissive
 // target was drawn), BACKGROUND (the environment behind the model, else black), REFLECTIONS
-// (smooth surfaces reflect the model itself where a ray marched in the G-buffer meets it)
+// (the specular lobe reflects the model itself where GGX-sampled rays marched in the G-buffer meet it)
 in vec2 v_ndc;
 uniform mat4 inv_vp;
 uniform vec3 cam_pos;
@@ -42,8 +42,9 @@ float smith_g(float nv, float nl, float r) {
     return nv / (nv * (1.0 - k) + k) * nl / (nl * (1.0 - k) + k);
 }
 
-// refl: what the traced mirror ray (REFLECTIONS) says of the lobe, with weight refl.a: the
-// radiance it met on the model (rgb), or rgb < 0 where it left unblocked (the environment, no SO)
+// refl: what the rays traced through the specular lobe (REFLECTIONS) met: rgb = the model's
+// radiance, weighted and summed over all rays, a = the weight share that met the model (the rest
+// sees the environment unblocked); a < 0 where no rays were traced (the AO's specular occlusion)
 vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 emissive, vec4 refl) {
     vec3 f0 = mix(vec3(0.04), albedo, metal);
     float nv = max(dot(n, v), 1e-4);
@@ -68,7 +69,7 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
     // AO darkens indirect light only; specular by the occlusion a lobe of this roughness sees
     // at this angle (Lagarde & de Rousiers 2014): exactly 1 where ao = 1
     float so = clamp(pow(nv + ao, exp2(-16.0 * rough - 1.0)) - 1.0 + ao, 0.0, 1.0);
-    spec = mix(spec * so, refl.r < 0.0 ? spec : refl.rgb * fss, refl.a);
+    spec = refl.a < 0.0 ? spec * so : fss * (refl.rgb + (1.0 - refl.a) * pre);
     vec3 color = (diffuse + fms * irradiance(n) / PI) * ao + spec + emissive;
     // direct: Cook-Torrance GGX from the sun
     vec3 l = -normalize(light_dir);
@@ -88,7 +89,8 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
 #ifdef REFLECTIONS
 uniform mat4 vp;            // world -> clip, to find where a point of the reflected ray is drawn
 const int REFLECT_STEPS = 32;
-const float REFLECT_ROUGH = 0.7;  // rougher lobes are left to the environment and the AO
+const int LOBE_RAYS = 4;    // GGX-sampled rays per pixel (several pixels of a supersampled frame
+                            // take other rays, so a 4x4-supersampled pixel averages 64)
 
 // the G-buffer's surface at pixel q (attributes divided by coverage); false where nothing is drawn
 bool surface_at(ivec2 q, out vec3 albedo, out vec3 n, out vec3 m, out vec3 e) {
@@ -115,19 +117,17 @@ float behind_surface(vec3 q, vec2 size, out ivec2 px) {
     return cov < 0.5 ? -1.0 : distance(q, cam_pos) - texelFetch(g_normal, px, 0).a / cov;
 }
 
-// the model seen along the mirror direction r from p: march p + t r (steps growing 8 % each) in
-// the G-buffer's depth; the first point behind a drawn surface by less than two steps is a hit,
-// refined by bisection, and that surface is lit as seen along -r (environment light only: one
-// bounce). rgb < 0 where the ray leaves unblocked; a: the lobe's share the mirror ray stands for
-vec4 reflected(vec3 p, vec3 r, float rough) {
-    float w = 1.0 - smoothstep(0.6 * REFLECT_ROUGH, REFLECT_ROUGH, rough);
-    if (w <= 0.0) return vec4(0.0);
+// the model seen along r from p: march p + t r (steps growing 12 % each) in the G-buffer's depth;
+// the first point behind a drawn surface by less than two steps is a hit, refined by bisection,
+// and that surface is lit as seen along -r (environment light only: one bounce). rgb: its
+// radiance, a: its weight (1, faded to 0 at the screen's edge), a = 0 where the ray leaves unblocked
+vec4 march(vec3 p, vec3 r) {
     vec2 size = vec2(textureSize(g_normal, 0));
     float t0 = 0.0, t = 0.02, step = 0.02;
     ivec2 px;
     for (int i = 0; i < REFLECT_STEPS; i++) {
         float b = behind_surface(p + r * t, size, px);
-        if (b < -1.5) break;  // off screen: no more to learn
+        if (b < -1.5) break;
         if (b > 0.0 && b < max(2.0 * step, 0.03)) {
             float lo = t0, hi = t;
             for (int k = 0; k < 5; k++) {
@@ -138,15 +138,49 @@ vec4 reflected(vec3 p, vec3 r, float rough) {
             vec3 al, nh, m, e;
             if (!surface_at(px, al, nh, m, e)) break;
             nh = normalize(nh);
-            if (dot(nh, r) > 0.0) nh = -nh;  // met from behind: the side facing the ray
+            if (dot(nh, r) > 0.0) nh = -nh;
             vec2 edge = min(vec2(px), size - vec2(px)) / size;
-            return vec4(pbr(al, nh, -r, m.r, m.g, m.b, e, vec4(0.0)), w * smoothstep(0.0, 0.05, min(edge.x, edge.y)));
+            return vec4(pbr(al, nh, -r, m.r, m.g, m.b, e, vec4(0.0, 0.0, 0.0, -1.0)), smoothstep(0.0, 0.05, min(edge.x, edge.y)));
         }
         t0 = t;
         step *= 1.12;
         t += step;
     }
-    return vec4(-1.0, -1.0, -1.0, w);
+    return vec4(0.0);
+}
+
+// the specular lobe at p (normal n, eye direction v) sampled by LOBE_RAYS GGX half vectors
+// (Hammersley points rotated per pixel, so neighbouring pixels and supersamples take other
+// rays), each weighted by G vh / (nh nv), the estimator of the split-sum table: rgb = the
+// weighted radiance of the model the rays met, a = their weight share (pbr's refl)
+vec4 reflected(vec3 p, vec3 n, vec3 v, float rough) {
+    float a = max(rough * rough, 1e-4), a2 = a * a;
+    float nv = max(dot(n, v), 1e-4);
+    vec3 up = abs(n.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
+    vec3 tx = normalize(cross(up, n)), ty = cross(n, tx);
+    vec2 q = gl_FragCoord.xy;
+    vec2 rot = fract(vec2(52.9829189 * fract(dot(q, vec2(0.06711056, 0.00583715))),
+                          52.9829189 * fract(dot(q + 17.0, vec2(0.00583715, 0.06711056)))));
+    vec3 sum = vec3(0.0);
+    float hit = 0.0, wsum = 0.0;
+    for (int i = 0; i < LOBE_RAYS; i++) {
+        vec2 xi = fract(vec2((float(i) + 0.5) / float(LOBE_RAYS), radical_inverse(uint(i))) + rot);
+        float ph = 2.0 * PI * xi.x;
+        float ct = sqrt((1.0 - xi.y) / (1.0 + (a2 - 1.0) * xi.y));
+        float st = sqrt(1.0 - ct * ct);
+        vec3 h = tx * (st * cos(ph)) + ty * (st * sin(ph)) + n * ct;
+        vec3 l = reflect(-v, h);
+        float nl = dot(n, l), vh = dot(v, h);
+        if (nl <= 0.0 || vh <= 0.0) continue;
+        float lv = 0.5 * (sqrt(1.0 + a2 * (1.0 / (nv * nv) - 1.0)) - 1.0);
+        float ll = 0.5 * (sqrt(1.0 + a2 * (1.0 / (nl * nl) - 1.0)) - 1.0);
+        float w = vh / ((1.0 + lv + ll) * ct * nv);
+        vec4 m = march(p, l);
+        sum += w * m.a * m.rgb;
+        hit += w * m.a;
+        wsum += w;
+    }
+    return wsum > 0.0 ? vec4(sum, hit) / wsum : vec4(0.0);
 }
 #endif
 
@@ -173,10 +207,10 @@ void main() {
 #endif
     vec3 nr = texelFetch(g_normal, px, 0).xyz;
     vec3 n = length(nr) > 1e-6 ? normalize(nr) : -d;  // opposite normals may cancel
-    vec4 refl = vec4(0.0);
+    vec4 refl = vec4(0.0, 0.0, 0.0, -1.0);
 #ifdef REFLECTIONS
     float dist = texelFetch(g_normal, px, 0).a / cov;
-    refl = reflected(cam_pos + d * dist + n * 0.002, reflect(d, n), m.r);
+    refl = reflected(cam_pos + d * dist + n * 0.002, n, -d, m.r);
 #endif
     vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive, refl), exposure, tonemap);
     frag = vec4(mix(bg, c, min(cov, 1.0)), 1.0);  // as an MSAA resolve of the display colours
