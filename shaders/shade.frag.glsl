@@ -3,7 +3,8 @@
 // pixel's attributes are coverage-weighted sums (divided out here) and its colour is blended
 // over the background. Variants (texprep.render.gl.program defines): EMISSION (the emissive
 // target was drawn), BACKGROUND (the environment behind the model, else black), REFLECTIONS
-// (the specular lobe reflects the model itself where GGX-sampled rays marched in the G-buffer meet it)
+// (the specular lobe reflects the model itself where rays marched in the G-buffer meet it: one
+// mirror ray, or with LOBE, for the samples of a supersampled frame, GGX-sampled rays)
 in vec2 v_ndc;
 uniform mat4 inv_vp;
 uniform vec3 cam_pos;
@@ -42,10 +43,11 @@ float smith_g(float nv, float nl, float r) {
     return nv / (nv * (1.0 - k) + k) * nl / (nl * (1.0 - k) + k);
 }
 
-// refl: what the rays traced through the specular lobe (REFLECTIONS) met: rgb = the model's
-// radiance, weighted and summed over all rays, a = the weight share that met the model (the rest
-// sees the environment unblocked); a < 0 where no rays were traced (the AO's specular occlusion)
-vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 emissive, vec4 refl) {
+// refl: what rays traced through the specular lobe (REFLECTIONS) met: rgb = the model's radiance,
+// weighted and summed over the rays, a = the weight share that met the model (the rest sees the
+// environment unblocked); `traced`: the share of the lobe the rays stand for (0: none traced, the
+// AO's specular occlusion for all of it)
+vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 emissive, vec4 refl, float traced) {
     vec3 f0 = mix(vec3(0.04), albedo, metal);
     float nv = max(dot(n, v), 1e-4);
     // indirect: diffuse from SH, specular from the prefiltered chain and the split-sum table
@@ -69,7 +71,7 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
     // AO darkens indirect light only; specular by the occlusion a lobe of this roughness sees
     // at this angle (Lagarde & de Rousiers 2014): exactly 1 where ao = 1
     float so = clamp(pow(nv + ao, exp2(-16.0 * rough - 1.0)) - 1.0 + ao, 0.0, 1.0);
-    spec = refl.a < 0.0 ? spec * so : fss * (refl.rgb + (1.0 - refl.a) * pre);
+    spec = mix(spec * so, fss * (refl.rgb + (1.0 - refl.a) * pre), traced);
     vec3 color = (diffuse + fms * irradiance(n) / PI) * ao + spec + emissive;
     // direct: Cook-Torrance GGX from the sun
     vec3 l = -normalize(light_dir);
@@ -89,8 +91,8 @@ vec3 pbr(vec3 albedo, vec3 n, vec3 v, float rough, float metal, float ao, vec3 e
 #ifdef REFLECTIONS
 uniform mat4 vp;            // world -> clip, to find where a point of the reflected ray is drawn
 const int REFLECT_STEPS = 32;
-const int LOBE_RAYS = 4;    // GGX-sampled rays per pixel (several pixels of a supersampled frame
-                            // take other rays, so a 4x4-supersampled pixel averages 64)
+const int LOBE_RAYS = 4;    // LOBE: GGX-sampled rays per sample (a 4 x 4-supersampled pixel averages 64)
+const float MIRROR_ROUGH = 0.7;  // without LOBE, rougher lobes keep the AO's specular occlusion
 
 // the G-buffer's surface at pixel q (attributes divided by coverage); false where nothing is drawn
 bool surface_at(ivec2 q, out vec3 albedo, out vec3 n, out vec3 m, out vec3 e) {
@@ -140,7 +142,7 @@ vec4 march(vec3 p, vec3 r) {
             nh = normalize(nh);
             if (dot(nh, r) > 0.0) nh = -nh;
             vec2 edge = min(vec2(px), size - vec2(px)) / size;
-            return vec4(pbr(al, nh, -r, m.r, m.g, m.b, e, vec4(0.0, 0.0, 0.0, -1.0)), smoothstep(0.0, 0.05, min(edge.x, edge.y)));
+            return vec4(pbr(al, nh, -r, m.r, m.g, m.b, e, vec4(0.0), 0.0), smoothstep(0.0, 0.05, min(edge.x, edge.y)));
         }
         t0 = t;
         step *= 1.12;
@@ -149,16 +151,18 @@ vec4 march(vec3 p, vec3 r) {
     return vec4(0.0);
 }
 
+#ifdef LOBE
 // the specular lobe at p (normal n, eye direction v) sampled by LOBE_RAYS GGX half vectors
-// (Hammersley points rotated per pixel, so neighbouring pixels and supersamples take other
-// rays), each weighted by G vh / (nh nv), the estimator of the split-sum table: rgb = the
-// weighted radiance of the model the rays met, a = their weight share (pbr's refl)
-vec4 reflected(vec3 p, vec3 n, vec3 v, float rough) {
+// (Hammersley points rotated per sample by interleaved gradient noise, so the samples of a
+// supersampled pixel take other rays), each weighted by G vh / (nh nv), the estimator of the
+// split-sum table: rgb = the weighted radiance of the model the rays met, a = their weight share
+vec4 reflected(vec3 p, vec3 n, vec3 v, float rough, out float traced) {
+    traced = 1.0;
     float a = max(rough * rough, 1e-4), a2 = a * a;
     float nv = max(dot(n, v), 1e-4);
     vec3 up = abs(n.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
     vec3 tx = normalize(cross(up, n)), ty = cross(n, tx);
-    vec2 q = gl_FragCoord.xy;
+    vec2 q = gl_FragCoord.xy;  // Jimenez 2014's interleaved gradient noise, two decorrelated draws
     vec2 rot = fract(vec2(52.9829189 * fract(dot(q, vec2(0.06711056, 0.00583715))),
                           52.9829189 * fract(dot(q + 17.0, vec2(0.00583715, 0.06711056)))));
     vec3 sum = vec3(0.0);
@@ -182,6 +186,14 @@ vec4 reflected(vec3 p, vec3 n, vec3 v, float rough) {
     }
     return wsum > 0.0 ? vec4(sum, hit) / wsum : vec4(0.0);
 }
+#else
+// one mirror ray (a frame of one sample a pixel: a few noisy lobe rays would show as noise); it
+// stands for the narrow lobes only, faded out towards MIRROR_ROUGH
+vec4 reflected(vec3 p, vec3 n, vec3 v, float rough, out float traced) {
+    traced = 1.0 - smoothstep(0.6 * MIRROR_ROUGH, MIRROR_ROUGH, rough);
+    return traced > 0.0 ? march(p, reflect(-v, n)) : vec4(0.0);
+}
+#endif
 #endif
 
 void main() {
@@ -207,11 +219,12 @@ void main() {
 #endif
     vec3 nr = texelFetch(g_normal, px, 0).xyz;
     vec3 n = length(nr) > 1e-6 ? normalize(nr) : -d;  // opposite normals may cancel
-    vec4 refl = vec4(0.0, 0.0, 0.0, -1.0);
+    vec4 refl = vec4(0.0);
+    float traced = 0.0;
 #ifdef REFLECTIONS
     float dist = texelFetch(g_normal, px, 0).a / cov;
-    refl = reflected(cam_pos + d * dist + n * 0.002, n, -d, m.r);
+    refl = reflected(cam_pos + d * dist + n * 0.002, n, -d, m.r, traced);
 #endif
-    vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive, refl), exposure, tonemap);
+    vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive, refl, traced), exposure, tonemap);
     frag = vec4(mix(bg, c, min(cov, 1.0)), 1.0);  // as an MSAA resolve of the display colours
 }

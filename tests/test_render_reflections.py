@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.ndimage import binary_dilation
 from render_scenes import plane, sphere, to_linear
 
 from texprep.render.camera import Camera
@@ -45,15 +46,17 @@ def _floor_and_cube() -> Asset:
     return Asset(mesh, material=MaterialPack("floor_cube", {"albedo": albedo}, (16, 16)))
 
 
-def _frame(asset, reflections: bool, tmp_path) -> np.ndarray:
+def _frame(asset, reflections: bool, tmp_path, supersample: int = 1) -> np.ndarray:
     opts = RenderOptions(size=192, camera=Camera(0.0, 25.0, None, 35.0), light=DARK, tonemap=False,
-                         background=False, roughness=0.05, samples=0, reflections=reflections)
+                         background=False, roughness=0.05, samples=0, reflections=reflections,
+                         supersample=supersample)
     return to_linear(render(asset, uniform_environment(), opts, cache_dir=tmp_path).image)
 
 
-def test_the_mirror_floor_reflects_the_cube(tmp_path):
+@pytest.mark.parametrize("supersample", [1, 2])  # one mirror ray; GGX-sampled rays (shade.frag LOBE)
+def test_the_mirror_floor_reflects_the_cube(tmp_path, supersample):
     asset = _floor_and_cube()
-    plain, refl = _frame(asset, False, tmp_path), _frame(asset, True, tmp_path)
+    plain, refl = _frame(asset, False, tmp_path, supersample), _frame(asset, True, tmp_path, supersample)
     red = lambda img: (img[..., 0] > 0.5) & (img[..., 1] < 0.2) & (img[..., 2] < 0.2)  # noqa: E731
     cube = red(plain)  # without reflections only the cube itself is red
     assert cube.sum() > 500
@@ -62,16 +65,18 @@ def test_the_mirror_floor_reflects_the_cube(tmp_path):
     # the cube's reflection: red floor below the cube in the picture, of a size like the cube's
     assert mirrored.sum() > 0.3 * cube.sum(), (mirrored.sum(), cube.sum())
     assert np.median(rows_mirror) > rows_cube.max() - 2
-    # elsewhere the floor still mirrors the white sky
-    floor = (plain.min(axis=2) > 0.5) & ~mirrored
-    assert floor.sum() > 2000 and np.abs(refl[floor] - plain[floor]).max() < 0.05
+    # elsewhere (a few pixels away from the reflection's edge) the floor still mirrors the white sky
+    floor = (plain.min(axis=2) > 0.5) & ~binary_dilation(mirrored | cube, iterations=3)
+    changed = np.abs(refl[floor] - plain[floor]).max(axis=1) > 0.05  # (lobe rays: a few stray ones)
+    assert floor.sum() > 2000 and changed.mean() < 0.01, (floor.sum(), changed.sum())
 
 
-@pytest.mark.parametrize("roughness", [0.05, 0.3])
-def test_a_convex_model_is_drawn_as_without_reflections(tmp_path, roughness):
+@pytest.mark.parametrize("supersample", [1, 2])
+@pytest.mark.parametrize("roughness", [0.05, 0.3, 0.9])
+def test_a_convex_model_is_drawn_as_without_reflections(tmp_path, roughness, supersample):
     # every ray leaves the sphere: nothing to reflect but the environment (AO 1: no SO to lift)
     opts = dict(size=128, camera=Camera.view("three-quarter"), light=DARK, tonemap=False, background=False,
-                metallic=1.0, roughness=roughness, samples=0)
+                metallic=1.0, roughness=roughness, samples=0, supersample=supersample)
     env = uniform_environment()
     a = render(sphere(4), env, RenderOptions(**opts), cache_dir=tmp_path).image.astype(int)
     b = render(sphere(4), env, RenderOptions(**opts, reflections=True), cache_dir=tmp_path).image.astype(int)

@@ -85,9 +85,11 @@ def background_texture(env: Environment):
 
 
 def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Lighting, vp: np.ndarray,
-               vbo, ibo, timings: dict | None = None) -> np.ndarray:
+               vbo, ibo, timings: dict | None = None, grid: int = 1) -> np.ndarray:
     """The (size, size, 3) uint8 sRGB picture, row 0 at the top; ``timings`` (when given) gets the
-    seconds of each pass, each ended by glFinish (the benchmark's profile; slower in all)."""
+    seconds of each pass, each ended by glFinish (the benchmark's profile; slower in all); ``grid``
+    K > 1: the frame holds K x K samples a pixel of a supersampled picture (reflections then trace
+    the specular lobe with several rays a sample, shade.frag's LOBE)."""
     import time
 
     import moderngl
@@ -142,7 +144,8 @@ def render_pbr(asset: Asset, env: Environment, options: RenderOptions, light: Li
         mark("resolve")
         shade = gl.program("quad.vert", "shade.frag", (("EMISSION",) if emits else ())
                            + (("BACKGROUND",) if options.background else ())
-                           + (("REFLECTIONS",) if options.reflections else ()))
+                           + (("REFLECTIONS",) if options.reflections else ())
+                           + (("LOBE",) if options.reflections and grid > 1 else ()))
         unit = bind_lighting(shade, options, light, 0)
         for name, tex in zip(t.names, t.flat, strict=True):
             tex.use(unit)

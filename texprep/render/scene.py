@@ -256,7 +256,7 @@ def render(target: Asset | Mesh, env: Environment | None, options: RenderOptions
     k = options.supersample
     drawn = replace(options, size=options.size * k, supersample=1) if k > 1 else options
     with resources.frame():  # nothing this frame holds is released before it is drawn
-        data = _draw(asset, env, drawn, ibl, cache_dir, face_colors, timings)
+        data = _draw(asset, env, drawn, ibl, cache_dir, face_colors, timings, k)
     return _finish(downsample(data, k) if k > 1 else data, options)
 
 
@@ -270,7 +270,7 @@ def downsample(image: np.ndarray, k: int) -> np.ndarray:
     return np.clip(np.rint(srgb_encode(lin) * 255.0), 0, 255).astype(np.uint8)
 
 
-def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors, timings) -> np.ndarray:
+def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors, timings, grid: int = 1) -> np.ndarray:
     import moderngl
 
     from texprep.render import gl
@@ -290,7 +290,7 @@ def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors
         if options.mode == "pbr":  # deferred: lit once per pixel after the MSAA resolve
             from texprep.render.deferred import render_pbr
 
-            return render_pbr(asset, env, options, light, vp, vbo, ibo, timings)
+            return render_pbr(asset, env, options, light, vp, vbo, ibo, timings, grid)
         fbo, resolved = _targets(size, options.samples)
         fbo.use()
         # no background: black; the views sit on grey (pbr draws the environment in shade.frag)
