@@ -5,8 +5,6 @@ in vec2 v_ndc;
 uniform int n_samples;
 out vec4 frag;
 
-// Smith's GGX Lambda (Heitz 2014): G2 = 1 / (1 + Lambda(v) + Lambda(l)), the height-correlated
-// masking-shadowing Cycles uses (not the separable Schlick-GGX product)
 // unpolarised Fresnel reflectance of a dielectric of relative index eta at cos c (Walter 2007)
 float fresnel_dielectric(float c, float eta) {
     float g2 = eta * eta - 1.0 + c * c;
@@ -16,6 +14,8 @@ float fresnel_dielectric(float c, float eta) {
     return 0.5 * x * x * (1.0 + y * y);
 }
 
+// Smith's GGX Lambda (Heitz 2014): G2 = 1 / (1 + Lambda(v) + Lambda(l)), the height-correlated
+// masking-shadowing Cycles uses (not the separable Schlick-GGX product)
 float lambda(float c, float a2) { return 0.5 * (sqrt(1.0 + a2 * (1.0 / (c * c) - 1.0)) - 1.0); }
 
 void main() {
