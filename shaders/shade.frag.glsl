@@ -128,7 +128,9 @@ vec4 march(vec3 p, vec3 r) {
     float t0 = 0.0, t = 0.02, step = 0.02;
     ivec2 px;
     for (int i = 0; i < REFLECT_STEPS; i++) {
-        float b = behind_surface(p + r * t, size, px);
+        vec3 q = p + r * t;
+        if (dot(q, q) > 1.0 && dot(q, r) > 0.0) break;  // left the model's unit sphere: nothing to meet
+        float b = behind_surface(q, size, px);
         if (b < -1.5) break;
         if (b > 0.0 && b < max(2.0 * step, 0.03)) {
             float lo = t0, hi = t;
