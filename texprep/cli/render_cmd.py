@@ -59,7 +59,7 @@ def render(
     light_intensity: float = typer.Option(2.0, "--light-intensity", help="The sun's intensity (0: image-based light only)."),
     samples: int = typer.Option(4, "--samples", help="Multisampling: 0, 1, 2, 4, 8 or 16."),
     supersample: int = typer.Option(1, "--supersample", help="Draw at K x the size, each pixel the mean of K x K shaded samples (1-4; K² the time). With K > 1, --samples 0 shades every sample."),
-    reflections: bool = typer.Option(False, "--reflections/--no-reflections", help="pbr: smooth surfaces reflect the model itself (screen-space rays), not only the environment."),
+    reflections: bool = typer.Option(False, "--reflections/--no-reflections", help="pbr: surfaces reflect the model itself, not only the environment (screen-space rays: one mirror ray a pixel, with --supersample > 1 four through each sample's lobe)."),
     overwrite: bool = flags.overwrite(help="Replace existing PNGs (never an input)."),
     as_json: bool = flags.as_json(help="Print the summary and the screen-space metrics as JSON."),
 ) -> None:

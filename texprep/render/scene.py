@@ -59,7 +59,7 @@ class RenderOptions:
     roughness: float = 1.0
     specular: float = 1.0
     occlusion: float = 1.0
-    reflections: bool = False  # pbr: smooth surfaces reflect the model itself (screen-space rays)
+    reflections: bool = False  # pbr: surfaces reflect the model itself (screen-space rays)
     supersample: int = 1  # k: drawn at k x size, every pixel the linear-light mean of k x k
 
     def __post_init__(self) -> None:
