@@ -77,7 +77,7 @@ def test_the_demo_is_its_recipes_byte_for_byte(tmp_path):
     for rel in files:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
     pngs = sorted(p.relative_to(a) for p in a.rglob("*.png") if not {"report", ".texprep-cache"} & set(p.parts))
-    assert len(pngs) == 2 * 4 + 2 + 4 + 3 + 2 + 6  # cell frames, sheets, bake, transfer, web, the pack's maps
+    assert len(pngs) == 2 * 4 + 2 + 4 + 4 + 2 + 6  # cell frames, sheets, bake, transfer (one with reflections), web, the pack's maps
     for rel in pngs:  # the same pictures (pixels: a PNG's stamp names its own path)
         with Image.open(a / rel) as x, Image.open(b / rel) as y:
             assert x.size == y.size and x.tobytes() == y.tobytes(), rel

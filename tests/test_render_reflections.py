@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.ndimage import binary_dilation
 from render_scenes import plane, sphere, to_linear
+from scipy.ndimage import binary_dilation
 
 from texprep.render.camera import Camera
 from texprep.render.env import uniform_environment

@@ -7,6 +7,7 @@ import jsonschema
 import numpy as np
 import pytest
 from PIL import Image
+from scipy.ndimage import laplace
 
 from texprep.report import load_schema
 from texprep.report.best import (
@@ -83,4 +84,6 @@ def test_a_report_with_a_tiling_pack_names_its_rule_and_wears_the_pack(data_dir,
     assert with_pack["renders"]["material"] and without["renders"]["material"] is None
     shot_a = np.asarray(Image.open(tmp_path / "a" / row_a["cells"][0]["renders"]["pbr"])).astype(float)
     shot_b = np.asarray(Image.open(tmp_path / "b" / row_b["cells"][0]["renders"]["pbr"])).astype(float)
-    assert shot_a.shape == shot_b.shape and np.abs(shot_a - shot_b).mean() > 3
+    assert shot_a.shape == shot_b.shape
+    detail = [np.abs(laplace(s.mean(axis=2))).mean() for s in (shot_a, shot_b)]  # the plate's tread
+    assert detail[0] > 2 * detail[1], detail
