@@ -219,13 +219,12 @@ void main() {
 #ifdef EMISSION
     emissive = texelFetch(g_emissive, px, 0).rgb / cov;
 #endif
-    vec3 nr = texelFetch(g_normal, px, 0).xyz;
-    vec3 n = length(nr) > 1e-6 ? normalize(nr) : -d;  // opposite normals may cancel
+    vec4 nd = texelFetch(g_normal, px, 0);  // normal, eye distance (coverage-weighted sums)
+    vec3 n = length(nd.xyz) > 1e-6 ? normalize(nd.xyz) : -d;  // opposite normals may cancel
     vec4 refl = vec4(0.0);
     float traced = 0.0;
 #ifdef REFLECTIONS
-    float dist = texelFetch(g_normal, px, 0).a / cov;
-    refl = reflected(cam_pos + d * dist + n * 0.002, n, -d, m.r, traced);
+    refl = reflected(cam_pos + d * (nd.a / cov) + n * 0.002, n, -d, m.r, traced);
 #endif
     vec3 c = display(pbr(albedo, n, -d, m.r, m.g, m.b, emissive, refl, traced), exposure, tonemap);
     frag = vec4(mix(bg, c, min(cov, 1.0)), 1.0);  // as an MSAA resolve of the display colours

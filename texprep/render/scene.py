@@ -266,8 +266,13 @@ def downsample(image: np.ndarray, k: int) -> np.ndarray:
     from texprep.color import srgb_decode_u8, srgb_encode
 
     h, w = image.shape[0] // k, image.shape[1] // k
-    lin = srgb_decode_u8(image).reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32)
-    return np.clip(np.rint(srgb_encode(lin) * 255.0), 0, 255).astype(np.uint8)
+    out = np.empty((h, w, 3), np.uint8)
+    band = max(1, (1 << 20) // max(w, 1))  # output rows a step: float copies of ~k² MB, not of the frame
+    for r in range(0, h, band):
+        rows = image[r * k:(r + band) * k]
+        lin = srgb_decode_u8(rows).reshape(-1, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32)
+        out[r:r + band] = np.clip(np.rint(srgb_encode(lin) * 255.0), 0, 255)
+    return out
 
 
 def _draw(asset: Asset, env, options: RenderOptions, ibl, cache_dir, face_colors, timings, grid: int = 1) -> np.ndarray:
